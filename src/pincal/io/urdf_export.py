@@ -1,0 +1,311 @@
+"""Write calibrated joint origins back into the user's own URDF file.
+
+A joint's ``<origin xyz="x y z" rpy="roll pitch yaw"/>`` is the placement of
+the joint frame in its parent link frame: ``xyz`` in metres, ``rpy`` in
+radians as fixed-axis angles, ``R = Rz(yaw) @ Ry(pitch) @ Rx(roll)``.
+
+The file is edited, not regenerated. lxml checks that the file is well formed
+and tells which joints exist, but re-serialising an lxml tree is not lossless
+(it moves ``xmlns`` declarations before other attributes, rewrites ``" />"``
+as ``"/>"``, drops the line breaks between top-level comments and rewrites
+the XML declaration). So the new attribute values are spliced into the
+original text, and every byte outside the patched ``<origin>`` tags is kept.
+"""
+
+from __future__ import annotations
+
+import codecs
+import math
+import os
+import re
+import secrets
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio
+from lxml import etree
+
+from pincal.errors import OutputError, RobotError
+
+__all__ = [
+    "patch_joint_origins",
+    "read_joint_origins",
+    "rotation_to_rpy",
+    "write_corrected_urdf",
+]
+
+_PARSER = etree.XMLParser(
+    remove_blank_text=False,
+    remove_comments=False,
+    strip_cdata=False,
+    resolve_entities=False,
+)
+
+# One markup token of a well-formed document. Character data never contains
+# a raw "<", so scanning for these tokens from the left sees every tag.
+_TOKEN = re.compile(
+    r"""
+      <!--.*?-->
+    | <!\[CDATA\[.*?\]\]>
+    | <\?.*?\?>
+    | <!DOCTYPE[^\[>]*(?:\[.*?\])?\s*>
+    | </(?P<end>[^\s>]+)\s*>
+    | <(?P<start>[^\s/>!?]+)(?:\s+[^\s=/>]+\s*=\s*(?:"[^"]*"|'[^']*'))*\s*(?P<empty>/?)>
+    """,
+    re.DOTALL | re.VERBOSE,
+)
+_ATTRIBUTE = re.compile(
+    r"""(?P<head>\s+(?P<name>[^\s=/>]+)\s*=\s*)(?P<q>["'])(?P<value>.*?)(?P=q)""",
+    re.DOTALL,
+)
+_BOMS = (
+    (codecs.BOM_UTF8, "utf-8"),
+    (codecs.BOM_UTF16_LE, "utf-16-le"),
+    (codecs.BOM_UTF16_BE, "utf-16-be"),
+)
+
+
+def rotation_to_rpy(rotation: np.ndarray) -> np.ndarray:
+    """URDF ``(roll, pitch, yaw)`` in radians with ``R = Rz(yaw) Ry(pitch) Rx(roll)``.
+
+    Pitch is in ``[-pi/2, pi/2]``. Near pitch = +-pi/2 roll and yaw are not
+    separately defined; the result still reproduces ``rotation`` to rounding.
+    """
+    r = np.asarray(rotation, dtype=float)
+    yaw = math.atan2(r[1, 0], r[0, 0])
+    # Undoing the yaw leaves Ry(pitch) Rx(roll), whose entries give pitch and
+    # roll through well-conditioned atan2 calls even at gimbal lock.
+    c, s = math.cos(yaw), math.sin(yaw)
+    m = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]]) @ r
+    pitch = math.atan2(-m[2, 0], m[0, 0])
+    roll = math.atan2(-m[1, 2], m[1, 1])
+    return np.array([roll, pitch, yaw])
+
+
+def read_joint_origins(urdf_path: str | Path) -> dict[str, pinocchio.SE3]:
+    """Each joint's ``<origin>`` as an SE3, parent link frame -> joint frame.
+
+    A missing ``<origin>`` or a missing ``xyz``/``rpy`` attribute is zero.
+    Only joints that are direct children of ``<robot>`` are read.
+    """
+    source = str(urdf_path)
+    root = _parse(_read(Path(urdf_path)), source)
+    origins = {}
+    for name, joint in _joints(root, source).items():
+        origin = joint.find("origin")
+        attrib = {} if origin is None else origin.attrib
+        xyz = _vector(attrib.get("xyz"), source, name, "xyz")
+        rpy = _vector(attrib.get("rpy"), source, name, "rpy")
+        origins[name] = pinocchio.SE3(pinocchio.rpy.rpyToMatrix(rpy), xyz)
+    return origins
+
+
+def patch_joint_origins(
+    urdf_text: bytes,
+    origins: Mapping[str, pinocchio.SE3],
+    source: str = "<urdf>",
+) -> bytes:
+    """Return ``urdf_text`` with each named joint's origin set to the given placement.
+
+    ``origins`` maps joint names to placements parent link frame -> joint
+    frame (metres). Only the ``xyz`` and ``rpy`` attributes of the joint's
+    first ``<origin>`` change; a joint without one gets a new ``<origin>`` as
+    its first child. Every other byte of the input is kept.
+    """
+    root = _parse(urdf_text, source)
+    joints = _joints(root, source)
+    for name in origins:
+        if name not in joints:
+            raise RobotError(f"{source}: joint {name!r} not found in the URDF")
+    bom, encoding, text = _decode(urdf_text, root.getroottree().docinfo.encoding, source)
+    spans = _locate_joints(text)
+    # The text scan must see the same joints as lxml before it is trusted.
+    found = [span.origin is not None for span in spans]
+    if found != [joint.find("origin") is not None for joint in joints.values()]:
+        raise RobotError(f"{source}: cannot locate the joints in the file text")
+    edits = []
+    for span, name in zip(spans, joints):
+        if name in origins:
+            edits.append(_origin_edit(text, span, _origin_values(origins[name], source, name)))
+    for start, end, replacement in sorted(edits, reverse=True):
+        text = text[:start] + replacement + text[end:]
+    return bom + text.encode(encoding)
+
+
+def write_corrected_urdf(
+    source_path: str | Path,
+    out_path: str | Path,
+    origins: Mapping[str, pinocchio.SE3],
+) -> None:
+    """Write a copy of ``source_path`` with the given joint origins to ``out_path``.
+
+    The output appears atomically: it is written to a temporary file in the
+    same directory and renamed, so a failure never leaves a partial file. The
+    source is never modified; asking to overwrite it raises ``OutputError``.
+    """
+    source, out = Path(source_path), Path(out_path)
+    data = _read(source)
+    if _same_file(source, out):
+        raise OutputError(f"{out}: refusing to overwrite the source URDF {source}")
+    _write_atomically(out, patch_joint_origins(data, origins, source=str(source)))
+
+
+@dataclass
+class _JointSpan:
+    """Where a ``<joint>`` start tag and its first ``<origin>`` tag are in the text."""
+
+    start: re.Match[str]
+    origin: re.Match[str] | None = None
+
+
+def _read(path: Path) -> bytes:
+    try:
+        return path.read_bytes()
+    except OSError as exc:
+        raise RobotError(f"{path}: cannot read the URDF: {exc.strerror or exc}") from None
+
+
+def _parse(data: bytes, source: str) -> etree._Element:
+    try:
+        root = etree.fromstring(data, _PARSER)
+    except etree.XMLSyntaxError as exc:
+        message = " ".join(str(exc).split())
+        raise RobotError(f"{source}: malformed XML: {message}") from None
+    if root.tag != "robot":
+        raise RobotError(f"{source}: the root element is <{root.tag}>, not <robot>")
+    return root
+
+
+def _joints(root: etree._Element, source: str) -> dict[str, etree._Element]:
+    """The ``<joint>`` children of ``<robot>`` by name, in document order."""
+    joints: dict[str, etree._Element] = {}
+    for joint in root.iterchildren("joint"):
+        name = joint.get("name")
+        if name is None:
+            raise RobotError(f"{source}: a joint on line {joint.sourceline} has no name")
+        if name in joints:
+            raise RobotError(f"{source}: joint {name!r} is defined more than once")
+        joints[name] = joint
+    return joints
+
+
+def _vector(text: str | None, source: str, joint: str, attribute: str) -> np.ndarray:
+    try:
+        values = [float(v) for v in (text or "0 0 0").split()]
+    except ValueError:
+        values = []
+    if len(values) != 3:
+        raise RobotError(
+            f"{source}: joint {joint!r} has origin {attribute}={text!r}, expected three numbers"
+        )
+    return np.array(values)
+
+
+def _decode(data: bytes, declared: str | None, source: str) -> tuple[bytes, str, str]:
+    """Split off a byte-order mark and decode the rest as the parser did."""
+    for bom, encoding in _BOMS:
+        if data.startswith(bom):
+            break
+    else:
+        bom, encoding = b"", declared or "utf-8"
+    try:
+        return bom, encoding, data[len(bom):].decode(encoding)
+    except (LookupError, UnicodeDecodeError) as exc:
+        raise RobotError(f"{source}: cannot decode the URDF as {encoding}: {exc}") from None
+
+
+def _locate_joints(text: str) -> list[_JointSpan]:
+    """The ``<joint>`` children of the root element, found in the raw text."""
+    spans: list[_JointSpan] = []
+    current: _JointSpan | None = None
+    depth = 0
+    for token in _TOKEN.finditer(text):
+        if token["end"] is not None:
+            depth -= 1
+            continue
+        name = token["start"]
+        if name is None:
+            continue
+        if depth == 1:
+            current = _JointSpan(token) if name == "joint" else None
+            if current is not None:
+                spans.append(current)
+        elif depth == 2 and name == "origin" and current is not None and current.origin is None:
+            current.origin = token
+        if not token["empty"]:
+            depth += 1
+    return spans
+
+
+def _origin_values(placement: pinocchio.SE3, source: str, joint: str) -> dict[str, str]:
+    xyz = np.asarray(placement.translation, dtype=float)
+    rpy = rotation_to_rpy(placement.rotation)
+    if not (np.all(np.isfinite(xyz)) and np.all(np.isfinite(rpy))):
+        raise RobotError(f"{source}: joint {joint!r} has a non-finite placement")
+    return {"xyz": _numbers(xyz), "rpy": _numbers(rpy)}
+
+
+def _numbers(values: np.ndarray) -> str:
+    # repr() is the shortest text that parses back to the same double; -0.0
+    # would print as "-0.0", which is noise in a diff.
+    return " ".join(repr(float(v) if v != 0 else 0.0) for v in values)
+
+
+def _origin_edit(text: str, span: _JointSpan, values: dict[str, str]) -> tuple[int, int, str]:
+    """``(start, end, replacement)`` that puts ``values`` into the joint's origin."""
+    if span.origin is not None:
+        return span.origin.start(), span.origin.end(), _set_attributes(span.origin[0], values)
+    new = "<origin" + "".join(f' {k}="{v}"' for k, v in values.items()) + "/>"
+    tag = span.start
+    if tag["empty"]:
+        opened = re.sub(r"\s*/>\Z", ">", tag[0])
+        return tag.start(), tag.end(), f"{opened}{new}</joint>"
+    # Reuse the line break and indentation that precede the joint's current
+    # first child, so the new origin lines up with its siblings.
+    following = text[tag.end():text.find("<", tag.end())]
+    indent = re.search(r"\r?\n[ \t]*\Z", following)
+    return tag.end(), tag.end(), (indent[0] if indent else "") + new
+
+
+def _set_attributes(tag: str, values: dict[str, str]) -> str:
+    """Set attributes of a start tag in place, appending those it lacks."""
+    missing = dict(values)
+
+    def replace(match: re.Match[str]) -> str:
+        if match["name"] not in missing:
+            return match[0]
+        return f'{match["head"]}{match["q"]}{missing.pop(match["name"])}{match["q"]}'
+
+    tag = _ATTRIBUTE.sub(replace, tag)
+    end = re.search(r"\s*/?>\Z", tag).start()
+    return tag[:end] + "".join(f' {k}="{v}"' for k, v in missing.items()) + tag[end:]
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return a.resolve() == b.resolve()
+
+
+def _write_atomically(path: Path, data: bytes) -> None:
+    temporary = path.with_name(f".{path.name}.{secrets.token_hex(4)}.tmp")
+    try:
+        # O_EXCL never clobbers another file; mode 0o666 lets the umask decide
+        # the permissions, as for any newly written file.
+        fd = os.open(temporary, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+    except OSError as exc:
+        raise OutputError(f"{path}: cannot write: {exc.strerror or exc}") from None
+    try:
+        with os.fdopen(fd, "wb") as stream:
+            stream.write(data)
+            stream.flush()
+            os.fsync(stream.fileno())
+        os.replace(temporary, path)
+    except BaseException as exc:
+        temporary.unlink(missing_ok=True)
+        if isinstance(exc, OSError):
+            raise OutputError(f"{path}: cannot write: {exc.strerror or exc}") from None
+        raise

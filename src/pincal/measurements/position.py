@@ -1,0 +1,96 @@
+r"""Marker positions measured in the measurement frame (laser tracker, mocap).
+
+For row ``i`` and marker ``k`` the model predicts
+
+.. math:: m_{ik} = B \, T_{tool}(q_i; \phi) \, p_k
+
+with ``B`` the URDF root in the measurement frame and ``p_k`` the marker's
+point in the tool frame. The residual is measured minus predicted [m],
+divided by the stated noise ``sigma`` so that rows of several instruments
+can be stacked.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pincal.kinematics import chain_state, joint_columns, tool_points_in_root
+from pincal.parametrisation import Parametrisation
+from pincal.transforms import skew
+
+
+@dataclass(frozen=True)
+class PositionMeasurements:
+    """Marker positions at N robot configurations.
+
+    Attributes:
+        joint_positions: (N, n) joint readings in chain order [rad] / [m].
+        points: (N, K, 3) measured marker positions in the measurement frame
+            [m]; NaN where a marker was not seen.
+        sigma: Standard deviation of one measured coordinate [m].
+    """
+
+    joint_positions: np.ndarray
+    points: np.ndarray
+    sigma: float = 1e-5
+
+    @property
+    def n_rows(self) -> int:
+        return self.points.shape[0]
+
+    @property
+    def n_markers(self) -> int:
+        return self.points.shape[1]
+
+    @property
+    def seen(self) -> np.ndarray:
+        """(N, K) True where the marker was measured."""
+        return np.all(np.isfinite(self.points), axis=2)
+
+    @property
+    def n_residuals(self) -> int:
+        return 3 * int(self.seen.sum())
+
+    def predict(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:
+        """(N, K, 3) predicted marker positions in the measurement frame [m]."""
+        state = chain_state(param.model(phi), param.robot.configuration(self.joint_positions), jacobian=False)
+        base = param.base_placement(phi)
+        in_root = tool_points_in_root(param, state, param.tool_points(phi))
+        return in_root @ base.rotation.T + base.translation
+
+    def errors(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:
+        """(N, K, 3) measured minus predicted positions [m] (NaN where unseen)."""
+        return self.points - self.predict(param, phi)
+
+    def compute_error(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:
+        """Weighted residual vector (measured - predicted) / sigma over seen markers."""
+        return self.errors(param, phi)[self.seen].reshape(-1) / self.sigma
+
+    def linearize(self, param: Parametrisation, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Weighted residual and its Jacobian d(predicted)/d(phi) / sigma.
+
+        The base columns are for the local step ``B exp6(delta)`` (see
+        :meth:`Parametrisation.retract`).
+
+        Returns:
+            (M,) residuals and (M, P) Jacobian, M = 3 x seen markers.
+        """
+        state = chain_state(param.model(phi), param.robot.configuration(self.joint_positions))
+        base = param.base_placement(phi)
+        points = param.tool_points(phi)
+        in_root = tool_points_in_root(param, state, points)  # (N, K, 3)
+        jac = joint_columns(param, phi, state, in_root)  # (N, K, 3, P) in the root frame
+        tool_rotation = state.rotations[:, -1] @ param.robot.tool_in_last_joint.rotation
+        for k in range(self.n_markers):
+            cols = slice(param.tool_slice.start + 3 * k, param.tool_slice.start + 3 * k + 3)
+            jac[:, k, :, cols] = tool_rotation
+        jac = np.einsum("ij,nkjp->nkip", base.rotation, jac)
+        jac[..., param.base_slice] = np.concatenate(
+            [np.broadcast_to(base.rotation, in_root.shape + (3,)), -base.rotation @ skew(in_root)], axis=-1
+        )
+        predicted = in_root @ base.rotation.T + base.translation
+        seen = self.seen
+        residual = (self.points - predicted)[seen].reshape(-1) / self.sigma
+        return residual, jac[seen].reshape(-1, param.size) / self.sigma

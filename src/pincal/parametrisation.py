@@ -1,0 +1,295 @@
+r"""DH-plus-offset parametrisation of the chain, with base and tool blocks.
+
+Each chain joint ``k`` gets an *axis frame* :math:`\hat A_k` rigidly attached
+to its link, with z along the joint axis and origin on it. Joint ``k``'s
+placement is described relative to the previous joint's axis frame by
+Denavit-Hartenberg parameters, or by Hayati's where the two axes are
+(nearly) parallel, so that no nominal value explodes:
+
+.. math::
+
+    \text{DH:}\quad \hat A_{k-1}^{-1}\hat A_k = R_z(\theta) T_z(d) T_x(a) R_x(\alpha) R_z(\gamma)
+
+    \text{Hayati:}\quad \hat A_{k-1}^{-1}\hat A_k = R_z(\theta) T_x(a) R_x(\alpha) R_y(\beta) R_z(\gamma)
+
+:math:`\gamma` is a constant (it points the x axis toward the next joint);
+:math:`\theta` is a parameter only after a prismatic joint (after a revolute
+joint it is that joint's encoder offset). Every joint also has an encoder
+``offset`` (zero at nominal), folded into its URDF origin as
+``origin * Rot(axis, offset)``. The first joint's placement relative to the
+URDF root is fixed: it merges with the base block.
+
+Blocks:
+    joint ``NAME``: ``NAME.theta`` [rad], ``NAME.d`` [m], ``NAME.a`` [m],
+        ``NAME.alpha`` [rad], ``NAME.beta`` [rad], ``NAME.offset`` [rad or m];
+    base: the URDF root in the measurement frame, ``base.x/y/z`` [m] and the
+        rotation vector ``base.rx/ry/rz`` [rad]; updated on SE(3);
+    tool: each marker's point in the tool frame, ``markerK.x/y/z`` [m].
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from pincal.robot import ChainJoint, Robot
+from pincal.transforms import joint_motion, rot_x, rot_y, rot_z, se3
+
+#: Consecutive axes closer to parallel than this [rad] use Hayati's parameters.
+PARALLEL_AXES_THRESHOLD = 0.2
+_COINCIDENT = 1e-9  # [m] below this, the axes meet and the normal is defined by the cross product
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One named scalar parameter.
+
+    Attributes:
+        name: Exact, stable name (``"elbow_joint.a"``, ``"base.rz"``, ``"marker1.x"``).
+        unit: ``"m"`` or ``"rad"``.
+        block: ``"joint"``, ``"base"`` or ``"tool"``.
+        kind: ``offset``, ``theta``, ``d``, ``a``, ``alpha``, ``beta``, ``x``..``rz``.
+        joint: The chain joint's name for joint parameters, else None.
+    """
+
+    name: str
+    unit: str
+    block: str
+    kind: str
+    joint: str | None = None
+
+
+@dataclass(frozen=True)
+class JointLink:
+    """The placement of one chain joint relative to the previous joint axis.
+
+    Attributes:
+        joint: The chain joint.
+        form: ``"root"`` (first joint, placement fixed), ``"dh"`` or ``"hayati"``.
+        kinds: The geometric parameter kinds, in vector order (``offset`` last).
+        nominal_values: Nominal value of each kind.
+        previous_axis_frame: Axis frame of the previous joint, in that joint's frame.
+        axis_frame: This joint's axis frame, in this joint's frame.
+        gamma: Constant rotation about this joint's axis in the link transform [rad].
+        nominal_placement: Pinocchio joint placement at nominal (parent joint -> joint).
+    """
+
+    joint: ChainJoint
+    form: str
+    kinds: tuple[str, ...]
+    nominal_values: np.ndarray
+    previous_axis_frame: pin.SE3 | None
+    axis_frame: pin.SE3
+    gamma: float
+    nominal_placement: pin.SE3
+
+    def placement(self, values: np.ndarray) -> pin.SE3:
+        """The joint placement (previous joint frame -> this joint frame) for ``values``."""
+        p = dict(zip(self.kinds, values))
+        motion = joint_motion(self.joint.axis, p["offset"], self.joint.prismatic)
+        if self.form == "root":
+            return self.nominal_placement * motion
+        return self.previous_axis_frame * self.link_transform(p) * self.axis_frame.inverse() * motion
+
+    def link_transform(self, p: dict[str, float]) -> pin.SE3:
+        """Previous axis frame -> this axis frame (joint offset excluded)."""
+        rotation = rot_z(p.get("theta", 0.0))
+        if self.form == "dh":
+            translation = rotation @ np.array([p["a"], 0.0, p["d"]])
+            rotation = rotation @ rot_x(p["alpha"])
+        else:
+            translation = rotation @ np.array([p["a"], 0.0, 0.0])
+            rotation = rotation @ rot_x(p["alpha"]) @ rot_y(p["beta"])
+        return se3(rotation @ rot_z(self.gamma), translation)
+
+
+@dataclass(frozen=True)
+class Parametrisation:
+    """All calibration parameters of a robot, its markers and its base.
+
+    The parameter vector ``phi`` stacks the joint blocks (chain order), then
+    the base block (6), then the tool block (3 per marker).
+    """
+
+    robot: Robot
+    links: tuple[JointLink, ...]
+    n_markers: int
+    parameters: tuple[Parameter, ...]
+    nominal: np.ndarray
+    joint_slices: tuple[slice, ...]
+    base_slice: slice
+    tool_slice: slice
+    _index: dict[str, int] = field(repr=False, compare=False)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(p.name for p in self.parameters)
+
+    @property
+    def size(self) -> int:
+        return len(self.parameters)
+
+    def index(self, name: str) -> int:
+        """Position of the parameter called exactly ``name``."""
+        return self._index[name]
+
+    def joint_placements(self, phi: np.ndarray) -> list[pin.SE3]:
+        """Pinocchio joint placements of the chain for parameters ``phi``."""
+        return [link.placement(phi[s]) for link, s in zip(self.links, self.joint_slices)]
+
+    def model(self, phi: np.ndarray) -> pin.Model:
+        """A copy of the chain model with the joint placements of ``phi``."""
+        model = pin.Model(self.robot.chain_model)
+        for link, placement in zip(self.links, self.joint_placements(phi)):
+            model.jointPlacements[link.joint.index] = placement
+        return model
+
+    def base_placement(self, phi: np.ndarray) -> pin.SE3:
+        """The URDF root's placement in the measurement frame."""
+        v = phi[self.base_slice]
+        return se3(pin.exp3(v[3:]), v[:3])
+
+    def tool_points(self, phi: np.ndarray) -> np.ndarray:
+        """(K, 3) marker points in the tool frame [m]."""
+        return phi[self.tool_slice].reshape(self.n_markers, 3)
+
+    def offsets(self, phi: np.ndarray) -> dict[str, float]:
+        """Encoder offset of each chain joint [rad] or [m]."""
+        return {link.joint.name: float(phi[s][-1]) for link, s in zip(self.links, self.joint_slices)}
+
+    def with_base_and_tool(self, phi: np.ndarray, base: pin.SE3, points: np.ndarray) -> np.ndarray:
+        """A copy of ``phi`` with the base and tool blocks replaced."""
+        out = phi.copy()
+        out[self.base_slice] = np.concatenate([base.translation, pin.log3(base.rotation)])
+        out[self.tool_slice] = np.asarray(points, dtype=float).reshape(-1)
+        return out
+
+    def retract(self, phi: np.ndarray, delta: np.ndarray) -> np.ndarray:
+        """Apply a step: additive for joint and tool blocks, ``B exp6(delta)`` for the base.
+
+        The base step is the local (right) perturbation: translation and
+        rotation expressed in the URDF root frame, matching the base columns
+        of the Jacobian.
+        """
+        out = phi + delta
+        base = self.base_placement(phi) * pin.exp6(pin.Motion(delta[self.base_slice]))
+        return self.with_base_and_tool(out, base, out[self.tool_slice])
+
+
+def parametrise(robot: Robot, n_markers: int = 1) -> Parametrisation:
+    """The DH-plus-offset parametrisation of ``robot``, exact at nominal.
+
+    Args:
+        robot: The robot and its chain.
+        n_markers: Number of marker points measured on the tool (K).
+    """
+    links = _joint_links(robot)
+    parameters, slices, nominal = [], [], []
+    for link in links:
+        start = len(parameters)
+        for kind in link.kinds:
+            unit = link.joint.unit if kind == "offset" else ("m" if kind in ("d", "a") else "rad")
+            parameters.append(Parameter(f"{link.joint.name}.{kind}", unit, "joint", kind, link.joint.name))
+        slices.append(slice(start, len(parameters)))
+        nominal.extend(link.nominal_values)
+    base_slice = slice(len(parameters), len(parameters) + 6)
+    for kind in ("x", "y", "z", "rx", "ry", "rz"):
+        parameters.append(Parameter(f"base.{kind}", "m" if kind in "xyz" else "rad", "base", kind))
+    tool_slice = slice(len(parameters), len(parameters) + 3 * n_markers)
+    for marker in range(1, n_markers + 1):
+        for kind in "xyz":
+            parameters.append(Parameter(f"marker{marker}.{kind}", "m", "tool", kind))
+    nominal = np.concatenate([nominal, np.zeros(6 + 3 * n_markers)])
+    index = {p.name: i for i, p in enumerate(parameters)}
+    if len(index) != len(parameters):
+        raise ValueError("duplicate parameter names: joint names must be unique")
+    return Parametrisation(
+        robot, tuple(links), n_markers, tuple(parameters), nominal, tuple(slices), base_slice, tool_slice, index
+    )
+
+
+def _joint_links(robot: Robot) -> list[JointLink]:
+    model = robot.chain_model
+    data = model.createData()
+    pin.forwardKinematics(model, data, pin.neutral(model))
+    frames = [data.oMi[j.index] for j in robot.chain]
+    axes = [f.rotation @ j.axis for f, j in zip(frames, robot.chain)]
+    origins, x_axes, forms = [frames[0].translation.copy()], [], ["root"]
+    for k in range(1, len(frames)):
+        parallel = _angle(axes[k - 1], axes[k]) < PARALLEL_AXES_THRESHOLD
+        forms.append("hayati" if parallel else "dh")
+        locate = _hayati_origin if parallel else _dh_origin
+        origin, x_prev = locate(origins[k - 1], axes[k - 1], frames[k].translation, axes[k])
+        origins.append(origin)
+        x_axes.append(x_prev if x_prev is not None else _default_x(frames[k - 1], axes[k - 1]))
+    x_axes.append(_default_x(frames[-1], axes[-1]))
+    axis_frames = [se3(np.column_stack([x, np.cross(z, x), z]), o) for x, z, o in zip(x_axes, axes, origins)]
+    links = []
+    for k, joint in enumerate(robot.chain):
+        local = frames[k].inverse() * axis_frames[k]
+        placement = model.jointPlacements[joint.index].copy()
+        if k == 0:
+            links.append(JointLink(joint, "root", ("offset",), np.zeros(1), None, local, 0.0, placement))
+            continue
+        previous = frames[k - 1].inverse() * axis_frames[k - 1]
+        kinds, values, gamma = _decompose(forms[k], axis_frames[k - 1].inverse() * axis_frames[k])
+        if robot.chain[k - 1].prismatic:
+            kinds, values = ("theta", *kinds), np.concatenate([[0.0], values])
+        links.append(
+            JointLink(joint, forms[k], (*kinds, "offset"), np.append(values, 0.0), previous, local, gamma, placement)
+        )
+    return links
+
+
+def _angle(u: np.ndarray, v: np.ndarray) -> float:
+    """Angle between two lines' directions, in [0, pi/2] (anti-parallel counts as parallel)."""
+    return float(np.arctan2(np.linalg.norm(np.cross(u, v)), abs(u @ v)))
+
+
+def _dh_origin(o_prev, z_prev, o_next, z_next):
+    """Foot of the common normal on the next axis, and the normal's direction."""
+    w = o_prev - o_next
+    b = z_prev @ z_next
+    s = (b * (z_next @ w) - z_prev @ w) / (1.0 - b * b)
+    t = (z_next @ w - b * (z_prev @ w)) / (1.0 - b * b)
+    foot_prev, foot_next = o_prev + s * z_prev, o_next + t * z_next
+    normal = foot_next - foot_prev
+    length = np.linalg.norm(normal)
+    if length < _COINCIDENT:
+        cross = np.cross(z_prev, z_next)
+        return foot_next, cross / np.linalg.norm(cross)
+    return foot_next, normal / length
+
+
+def _hayati_origin(o_prev, z_prev, o_next, z_next):
+    """Where the next axis crosses the plane through the previous origin normal to the previous axis."""
+    t = -((o_next - o_prev) @ z_prev) / (z_next @ z_prev)
+    origin = o_next + t * z_next
+    radial = origin - o_prev
+    length = np.linalg.norm(radial)
+    return origin, (radial / length if length > _COINCIDENT else None)
+
+
+def _default_x(frame: pin.SE3, z: np.ndarray) -> np.ndarray:
+    """A deterministic unit vector normal to ``z``, from the joint frame's own axes."""
+    for candidate in frame.rotation.T:
+        x = candidate - (candidate @ z) * z
+        if np.linalg.norm(x) > 0.5:
+            return x / np.linalg.norm(x)
+    raise AssertionError("an orthonormal frame always has an axis far from z")
+
+
+def _decompose(form: str, transform: pin.SE3) -> tuple[tuple[str, ...], np.ndarray, float]:
+    """DH (d, a, alpha) or Hayati (a, alpha, beta) values and gamma of an axis-to-axis transform."""
+    r, t = transform.rotation, transform.translation
+    alpha = np.arctan2(-r[1, 2], r[2, 2])
+    gamma = float(np.arctan2(-r[0, 1], r[0, 0]))
+    if form == "dh":
+        return ("d", "a", "alpha"), np.array([t[2], t[0], alpha]), gamma
+    beta = np.arctan2(r[0, 2], np.hypot(r[1, 2], r[2, 2]))
+    return ("a", "alpha", "beta"), np.array([t[0], alpha, beta]), gamma
+
+
+__all__ = ["Parameter", "JointLink", "Parametrisation", "parametrise", "PARALLEL_AXES_THRESHOLD"]

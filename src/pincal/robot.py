@@ -1,0 +1,232 @@
+"""Robot and chain: a Pinocchio model and the joints from its root to the tool.
+
+A :class:`Robot` is loaded from a URDF file (or an example-robot-data name)
+as a fixed-base Pinocchio model. The *chain* is every movable joint on the
+path from the URDF root to the tool frame; joints elsewhere (fingers, head,
+wheels) are locked at their neutral value and ignored. Fixed joints are
+frames in Pinocchio and are composed into the next movable joint's
+placement, so they need no special handling.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from pincal.errors import RobotError
+
+_REVOLUTE = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"}
+_CONTINUOUS = {
+    "JointModelRUBX",
+    "JointModelRUBY",
+    "JointModelRUBZ",
+    "JointModelRevoluteUnboundedUnaligned",
+}
+_PRISMATIC = {"JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned"}
+
+
+@dataclass(frozen=True)
+class ChainJoint:
+    """One movable joint of the chain.
+
+    Attributes:
+        name: Joint name, exactly as in the URDF.
+        index: Joint index in the chain model (1-based, Pinocchio convention).
+        prismatic: True for a prismatic joint (reading in [m]), else revolute [rad].
+        continuous: True for a continuous joint (Pinocchio nq = 2: cos, sin).
+        axis: Unit joint axis expressed in the joint frame.
+        lower: Lower joint limit [rad] or [m] (-inf for continuous joints).
+        upper: Upper joint limit [rad] or [m] (+inf for continuous joints).
+    """
+
+    name: str
+    index: int
+    prismatic: bool
+    continuous: bool
+    axis: np.ndarray
+    lower: float
+    upper: float
+
+    @property
+    def unit(self) -> str:
+        return "m" if self.prismatic else "rad"
+
+
+@dataclass(frozen=True)
+class Robot:
+    """A fixed-base robot reduced to its measured chain.
+
+    Attributes:
+        source: The URDF path (or robot name) as the user gave it.
+        urdf_path: The URDF file the model was built from.
+        model: Full Pinocchio model of the URDF (every joint).
+        chain_model: Pinocchio model holding only the chain joints, in chain
+            order (joint ``k + 1`` is ``chain[k]``); off-chain joints locked at
+            their neutral value.
+        chain: The chain joints from the root to the tool.
+        tool_frame: Name of the tool frame (a link or any URDF frame).
+        tool_frame_id: Frame index of the tool frame in ``chain_model``.
+    """
+
+    source: str
+    urdf_path: Path
+    model: pin.Model
+    chain_model: pin.Model
+    chain: tuple[ChainJoint, ...]
+    tool_frame: str
+    tool_frame_id: int
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        return tuple(j.name for j in self.chain)
+
+    @property
+    def n_joints(self) -> int:
+        return len(self.chain)
+
+    @property
+    def tool_in_last_joint(self) -> pin.SE3:
+        """Placement of the tool frame in the last chain joint's frame."""
+        return self.chain_model.frames[self.tool_frame_id].placement
+
+    def configuration(self, joint_positions: np.ndarray) -> np.ndarray:
+        """Chain-model configurations from joint readings.
+
+        Args:
+            joint_positions: (N, n) readings [rad] / [m] in chain order.
+
+        Returns:
+            (N, chain_model.nq) Pinocchio configurations (continuous joints
+            as cos, sin).
+        """
+        readings = np.atleast_2d(np.asarray(joint_positions, dtype=float))
+        q = np.zeros((readings.shape[0], self.chain_model.nq))
+        for k, joint in enumerate(self.chain):
+            iq = self.chain_model.idx_qs[joint.index]
+            if joint.continuous:
+                q[:, iq] = np.cos(readings[:, k])
+                q[:, iq + 1] = np.sin(readings[:, k])
+            else:
+                q[:, iq] = readings[:, k]
+        return q
+
+    def random_joint_positions(self, n: int, rng: np.random.Generator, margin: float = 0.0) -> np.ndarray:
+        """Uniform random readings inside the joint limits (continuous: [-pi, pi]).
+
+        Args:
+            n: Number of configurations.
+            rng: Random generator (seed it for reproducible results).
+            margin: Fraction of each joint range kept free at both ends.
+        """
+        lower = np.array([max(j.lower, -np.pi) for j in self.chain])
+        upper = np.array([min(j.upper, np.pi) for j in self.chain])
+        span = upper - lower
+        return rng.uniform(lower + margin * span, upper - margin * span, size=(n, self.n_joints))
+
+
+def resolve_urdf(source: str) -> Path:
+    """The URDF file for a path or an example-robot-data robot name."""
+    path = Path(source)
+    if path.suffix.lower() in (".urdf", ".xml") or os.sep in source or path.exists():
+        if not path.is_file():
+            raise RobotError(f"robot file '{source}' does not exist")
+        return path
+    return _example_robot_data_urdf(source)
+
+
+def _example_robot_data_urdf(name: str) -> Path:
+    import example_robot_data
+    from example_robot_data.robots_loader import ROBOTS
+
+    loader = ROBOTS.get(name)
+    if loader is None or not getattr(loader, "urdf_filename", None):
+        raise RobotError(
+            f"unknown robot '{name}': not a file and not an example-robot-data name "
+            f"(for instance: {', '.join(sorted(n for n in ROBOTS if n.startswith(('ur', 'panda', 'tiago'))))})"
+        )
+    relative = os.path.join(loader.path, loader.urdf_subpath, loader.urdf_filename)
+    return Path(example_robot_data.getModelPath(relative)) / relative
+
+
+def load_robot(source: str | os.PathLike, tool_frame: str) -> Robot:
+    """Load a robot and the chain from its URDF root to ``tool_frame``.
+
+    Args:
+        source: URDF path or example-robot-data name (``"ur10"``, ``"panda"``...).
+        tool_frame: The frame (link or URDF frame) that carries the markers.
+
+    Raises:
+        RobotError: The file is missing or malformed, the frame is unknown or
+            fixed to the root, or a chain joint is not revolute / prismatic.
+    """
+    source = str(source)
+    urdf_path = resolve_urdf(source)
+    model = _build_model(urdf_path)
+    if not model.existFrame(tool_frame):
+        raise RobotError(f"{urdf_path.name}: no frame or link named '{tool_frame}'")
+    path = _chain_path(model, model.getFrameId(tool_frame), urdf_path)
+    chain_model = _reduced_model(model, path)
+    chain = tuple(_chain_joint(chain_model, k + 1, urdf_path) for k in range(len(path)))
+    return Robot(
+        source=source,
+        urdf_path=urdf_path,
+        model=model,
+        chain_model=chain_model,
+        chain=chain,
+        tool_frame=tool_frame,
+        tool_frame_id=chain_model.getFrameId(tool_frame),
+    )
+
+
+def _build_model(urdf_path: Path) -> pin.Model:
+    try:
+        return pin.buildModelFromUrdf(str(urdf_path))
+    except Exception as exc:  # Pinocchio raises ValueError / RuntimeError with multi-line text
+        reason = " ".join(str(exc).split()) or type(exc).__name__
+        raise RobotError(f"{urdf_path}: cannot build a robot model: {reason}") from None
+
+
+def _chain_path(model: pin.Model, frame_id: int, urdf_path: Path) -> list[int]:
+    joint = model.frames[frame_id].parentJoint
+    path = []
+    while joint > 0:
+        path.append(joint)
+        joint = model.parents[joint]
+    if not path:
+        raise RobotError(
+            f"{urdf_path.name}: frame '{model.frames[frame_id].name}' is fixed to the root: no joint moves it"
+        )
+    return path[::-1]
+
+
+def _reduced_model(model: pin.Model, path: list[int]) -> pin.Model:
+    locked = [j for j in range(1, model.njoints) if j not in path]
+    if not locked:
+        return pin.Model(model)
+    return pin.buildReducedModel(model, locked, pin.neutral(model))
+
+
+def _chain_joint(model: pin.Model, index: int, urdf_path: Path) -> ChainJoint:
+    jmodel = model.joints[index]
+    kind = jmodel.shortname()
+    name = model.names[index]
+    if kind not in _REVOLUTE | _CONTINUOUS | _PRISMATIC:
+        raise RobotError(
+            f"{urdf_path.name}: joint '{name}' is a {kind.removeprefix('JointModel')} joint; "
+            "only revolute, continuous and prismatic joints can be calibrated"
+        )
+    data = jmodel.createData()
+    jmodel.calc(data, pin.neutral(model)[jmodel.idx_q : jmodel.idx_q + jmodel.nq])
+    subspace = np.array(data.S).reshape(6)
+    prismatic = kind in _PRISMATIC
+    axis = subspace[:3] if prismatic else subspace[3:]
+    axis = axis / np.linalg.norm(axis)
+    continuous = kind in _CONTINUOUS
+    iq = model.idx_qs[index]
+    lower = -np.inf if continuous else float(model.lowerPositionLimit[iq])
+    upper = np.inf if continuous else float(model.upperPositionLimit[iq])
+    return ChainJoint(name, index, prismatic, continuous, axis, lower, upper)

@@ -1,0 +1,78 @@
+"""Small rigid-transform helpers (single and batched) used across pincal."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+EX = np.array([1.0, 0.0, 0.0])
+EY = np.array([0.0, 1.0, 0.0])
+EZ = np.array([0.0, 0.0, 1.0])
+
+
+def rot_x(angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def rot_y(angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def rot_z(angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def se3(rotation: np.ndarray | None = None, translation: np.ndarray | None = None) -> pin.SE3:
+    """An SE3 from an optional rotation matrix and translation vector."""
+    r = np.eye(3) if rotation is None else np.asarray(rotation, dtype=float)
+    t = np.zeros(3) if translation is None else np.asarray(translation, dtype=float)
+    return pin.SE3(r, t)
+
+
+def joint_motion(axis: np.ndarray, value: float, prismatic: bool) -> pin.SE3:
+    """The joint's own motion: rotation about / translation along ``axis``."""
+    if prismatic:
+        return se3(translation=np.asarray(axis) * value)
+    return se3(rotation=pin.exp3(np.asarray(axis) * value))
+
+
+def skew(v: np.ndarray) -> np.ndarray:
+    """Cross-product matrices of (..., 3) vectors: (..., 3, 3)."""
+    v = np.asarray(v)
+    out = np.zeros(v.shape[:-1] + (3, 3))
+    out[..., 0, 1], out[..., 0, 2] = -v[..., 2], v[..., 1]
+    out[..., 1, 0], out[..., 1, 2] = v[..., 2], -v[..., 0]
+    out[..., 2, 0], out[..., 2, 1] = -v[..., 1], v[..., 0]
+    return out
+
+
+def apply(rotation: np.ndarray, translation: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Batched ``R @ p + t`` with broadcasting over leading axes."""
+    return np.einsum("...ij,...j->...i", rotation, points) + translation
+
+
+def random_rotation_vector(rng: np.random.Generator, magnitude: float, size: int | None = None) -> np.ndarray:
+    """Rotation vectors with Gaussian components of standard deviation ``magnitude`` [rad]."""
+    shape = (3,) if size is None else (size, 3)
+    return rng.normal(0.0, magnitude, size=shape)
+
+
+def kabsch(source: np.ndarray, target: np.ndarray) -> pin.SE3:
+    """The rigid transform ``T`` minimising ``sum |T source_i - target_i|^2``.
+
+    Args:
+        source: (N, 3) points in the frame being placed.
+        target: (N, 3) the same points in the reference frame.
+
+    Returns:
+        The placement of the source frame in the target frame.
+    """
+    cs, ct = source.mean(axis=0), target.mean(axis=0)
+    h = (source - cs).T @ (target - ct)
+    u, _, vt = np.linalg.svd(h)
+    d = np.sign(np.linalg.det(vt.T @ u.T)) or 1.0
+    rotation = vt.T @ np.diag([1.0, 1.0, d]) @ u.T
+    return se3(rotation, ct - rotation @ cs)
