@@ -1,0 +1,106 @@
+"""Calibrate a robot from measurements: registration, stages, uncertainty.
+
+The flow is one way: robot -> parametrisation -> measurement models ->
+problem -> (registration, identifiability, staged solves) -> result.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pincal.errors import DataError, IdentifiabilityError
+from pincal.identifiability import RANK_TOLERANCE, Identifiability, identify
+from pincal.kinematics import chain_state
+from pincal.measurements import PositionMeasurements
+from pincal.parametrisation import Parametrisation, parametrise
+from pincal.problem import CalibrationProblem
+from pincal.registration import register_from_state
+from pincal.result import CalibrationResult, StageResult
+from pincal.robot import Robot
+from pincal.solver import SolverOptions, solve
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One solve of a staged calibration: which parameter kinds are free.
+
+    Attributes:
+        name: Shown in reports.
+        blocks: Parameter blocks freed (``"base"``, ``"tool"``, ``"joint"``).
+        joint_kinds: If given, only these joint parameter kinds are freed.
+    """
+
+    name: str
+    blocks: frozenset[str]
+    joint_kinds: frozenset[str] | None = None
+
+    def candidates(self, param: Parametrisation) -> np.ndarray:
+        """(P,) mask of the parameters this stage may free."""
+        return np.array(
+            [
+                p.block in self.blocks and (p.block != "joint" or self.joint_kinds is None or p.kind in self.joint_kinds)
+                for p in param.parameters
+            ]
+        )
+
+
+BASE_AND_TOOL = Stage("base and tool", frozenset({"base", "tool"}))
+OFFSETS = Stage("encoder offsets", frozenset({"base", "tool", "joint"}), frozenset({"offset"}))
+FULL = Stage("full geometry", frozenset({"base", "tool", "joint"}))
+#: Calibrate the worst-known quantities first, then everything.
+DEFAULT_STAGES = (BASE_AND_TOOL, OFFSETS, FULL)
+
+
+def calibrate(
+    robot: Robot,
+    measurements: PositionMeasurements,
+    stages: tuple[Stage, ...] = DEFAULT_STAGES,
+    options: SolverOptions = SolverOptions(),
+    rank_tolerance: float = RANK_TOLERANCE,
+) -> CalibrationResult:
+    """Estimate the robot's geometry, base placement and marker points.
+
+    Args:
+        robot: The robot and its chain (nominal geometry).
+        measurements: Marker positions at many configurations.
+        stages: Solves in sequence; the first must free only base and tool
+            (its result is the nominal model's best fit, ``rms_before``).
+        options: Solver stopping rules.
+        rank_tolerance: Relative rank tolerance for identifiability.
+
+    Raises:
+        DataError: Too few measurements for the parameters.
+        IdentifiabilityError: The data identifies no geometric parameter.
+    """
+    param = parametrise(robot, measurements.n_markers)
+    problem = CalibrationProblem(param, (measurements,))
+    phi = _registered_start(param, measurements)
+    results, identifiability = [], None
+    for stage in stages:
+        _, jacobian = problem.linearize(phi)
+        identifiability = identify(jacobian, param, stage.candidates(param), rank_tolerance)
+        _check_redundancy(problem, identifiability, stage)
+        solved = solve(problem, phi, identifiability.free, options)
+        results.append(StageResult(stage.name, identifiability.free, solved))
+        phi = solved.phi
+    if not any(identifiability.free[s].any() for s in param.joint_slices):
+        raise IdentifiabilityError("the data identifies no joint parameter: the configurations are too few or too alike")
+    return CalibrationResult.from_solution(problem, phi, identifiability, tuple(results))
+
+
+def _registered_start(param: Parametrisation, measurements: PositionMeasurements) -> np.ndarray:
+    state = chain_state(param.robot.chain_model, param.robot.configuration(measurements.joint_positions), jacobian=False)
+    base, points = register_from_state(state, param.robot.tool_in_last_joint, measurements.points)
+    return param.with_base_and_tool(param.nominal, base, points)
+
+
+def _check_redundancy(problem: CalibrationProblem, identifiability: Identifiability, stage: Stage) -> None:
+    n_free, n_residuals = identifiability.n_identifiable, problem.n_residuals
+    if n_residuals <= n_free:
+        rows = sum(m.n_rows for m in problem.measurements)
+        raise DataError(
+            f"too few measurements: {rows} rows give {n_residuals} residuals for {n_free} "
+            f"identifiable parameters ({stage.name}); measure more configurations"
+        )

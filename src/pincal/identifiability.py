@@ -1,0 +1,124 @@
+"""Which parameters the data identifies, and what the others merge with.
+
+Columns of the Jacobian are scaled to unit norm (so metres and radians
+compare), then taken in a fixed order of preference (base, tool, then the
+joints from root to tool): a column is identifiable if it is not, to
+``tolerance``, a combination of the columns already kept. This is QR with a
+prescribed pivot order; it keeps, among merged parameters, the one users
+expect (a base pose rather than the first joint's offset, a marker point
+rather than the last joint's offset). Work is done on the small matrix
+``S V^T`` of the thin SVD, which has the same column relations as ``J``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pincal.parametrisation import Parametrisation
+
+#: A scaled column whose distance to the span of those kept is below this is not identifiable.
+RANK_TOLERANCE = 1e-6
+
+
+@dataclass(frozen=True)
+class Unidentifiable:
+    """A parameter the data cannot tell apart from others.
+
+    Attributes:
+        name: The parameter.
+        merges_with: The identifiable parameters whose combination it
+            duplicates, strongest first (empty: it moves nothing measured).
+    """
+
+    name: str
+    merges_with: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class Identifiability:
+    """The identifiable set of a calibration problem.
+
+    Attributes:
+        free: (P,) True for each identifiable parameter.
+        unidentifiable: The others, with what they merge with.
+        singular_values: Singular values of the scaled Jacobian restricted to
+            the identifiable columns, largest first.
+        names: All parameter names.
+    """
+
+    free: np.ndarray
+    unidentifiable: tuple[Unidentifiable, ...]
+    singular_values: np.ndarray
+    names: tuple[str, ...]
+
+    @property
+    def n_identifiable(self) -> int:
+        return int(self.free.sum())
+
+    @property
+    def identifiable_names(self) -> tuple[str, ...]:
+        return tuple(n for n, f in zip(self.names, self.free) if f)
+
+    @property
+    def condition_number(self) -> float:
+        s = self.singular_values
+        return float(s[0] / s[-1]) if s.size and s[-1] > 0 else float("inf")
+
+
+def preference_order(param: Parametrisation) -> list[int]:
+    """Parameter indices in the order identifiable columns are kept."""
+    base = list(range(param.base_slice.start, param.base_slice.stop))
+    tool = list(range(param.tool_slice.start, param.tool_slice.stop))
+    joints = [i for s in param.joint_slices for i in range(s.start, s.stop)]
+    return base + tool + joints
+
+
+def identify(
+    jacobian: np.ndarray,
+    param: Parametrisation,
+    candidates: np.ndarray | None = None,
+    tolerance: float = RANK_TOLERANCE,
+) -> Identifiability:
+    """The identifiable parameters of ``jacobian`` (M x P).
+
+    Args:
+        jacobian: Weighted Jacobian of all residuals.
+        param: The parametrisation (names and preference order).
+        candidates: (P,) mask of parameters allowed to be free (default: all).
+        tolerance: Relative rank tolerance on unit-norm columns.
+    """
+    allowed = np.ones(param.size, bool) if candidates is None else np.asarray(candidates, bool)
+    norms = np.linalg.norm(jacobian, axis=0)
+    scaled = jacobian / np.where(norms > 0, norms, 1.0)
+    _, s, vt = np.linalg.svd(scaled, full_matrices=False)
+    small = s[:, None] * vt  # same Gram matrix as `scaled`
+    free = np.zeros(param.size, bool)
+    basis = np.zeros((small.shape[0], 0))
+    zero = norms <= 1e-12 * max(norms.max(), 1e-300)
+    for i in preference_order(param):
+        if not allowed[i] or zero[i]:
+            continue
+        column = small[:, i]
+        for _ in range(2):  # twice, for orthogonality in floating point
+            column = column - basis @ (basis.T @ column)
+        if np.linalg.norm(column) > tolerance:
+            basis = np.column_stack([basis, column / np.linalg.norm(column)])
+            free[i] = True
+    unidentifiable = tuple(
+        _merge(i, small, free, param.names) for i in range(param.size) if allowed[i] and not free[i]
+    )
+    kept = np.linalg.svd(scaled[:, free], compute_uv=False) if free.any() else np.zeros(0)
+    return Identifiability(free, unidentifiable, kept, param.names)
+
+
+def _merge(i: int, small: np.ndarray, free: np.ndarray, names: tuple[str, ...]) -> Unidentifiable:
+    """What the dependent column ``i`` is a combination of."""
+    if not free.any() or np.linalg.norm(small[:, i]) == 0:
+        return Unidentifiable(names[i], ())
+    coefficients = np.linalg.lstsq(small[:, free], small[:, i], rcond=None)[0]
+    kept = np.flatnonzero(free)
+    strength = np.abs(coefficients)
+    order = [j for j in np.argsort(-strength) if strength[j] > 0.05 * strength.max()][:6]
+    return Unidentifiable(names[i], tuple(names[kept[j]] for j in order))

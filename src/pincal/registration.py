@@ -1,0 +1,82 @@
+"""Closed-form start for the base placement and the marker points.
+
+The measurement frame can be anywhere: before any linearisation, the base
+(URDF root in the measurement frame) and each marker's point in the tool
+frame are found by alternating two exact steps on the nominal kinematics:
+Kabsch registration of predicted on measured points (base given points),
+and linear least squares for the points (points given base).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from pincal.errors import IdentifiabilityError
+from pincal.kinematics import ChainState
+from pincal.transforms import kabsch
+
+
+def register_base_and_tool(
+    tool_rotations: np.ndarray,
+    tool_translations: np.ndarray,
+    measured: np.ndarray,
+    iterations: int = 200,
+    tolerance: float = 1e-12,
+) -> tuple[pin.SE3, np.ndarray]:
+    """Base placement and marker points that best fit the measured points.
+
+    Args:
+        tool_rotations: (N, 3, 3) tool frame orientation in the root frame.
+        tool_translations: (N, 3) tool frame origin in the root frame [m].
+        measured: (N, K, 3) measured points in the measurement frame [m], NaN if unseen.
+
+    Returns:
+        The URDF root in the measurement frame, and (K, 3) marker points in
+        the tool frame [m].
+
+    Raises:
+        IdentifiabilityError: The tool origins do not span a plane, so no
+            rotation can be registered.
+    """
+    seen = np.all(np.isfinite(measured), axis=2)
+    origins = np.broadcast_to(tool_translations[:, None, :], measured.shape)[seen]
+    spread = np.linalg.svd(origins - origins.mean(axis=0), compute_uv=False)
+    if origins.shape[0] < 3 or spread[1] < 1e-3 * max(spread[0], 1e-12):
+        raise IdentifiabilityError(
+            "the measured tool positions lie on a line: move more than one joint between rows"
+        )
+    points = np.zeros((measured.shape[1], 3))
+    base = pin.SE3.Identity()
+    previous = np.inf
+    for _ in range(iterations):
+        in_root = np.einsum("nij,kj->nki", tool_rotations, points) + tool_translations[:, None, :]
+        base = kabsch(in_root[seen], measured[seen])
+        points = _points_given_base(tool_rotations, tool_translations, measured, seen, base)
+        in_root = np.einsum("nij,kj->nki", tool_rotations, points) + tool_translations[:, None, :]
+        cost = float(np.sum((in_root[seen] @ base.rotation.T + base.translation - measured[seen]) ** 2))
+        if previous - cost <= tolerance * max(cost, 1e-30):
+            break
+        previous = cost
+    return base, points
+
+
+def register_from_state(state: ChainState, tool_in_last_joint: pin.SE3, measured: np.ndarray):
+    """:func:`register_base_and_tool` for a chain state (tool frame from the last joint)."""
+    rotations = state.rotations[:, -1] @ tool_in_last_joint.rotation
+    translations = state.rotations[:, -1] @ tool_in_last_joint.translation + state.translations[:, -1]
+    return register_base_and_tool(rotations, translations, measured)
+
+
+def _points_given_base(rotations, translations, measured, seen, base: pin.SE3) -> np.ndarray:
+    """Least-squares marker points in the tool frame for a fixed base."""
+    in_root = (measured - base.translation) @ base.rotation  # measured points in the root frame
+    points = np.zeros((measured.shape[1], 3))
+    for k in range(measured.shape[1]):
+        rows = seen[:, k]
+        if not rows.any():
+            continue
+        a = rotations[rows].reshape(-1, 3)
+        b = (in_root[rows, k] - translations[rows]).reshape(-1)
+        points[k] = np.linalg.lstsq(a, b, rcond=None)[0]
+    return points

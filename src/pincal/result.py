@@ -1,0 +1,181 @@
+"""The outcome of a calibration, and what can be taken from it."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from pincal.identifiability import Identifiability
+from pincal.parametrisation import Parametrisation
+from pincal.problem import CalibrationProblem
+from pincal.solver import SolverResult
+
+
+@dataclass(frozen=True)
+class StageResult:
+    """One stage: its name, which parameters were free, the solver's outcome."""
+
+    name: str
+    free: np.ndarray
+    solver: SolverResult
+
+
+@dataclass(frozen=True)
+class CalibrationResult:
+    """Calibrated parameters with their uncertainty and residual statistics.
+
+    Attributes:
+        problem: The problem that was solved.
+        phi: Calibrated parameter vector.
+        std: (P,) standard deviation of each parameter (0 where not identifiable).
+        covariance: (P, P) covariance of the parameters (local coordinates for the base).
+        identifiability: Identifiable set of the last stage.
+        stages: Per-stage outcomes, in order.
+        errors_before: (N, K, 3) measured - predicted [m], nominal geometry with best base/tool.
+        errors_after: (N, K, 3) the same for the calibrated model.
+        noise: Estimated standard deviation of one weighted residual (1 = as stated).
+    """
+
+    problem: CalibrationProblem
+    phi: np.ndarray
+    std: np.ndarray
+    covariance: np.ndarray
+    identifiability: Identifiability
+    stages: tuple[StageResult, ...]
+    errors_before: np.ndarray
+    errors_after: np.ndarray
+    noise: float
+
+    @classmethod
+    def from_solution(cls, problem, phi, identifiability, stages) -> "CalibrationResult":
+        measurements = problem.measurements[0]
+        residual, jacobian = problem.linearize(phi)
+        covariance, noise = _covariance(residual, jacobian, identifiability.free)
+        std = np.sqrt(np.diag(covariance))
+        base = problem.param.base_placement(phi).rotation
+        b = problem.param.base_slice
+        std[b.start : b.start + 3] = np.sqrt(np.diag(base @ covariance[b.start : b.start + 3, b.start : b.start + 3] @ base.T))
+        return cls(
+            problem=problem,
+            phi=phi,
+            std=std,
+            covariance=covariance,
+            identifiability=identifiability,
+            stages=stages,
+            errors_before=measurements.errors(problem.param, stages[0].solver.phi),
+            errors_after=measurements.errors(problem.param, phi),
+            noise=noise,
+        )
+
+    @property
+    def param(self) -> Parametrisation:
+        return self.problem.param
+
+    @property
+    def converged(self) -> bool:
+        return all(s.solver.converged for s in self.stages)
+
+    @property
+    def iterations(self) -> int:
+        return sum(s.solver.iterations for s in self.stages)
+
+    @property
+    def rms_before(self) -> float:
+        """RMS of the 3D position error norms [m], nominal geometry with its best base and tool."""
+        return _rms(self.errors_before)
+
+    @property
+    def rms_after(self) -> float:
+        """RMS of the 3D position error norms [m], calibrated model."""
+        return _rms(self.errors_after)
+
+    @property
+    def base_placement(self) -> pin.SE3:
+        """The URDF root in the measurement frame."""
+        return self.param.base_placement(self.phi)
+
+    @property
+    def tool_points(self) -> np.ndarray:
+        """(K, 3) marker points in the tool frame [m]."""
+        return self.param.tool_points(self.phi)
+
+    @property
+    def offsets(self) -> dict[str, float]:
+        """Encoder offset per chain joint [rad] / [m]: reading + offset = model angle."""
+        return self.param.offsets(self.phi)
+
+    def chain_model(self) -> pin.Model:
+        """The calibrated chain model (chain joints only)."""
+        return self.param.model(self.phi)
+
+    def model(self) -> pin.Model:
+        """A copy of the robot's full Pinocchio model with the calibrated joint placements."""
+        model = pin.Model(self.param.robot.model)
+        for joint, placement in zip(self.param.robot.chain, self.param.joint_placements(self.phi)):
+            model.jointPlacements[model.getJointId(joint.name)] = placement
+        return model
+
+    def joint_origins(self) -> dict[str, pin.SE3]:
+        """Calibrated URDF ``<origin>`` of each chain joint (offsets folded in)."""
+        from pincal.io.urdf_export import read_joint_origins
+
+        nominal_origins = read_joint_origins(self.param.robot.urdf_path)
+        nominal = self.param.robot.chain_model.jointPlacements
+        origins = {}
+        for joint, placement in zip(self.param.robot.chain, self.param.joint_placements(self.phi)):
+            origins[joint.name] = nominal_origins[joint.name] * nominal[joint.index].inverse() * placement
+        return origins
+
+    def write_urdf(self, path: str | os.PathLike) -> None:
+        """Write the corrected URDF: the input with only chain joint origins changed."""
+        from pincal.io.urdf_export import write_corrected_urdf
+
+        write_corrected_urdf(self.param.robot.urdf_path, path, self.joint_origins())
+
+    def predict(self, joint_positions: np.ndarray) -> np.ndarray:
+        """(N, K, 3) marker positions in the measurement frame predicted by the calibrated model [m]."""
+        from pincal.measurements import PositionMeasurements
+
+        rows = np.atleast_2d(joint_positions)
+        blank = PositionMeasurements(rows, np.zeros((rows.shape[0], self.param.n_markers, 3)))
+        return blank.predict(self.param, self.phi)
+
+    def parameter_table(self) -> list[dict]:
+        """Every parameter: name, unit, value, std, nominal, identifiable."""
+        base_values = self.phi[self.param.base_slice]
+        rows = []
+        for i, p in enumerate(self.param.parameters):
+            value = base_values[i - self.param.base_slice.start] if p.block == "base" else self.phi[i]
+            rows.append(
+                {
+                    "name": p.name,
+                    "unit": p.unit,
+                    "value": float(value),
+                    "std": float(self.std[i]),
+                    "nominal": float(self.param.nominal[i]) if p.block == "joint" else None,
+                    "identifiable": bool(self.identifiability.free[i]),
+                }
+            )
+        return rows
+
+
+def _rms(errors: np.ndarray) -> float:
+    norms = np.linalg.norm(errors, axis=-1)
+    return float(np.sqrt(np.nanmean(norms**2)))
+
+
+def _covariance(residual: np.ndarray, jacobian: np.ndarray, free: np.ndarray) -> tuple[np.ndarray, float]:
+    """Parameter covariance from the weighted Jacobian, noise estimated from the residuals."""
+    size = jacobian.shape[1]
+    covariance = np.zeros((size, size))
+    dof = residual.size - int(free.sum())
+    noise = float(np.sqrt(residual @ residual / dof)) if dof > 0 else float("nan")
+    j = jacobian[:, free]
+    norms = np.linalg.norm(j, axis=0)
+    _, s, vt = np.linalg.svd(j / norms, full_matrices=False)
+    inverse = (vt.T / s**2) @ vt / np.outer(norms, norms)
+    covariance[np.ix_(free, free)] = noise**2 * inverse
+    return covariance, noise

@@ -1,0 +1,142 @@
+"""Simulated robots and measurement campaigns with known truth.
+
+The "true" robot differs from the nominal URDF the way real ones do: each
+chain joint's URDF origin is off by a small rigid motion (machining and
+assembly), and each encoder's zero is off by a small angle. The truth is
+built in URDF terms, not in pincal's parametrisation, so recovering it
+tests the parametrisation too.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from pincal.kinematics import chain_state
+from pincal.measurements import PositionMeasurements
+from pincal.robot import Robot
+from pincal.transforms import joint_motion, se3
+
+
+@dataclass(frozen=True)
+class Perturbation:
+    """Magnitudes of a simulated truth's errors (standard deviation of each norm).
+
+    Attributes:
+        translation: Joint origin position error [m].
+        rotation: Joint origin orientation error [rad].
+        offset: Encoder zero error [rad]; prismatic joints get a tenth of it in [m].
+    """
+
+    translation: float = 0.5e-3
+    rotation: float = 3e-3
+    offset: float = 1e-3
+
+
+@dataclass(frozen=True)
+class Truth:
+    """A simulated real robot, instrument placement and markers.
+
+    Attributes:
+        robot: The nominal robot.
+        origin_errors: Per chain joint, the rigid error of its URDF origin
+            (``origin_true = origin_nominal * error``).
+        offsets: Per chain joint, the encoder zero error [rad] / [m].
+        base: The URDF root in the measurement frame.
+        tool_points: (K, 3) marker points in the tool frame [m].
+    """
+
+    robot: Robot
+    origin_errors: dict[str, pin.SE3]
+    offsets: dict[str, float]
+    base: pin.SE3
+    tool_points: np.ndarray
+
+    def joint_placements(self) -> list[pin.SE3]:
+        """True Pinocchio joint placements of the chain, offsets folded in."""
+        nominal = self.robot.chain_model.jointPlacements
+        return [
+            nominal[j.index] * self.origin_errors[j.name] * joint_motion(j.axis, self.offsets[j.name], j.prismatic)
+            for j in self.robot.chain
+        ]
+
+    def chain_model(self) -> pin.Model:
+        model = pin.Model(self.robot.chain_model)
+        for joint, placement in zip(self.robot.chain, self.joint_placements()):
+            model.jointPlacements[joint.index] = placement
+        return model
+
+    def measure(self, joint_positions: np.ndarray, noise: float = 0.0, rng: np.random.Generator | None = None) -> np.ndarray:
+        """(N, K, 3) marker positions in the measurement frame [m], with Gaussian noise per coordinate."""
+        state = chain_state(self.chain_model(), self.robot.configuration(joint_positions), jacobian=False)
+        tool = self.robot.tool_in_last_joint
+        local = self.tool_points @ tool.rotation.T + tool.translation
+        in_root = np.einsum("nij,kj->nki", state.rotations[:, -1], local) + state.translations[:, -1][:, None]
+        points = in_root @ self.base.rotation.T + self.base.translation
+        if noise > 0.0:
+            points = points + (rng or np.random.default_rng()).normal(0.0, noise, points.shape)
+        return points
+
+    def joint_origins(self) -> dict[str, pin.SE3]:
+        """True URDF ``<origin>`` of each chain joint (offsets folded in)."""
+        from pincal.io.urdf_export import read_joint_origins
+
+        nominal = read_joint_origins(self.robot.urdf_path)
+        return {
+            j.name: nominal[j.name] * self.origin_errors[j.name] * joint_motion(j.axis, self.offsets[j.name], j.prismatic)
+            for j in self.robot.chain
+        }
+
+    def write_urdf(self, path: str | os.PathLike) -> None:
+        """The true robot as a URDF (the nominal file with chain joint origins changed)."""
+        from pincal.io.urdf_export import write_corrected_urdf
+
+        write_corrected_urdf(self.robot.urdf_path, path, self.joint_origins())
+
+
+def perturbed_truth(
+    robot: Robot,
+    rng: np.random.Generator,
+    perturbation: Perturbation = Perturbation(),
+    n_markers: int = 1,
+    base: pin.SE3 | None = None,
+) -> Truth:
+    """A random true robot near the nominal one.
+
+    Args:
+        robot: The nominal robot.
+        rng: Random generator (seed it for reproducible results).
+        perturbation: Error magnitudes.
+        n_markers: Number of markers on the tool.
+        base: The URDF root in the measurement frame (default: a laser
+            tracker about 2.5 m away, arbitrarily oriented).
+    """
+    errors, offsets = {}, {}
+    for joint in robot.chain:
+        v = _random_vector(rng, perturbation.translation)
+        w = _random_vector(rng, perturbation.rotation)
+        errors[joint.name] = pin.exp6(pin.Motion(np.concatenate([v, w])))
+        scale = 0.1 if joint.prismatic else 1.0  # 1 mrad ~ 0.1 mm for a slide
+        offsets[joint.name] = float(rng.normal(0.0, perturbation.offset * scale))
+    if base is None:
+        direction = rng.normal(size=3)
+        base = se3(pin.exp3(rng.uniform(-np.pi, np.pi, 3)), 2.5 * direction / np.linalg.norm(direction))
+    points = rng.uniform(-0.08, 0.08, (n_markers, 3)) + np.array([0.0, 0.0, 0.06])
+    return Truth(robot, errors, offsets, base, points)
+
+
+def simulate_campaign(
+    truth: Truth, n_rows: int, noise: float, rng: np.random.Generator, margin: float = 0.05
+) -> PositionMeasurements:
+    """A measurement campaign: random configurations inside the limits, noisy marker positions."""
+    joint_positions = truth.robot.random_joint_positions(n_rows, rng, margin)
+    points = truth.measure(joint_positions, noise, rng)
+    return PositionMeasurements(joint_positions, points, sigma=max(noise, 1e-9))
+
+
+def _random_vector(rng: np.random.Generator, magnitude: float) -> np.ndarray:
+    """A vector whose norm has RMS ``magnitude``."""
+    return rng.normal(0.0, magnitude / np.sqrt(3.0), 3)

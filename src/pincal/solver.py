@@ -1,0 +1,126 @@
+r"""Iterative linearised least squares: Gauss-Newton with the pseudo-inverse.
+
+At each iteration the stacked residual ``r`` (measured - predicted) is
+linearised at the current parameters, ``r ~ J dphi``; the step is
+``dphi = pinv(J_s) r`` on the identifiable, column-scaled Jacobian ``J_s``;
+the parameters are updated and the model re-linearised on the new values.
+A step that does not lower the cost is retried with Levenberg-Marquardt
+damping ``(J_s^T J_s + lambda I)``, so that bad starts still converge; the
+damping is dropped again as soon as steps succeed, which leaves the plain
+Gauss-Newton iteration near the solution.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+
+class Problem(Protocol):
+    """What the solver needs: residual, linearisation and the parameter update."""
+
+    def compute_error(self, phi: np.ndarray) -> np.ndarray: ...
+
+    def linearize(self, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
+
+    def retract(self, phi: np.ndarray, delta: np.ndarray) -> np.ndarray: ...
+
+
+@dataclass(frozen=True)
+class SolverOptions:
+    """Stopping rules and damping.
+
+    Attributes:
+        max_iterations: Iteration cap.
+        step_tolerance: Stop when the scaled step norm falls below this.
+        cost_tolerance: Stop when the relative cost decrease falls below this.
+        damping: Start value of the Levenberg-Marquardt damping (0: pure Gauss-Newton first).
+    """
+
+    max_iterations: int = 50
+    step_tolerance: float = 1e-10
+    cost_tolerance: float = 1e-12
+    damping: float = 0.0
+
+
+@dataclass(frozen=True)
+class SolverResult:
+    """Outcome of one least-squares solve.
+
+    Attributes:
+        phi: Final parameters.
+        cost: Final cost, half the squared norm of the weighted residual.
+        costs: Cost at the start and after every accepted iteration.
+        iterations: Number of linearisations.
+        converged: True if a stopping rule (not the cap) ended the solve.
+        message: Why the solver stopped.
+    """
+
+    phi: np.ndarray
+    cost: float
+    costs: tuple[float, ...]
+    iterations: int
+    converged: bool
+    message: str
+
+
+def solve(problem: Problem, phi0: np.ndarray, free: np.ndarray, options: SolverOptions = SolverOptions()) -> SolverResult:
+    """Minimise the problem's cost over the parameters marked ``free``."""
+    phi = phi0.copy()
+    cost = _cost(problem.compute_error(phi))
+    costs, damping = [cost], options.damping
+    for iteration in range(1, options.max_iterations + 1):
+        residual, jacobian = problem.linearize(phi)
+        scaled, scale = _scale_columns(jacobian[:, free])
+        step, new_phi, new_cost, damping = _accepted_step(problem, phi, free, residual, scaled, scale, cost, damping)
+        if step is None:
+            return SolverResult(phi, cost, tuple(costs), iteration, True, "no step lowers the cost: at a minimum")
+        decrease = cost - new_cost
+        phi, cost = new_phi, new_cost
+        costs.append(cost)
+        if np.linalg.norm(step) < options.step_tolerance * (1.0 + np.linalg.norm(residual)):
+            return SolverResult(phi, cost, tuple(costs), iteration, True, "step below tolerance")
+        if decrease <= options.cost_tolerance * max(cost, 1e-300):
+            return SolverResult(phi, cost, tuple(costs), iteration, True, "cost change below tolerance")
+    return SolverResult(
+        phi, cost, tuple(costs), options.max_iterations, False,
+        f"did not converge in {options.max_iterations} iterations",
+    )
+
+
+def _cost(residual: np.ndarray) -> float:
+    return 0.5 * float(residual @ residual)
+
+
+def _scale_columns(jacobian: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit-norm columns, so that metres and radians weigh alike."""
+    norms = np.linalg.norm(jacobian, axis=0)
+    scale = 1.0 / np.where(norms > 0, norms, 1.0)
+    return jacobian * scale, scale
+
+
+def _accepted_step(problem, phi, free, residual, scaled, scale, cost, damping):
+    """A cost-lowering step: Gauss-Newton first, damped if needed."""
+    u, s, vt = np.linalg.svd(scaled, full_matrices=False)
+    projected = u.T @ residual
+    for _ in range(30):
+        step = _damped_step(s, vt, projected, damping)
+        delta = np.zeros(phi.size)
+        delta[free] = scale * step
+        new_phi = problem.retract(phi, delta)
+        new_cost = _cost(problem.compute_error(new_phi))
+        if np.isfinite(new_cost) and new_cost <= cost:
+            return step, new_phi, new_cost, (damping / 10.0 if damping > 1e-8 else 0.0)
+        damping = max(10.0 * damping, 1e-4 * s[0] ** 2 if s.size else 1.0)
+    return None, phi, cost, damping
+
+
+def _damped_step(s: np.ndarray, vt: np.ndarray, projected: np.ndarray, damping: float) -> np.ndarray:
+    """``pinv(J) r`` (damping 0) or the Levenberg-Marquardt step, from the SVD of ``J``."""
+    if damping == 0.0:
+        keep = s > s[0] * 1e-12 if s.size else s.astype(bool)
+        return vt[keep].T @ (projected[keep] / s[keep])
+    return vt.T @ (s * projected / (s**2 + damping))
+
