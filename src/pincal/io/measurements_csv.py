@@ -24,20 +24,19 @@ the file, the 1-based file line and the column.
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import io
 import math
 import numbers
 import os
 import re
-import uuid
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from pincal.errors import DataError, OutputError
+from pincal.errors import DataError
+from pincal.io.files import write_atomically
 
 __all__ = ["MeasurementTable", "read_measurements", "write_measurements"]
 
@@ -172,9 +171,9 @@ def _layout(header: list[str], at: str, joint_names: tuple[str, ...]) -> _Layout
     groups: dict[str, dict[int | None, dict[str, int]]] = {kind: {} for kind in _AXES}
     plane, ignored = None, []
     for i, name in enumerate(header):
-        match = _GROUP_COLUMN.fullmatch(name)
         if name in joint_names:
             continue  # a joint may be named like a marker column; the chain wins
+        match = _GROUP_COLUMN.fullmatch(name)
         if match:
             axis, digits = match.groups()
             number = _marker_number(digits, name, at)
@@ -298,32 +297,35 @@ def _parse(
             if values is None:
                 continue
             if np.isnan(points[r, k, 0]):
-                raise DataError(f"{at}, {_listed(header[i] for i in columns)}: "
-                                f"orientation of marker {k + 1} given but its position is empty")
+                raise DataError(
+                    f"{at}, columns {_listed(header[i] for i in columns)}: "
+                    f"orientation of marker {k + 1} given but its position is empty"
+                )
             orientations[r, k] = _rpy_to_quaternion(*values) if kind == "rpy" else _unit(values, row, columns)
         if layout.plane is not None:
             planes.append(row.cells[layout.plane])
-    arrays = [joints, points, orientations, np.array([line for line, _ in records], dtype=np.int64)]
-    for array in arrays:
-        if array is not None:
-            array.flags.writeable = False
     return MeasurementTable(
         source=source,
         joint_names=joint_names,
-        joint_positions=arrays[0],
-        points=arrays[1],
-        orientations=arrays[2],
+        joint_positions=_read_only(joints),
+        points=_read_only(points),
+        orientations=None if orientations is None else _read_only(orientations),
         planes=tuple(planes) if layout.plane is not None else None,
         ignored_columns=layout.ignored,
-        lines=arrays[3],
+        lines=_read_only(np.array([line for line, _ in records], dtype=np.int64)),
     )
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    array.flags.writeable = False  # the table is frozen; so are its arrays
+    return array
 
 
 def _unit(q: list[float], row: _Row, columns: tuple[int, ...]) -> list[float]:
     norm = math.hypot(*q)
     if abs(norm - 1.0) > QUATERNION_NORM_TOLERANCE:
         raise DataError(
-            f"{row.at}, {_listed(row.header[i] for i in columns)}: quaternion norm {norm:.6g} "
+            f"{row.at}, columns {_listed(row.header[i] for i in columns)}: quaternion norm {norm:.6g} "
             f"is not 1 (within {QUATERNION_NORM_TOLERANCE:g})"
         )
     # Leave quaternions that are already unit to rounding untouched, so that
@@ -372,7 +374,7 @@ def write_measurements(
     unwritable destination raises OutputError.
     """
     text = _format_table(tuple(joint_names), joint_positions, points, orientations, extra_columns or {})
-    _write_atomically(os.fspath(path), text)
+    write_atomically(path, text.encode("utf-8"))
 
 
 def _format_table(
@@ -446,27 +448,3 @@ def _format_cell(value) -> str:
     if isinstance(value, numbers.Real) and not isinstance(value, bool):
         return "" if math.isnan(value) else repr(float(value))
     return str(value)
-
-
-def _write_atomically(target: str, text: str) -> None:
-    directory = os.path.dirname(os.path.abspath(target))
-    if not os.path.isdir(directory):
-        raise OutputError(f"{target}: cannot write, directory {directory!r} does not exist")
-    temporary = os.path.join(directory, f".{os.path.basename(target)}.{uuid.uuid4().hex}.tmp")
-    try:
-        # os.open honours the umask (tempfile.mkstemp would force mode 0600).
-        fd = os.open(temporary, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
-    except OSError as e:
-        raise OutputError(f"{target}: cannot write ({e.strerror or e})") from None
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(temporary, target)
-    except BaseException as e:
-        with contextlib.suppress(OSError):
-            os.unlink(temporary)
-        if isinstance(e, OSError):
-            raise OutputError(f"{target}: cannot write ({e.strerror or e})") from None
-        raise

@@ -16,9 +16,7 @@ from __future__ import annotations
 
 import codecs
 import math
-import os
 import re
-import secrets
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,6 +26,7 @@ import pinocchio
 from lxml import etree
 
 from pincal.errors import OutputError, RobotError
+from pincal.io.files import same_file, write_atomically
 
 __all__ = [
     "patch_joint_origins",
@@ -146,10 +145,15 @@ def write_corrected_urdf(
     source is never modified; asking to overwrite it raises ``OutputError``.
     """
     source, out = Path(source_path), Path(out_path)
-    data = _read(source)
-    if _same_file(source, out):
+    if same_file(source, out):
         raise OutputError(f"{out}: refusing to overwrite the source URDF {source}")
-    _write_atomically(out, patch_joint_origins(data, origins, source=str(source)))
+    write_atomically(out, corrected_urdf_bytes(source, origins))
+
+
+def corrected_urdf_bytes(source_path: str | Path, origins: Mapping[str, pinocchio.SE3]) -> bytes:
+    """The bytes of ``source_path`` with the given joint origins (see :func:`patch_joint_origins`)."""
+    source = Path(source_path)
+    return patch_joint_origins(_read(source), origins, source=str(source))
 
 
 @dataclass
@@ -281,31 +285,3 @@ def _set_attributes(tag: str, values: dict[str, str]) -> str:
     tag = _ATTRIBUTE.sub(replace, tag)
     end = re.search(r"\s*/?>\Z", tag).start()
     return tag[:end] + "".join(f' {k}="{v}"' for k, v in missing.items()) + tag[end:]
-
-
-def _same_file(a: Path, b: Path) -> bool:
-    try:
-        return os.path.samefile(a, b)
-    except OSError:
-        return a.resolve() == b.resolve()
-
-
-def _write_atomically(path: Path, data: bytes) -> None:
-    temporary = path.with_name(f".{path.name}.{secrets.token_hex(4)}.tmp")
-    try:
-        # O_EXCL never clobbers another file; mode 0o666 lets the umask decide
-        # the permissions, as for any newly written file.
-        fd = os.open(temporary, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
-    except OSError as exc:
-        raise OutputError(f"{path}: cannot write: {exc.strerror or exc}") from None
-    try:
-        with os.fdopen(fd, "wb") as stream:
-            stream.write(data)
-            stream.flush()
-            os.fsync(stream.fileno())
-        os.replace(temporary, path)
-    except BaseException as exc:
-        temporary.unlink(missing_ok=True)
-        if isinstance(exc, OSError):
-            raise OutputError(f"{path}: cannot write: {exc.strerror or exc}") from None
-        raise

@@ -1,0 +1,64 @@
+"""What a robot's measurements can identify, before any data is taken."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from pincal.errors import PincalError
+from pincal.identifiability import Identifiability, identify
+from pincal.measurements import PositionMeasurements
+from pincal.parametrisation import parametrise
+from pincal.robot import Robot, load_robot
+
+
+def generic_identifiability(
+    robot: Robot, measure: str = "position", n_markers: int = 1, n_rows: int = 100, seed: int = 0
+) -> Identifiability:
+    """Identifiable parameters for well-spread random configurations.
+
+    Marker points are generic (off every joint axis) and the base placement
+    random, so only structural redundancies remain.
+
+    Args:
+        robot: The robot and its chain.
+        measure: ``"position"`` (marker points) or ``"pose"`` (full poses).
+        n_markers: Number of markers (position measurements).
+        n_rows: Number of random configurations.
+        seed: Seed of the random configurations.
+    """
+    if measure != "position":
+        raise PincalError(f"measure '{measure}' is not supported yet: use position")
+    if n_markers < 1:
+        raise PincalError(f"--markers must be at least 1, not {n_markers}")
+    rng = np.random.default_rng(seed)
+    param = parametrise(robot, n_markers)
+    base = pin.SE3(pin.exp3(rng.uniform(-np.pi, np.pi, 3)), rng.uniform(-2.0, 2.0, 3))
+    phi = param.with_base_and_tool(param.nominal, base, rng.uniform(-0.1, 0.1, (n_markers, 3)))
+    joint_positions = robot.random_joint_positions(n_rows, rng, margin=0.05)
+    model = PositionMeasurements(joint_positions, np.zeros((n_rows, n_markers, 3)), sigma=1.0)
+    _, jacobian = model.linearize(param, phi)
+    return identify(jacobian, param)
+
+
+def identify_report(source: str, tool_frame: str, measure: str, n_markers: int, n_rows: int, seed: int) -> dict:
+    """The JSON answer of ``pincal identify``."""
+    robot = load_robot(source, tool_frame)
+    result = generic_identifiability(robot, measure, n_markers, n_rows, seed)
+    return {
+        "robot": source,
+        "tool_frame": tool_frame,
+        "measure": measure,
+        "markers": n_markers,
+        "identifiable_parameters": result.n_identifiable,
+        "identifiable": list(result.identifiable_names),
+        "not_identifiable": [
+            {
+                "name": u.name,
+                "merges_with": list(u.merges_with),
+                "why": f"merges with {', '.join(u.merges_with)}" if u.merges_with else "moves no measured point",
+            }
+            for u in result.unidentifiable
+        ],
+        "condition_number": result.condition_number,
+    }

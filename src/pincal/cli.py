@@ -1,0 +1,187 @@
+"""The ``pincal`` command line: a thin layer over the Python API.
+
+Exit status: 0 success; 1 the fit did not converge; 2 bad input or an
+output that cannot be written (one ``error:`` line on stderr, no traceback).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+EXIT_OK, EXIT_NOT_CONVERGED, EXIT_USER_ERROR = 0, 1, 2
+
+_EPILOG_CALIBRATE = """examples:
+  pincal calibrate ur10 --data tracker.csv --tool tool0 --out ur10_cal.urdf --report report.json
+  pincal calibrate robot.urdf --data mocap.csv --tool flange --out cal.urdf --report r.json --noise 1e-4
+"""
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line; return the exit status."""
+    parser = _parser()
+    args = parser.parse_args(argv)
+    from pincal.errors import PincalError
+
+    try:
+        return args.run(args)
+    except PincalError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_USER_ERROR
+    except BrokenPipeError:  # output piped into `head`: not an error of ours
+        sys.stderr.close()
+        return EXIT_OK
+    except KeyboardInterrupt:
+        print("error: interrupted", file=sys.stderr)
+        return 130
+
+
+def _parser() -> argparse.ArgumentParser:
+    from pincal import __version__
+
+    parser = argparse.ArgumentParser(
+        prog="pincal",
+        description="Kinematic calibration of robot arms: measured tool positions in, corrected URDF out.",
+    )
+    parser.add_argument("--version", action="version", version=f"pincal {__version__}")
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    cal = commands.add_parser(
+        "calibrate", help="calibrate a robot from measured marker positions", epilog=_EPILOG_CALIBRATE,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    _robot_arguments(cal)
+    cal.add_argument("--data", required=True, help="measurements CSV (joint columns, x,y,z or x1..zK)")
+    cal.add_argument("--out", required=True, help="corrected URDF to write")
+    cal.add_argument("--report", required=True, help="report JSON to write")
+    cal.add_argument("--noise", type=float, default=1e-5, help="instrument noise per coordinate [m] (default 1e-5)")
+    cal.add_argument("--max-iterations", type=int, default=50, help="iteration cap per stage (default 50)")
+    cal.set_defaults(run=_run_calibrate)
+
+    ide = commands.add_parser("identify", help="list the parameters that measurements can identify")
+    _robot_arguments(ide)
+    ide.add_argument("--measure", choices=("position", "pose"), default="position")
+    ide.add_argument("--markers", type=int, default=1, help="markers on the tool (position)")
+    ide.add_argument("--rows", type=int, default=100, help="random configurations to analyse (default 100)")
+    ide.add_argument("--seed", type=int, default=0)
+    ide.set_defaults(run=_run_identify)
+
+    sim = commands.add_parser("simulate", help="simulate a perturbed robot and a measurement campaign")
+    _robot_arguments(sim)
+    sim.add_argument("--n", type=int, required=True, help="number of rows (configurations)")
+    sim.add_argument("--out", required=True, help="measurements CSV to write")
+    sim.add_argument("--noise", type=float, default=2e-5, help="noise per coordinate [m] (default 2e-5)")
+    sim.add_argument("--markers", type=int, default=1)
+    sim.add_argument("--seed", type=int, default=0)
+    sim.add_argument("--truth", help="write the simulated true robot as a URDF here")
+    sim.set_defaults(run=_run_simulate)
+
+    demo = commands.add_parser("demo", help="end-to-end run on a simulated UR10 with a laser tracker")
+    demo.add_argument("--out-dir", default="pincal-demo", help="where to write the results (default pincal-demo)")
+    demo.add_argument("--seed", type=int, default=0)
+    demo.set_defaults(run=_run_demo)
+    return parser
+
+
+def _robot_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("robot", metavar="ROBOT", help="URDF file or example-robot-data name (ur10, panda, ...)")
+    parser.add_argument("--tool", required=True, metavar="FRAME", help="frame carrying the markers")
+
+
+def _run_calibrate(args) -> int:
+    from pincal.calibration import calibrate
+    from pincal.io.files import check_outputs, write_atomically
+    from pincal.io.measurements_csv import read_measurements
+    from pincal.io.report import report_json
+    from pincal.io.urdf_export import corrected_urdf_bytes
+    from pincal.measurements import PositionMeasurements
+    from pincal.robot import load_robot
+    from pincal.solver import SolverOptions
+
+    robot = load_robot(args.robot, args.tool)
+    check_outputs([args.out, args.report], [str(robot.urdf_path), args.data])
+    table = read_measurements(args.data, robot.joint_names)
+    if table.ignored_columns:
+        print(f"note: ignoring columns {', '.join(table.ignored_columns)} of {args.data}", file=sys.stderr)
+    _refuse_unsupported(table)
+    measurements = PositionMeasurements(table.joint_positions, table.points, sigma=args.noise)
+    result = calibrate(robot, measurements, options=SolverOptions(max_iterations=args.max_iterations))
+    urdf = corrected_urdf_bytes(robot.urdf_path, result.joint_origins())
+    inputs = {"robot": args.robot, "data": args.data, "tool": args.tool}
+    write_atomically(args.out, urdf)
+    write_atomically(args.report, report_json(result, inputs).encode())
+    _print_summary(result)
+    if not result.converged:
+        print("error: the fit did not converge (see the report's stages)", file=sys.stderr)
+        return EXIT_NOT_CONVERGED
+    return EXIT_OK
+
+
+def _refuse_unsupported(table) -> None:
+    from pincal.errors import DataError
+
+    if table.orientations is not None:
+        raise DataError(f"{table.source}: orientation columns (pose rows) are not supported by calibrate yet")
+    if table.planes is not None:
+        raise DataError(f"{table.source}: plane contacts are not supported by calibrate yet")
+
+
+def _print_summary(result) -> None:
+    ident = result.identifiability
+    lines = [
+        f"rows {result.problem.measurements[0].n_rows}, markers {result.param.n_markers}, "
+        f"identifiable parameters {ident.n_identifiable} of {result.param.size}",
+        f"RMS position error: nominal {result.rms_before * 1e3:.4f} mm -> calibrated {result.rms_after * 1e3:.4f} mm",
+        f"iterations {result.iterations}, {'converged' if result.converged else 'NOT converged'}, "
+        f"condition number {ident.condition_number:.1f}",
+    ]
+    print("\n".join(lines))
+
+
+def _run_identify(args) -> int:
+    import json
+
+    from pincal.analysis import identify_report
+
+    print(json.dumps(identify_report(args.robot, args.tool, args.measure, args.markers, args.rows, args.seed), indent=2))
+    return EXIT_OK
+
+
+def _run_simulate(args) -> int:
+    import numpy as np
+
+    from pincal.io.files import check_outputs
+    from pincal.io.measurements_csv import write_measurements
+    from pincal.robot import load_robot
+    from pincal.simulate import perturbed_truth, simulate_campaign
+
+    robot = load_robot(args.robot, args.tool)
+    outputs = [args.out] + ([args.truth] if args.truth else [])
+    check_outputs(outputs, [str(robot.urdf_path)])
+    _check_positive("--n", args.n)
+    rng = np.random.default_rng(args.seed)
+    truth = perturbed_truth(robot, rng, n_markers=args.markers)
+    campaign = simulate_campaign(truth, args.n, args.noise, rng)
+    if args.truth:
+        truth.write_urdf(args.truth)
+    write_measurements(args.out, robot.joint_names, campaign.joint_positions, campaign.points)
+    print(f"wrote {args.n} rows to {args.out}" + (f" and the true robot to {args.truth}" if args.truth else ""))
+    return EXIT_OK
+
+
+def _check_positive(flag: str, value: int) -> None:
+    from pincal.errors import PincalError
+
+    if value <= 0:
+        raise PincalError(f"{flag} must be positive, not {value}")
+
+
+def _run_demo(args) -> int:
+    from pincal.demo import run_demo
+
+    return EXIT_OK if run_demo(Path(args.out_dir), args.seed) else EXIT_NOT_CONVERGED
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,88 @@
+"""``pincal demo``: a simulated UR10 calibrated end to end with a laser tracker.
+
+A "true" UR10 is drawn the way real ones differ from their URDF (0.5 mm and
+3 mrad per joint origin, 1 mrad encoder offsets), measured at 60 random
+configurations by a tracker 2.5 m away (20 um noise, one reflector on the
+tool at an unknown point), calibrated, exported, and checked on 200 new
+configurations against the truth.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+ROBOT, TOOL, ROWS, NOISE, HELD_OUT = "ur10", "tool0", 60, 20e-6, 200
+
+
+def run_demo(out_dir: Path, seed: int = 0) -> bool:
+    """Run the demo, write its files into ``out_dir``; True if the fit converged."""
+    from pincal.calibration import calibrate
+    from pincal.io.measurements_csv import write_measurements
+    from pincal.io.report import report_json
+    from pincal.io.files import write_atomically
+    from pincal.robot import load_robot
+    from pincal.simulate import perturbed_truth, simulate_campaign
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    robot = load_robot(ROBOT, TOOL)
+    rng = np.random.default_rng(seed)
+    truth = perturbed_truth(robot, rng)
+    campaign = simulate_campaign(truth, ROWS, NOISE, rng)
+    result = calibrate(robot, campaign)
+
+    write_measurements(out_dir / "measurements.csv", robot.joint_names, campaign.joint_positions, campaign.points)
+    truth.write_urdf(out_dir / "ur10_true.urdf")
+    result.write_urdf(out_dir / "ur10_calibrated.urdf")
+    write_atomically(out_dir / "report.json", report_json(result, {"robot": ROBOT, "tool": TOOL}).encode())
+
+    held_out = robot.random_joint_positions(HELD_OUT, rng, margin=0.05)
+    measured = truth.measure(held_out)
+    after = np.linalg.norm(result.predict(held_out) - measured, axis=-1).ravel()
+    nominal_fit = result.stages[0].solver.phi
+    before = np.linalg.norm(_predict(result, nominal_fit, held_out) - measured, axis=-1).ravel()
+    figure = _figure(result, before, after, out_dir / "errors.png")
+
+    rms = lambda e: float(np.sqrt(np.mean(e**2)))  # noqa: E731
+    print(f"pincal demo: simulated {ROBOT}, {ROWS} rows, tracker noise {NOISE * 1e6:.0f} um, seed {seed}")
+    print(f"  identifiable parameters  {result.identifiability.n_identifiable} of {result.param.size}")
+    print(f"  iterations               {result.iterations} ({'converged' if result.converged else 'NOT converged'})")
+    print("  RMS position error       nominal (best base/tool)   calibrated")
+    print(f"    on the {ROWS} rows         {result.rms_before * 1e3:9.3f} mm      {result.rms_after * 1e6:9.1f} um")
+    print(f"    on {HELD_OUT} new configs     {rms(before) * 1e3:9.3f} mm      {rms(after) * 1e6:9.1f} um")
+    print(f"  max error on new configs {before.max() * 1e3:9.3f} mm      {after.max() * 1e6:9.1f} um")
+    print(f"  wrote {out_dir}/: ur10_calibrated.urdf report.json measurements.csv ur10_true.urdf {figure.name}")
+    return result.converged
+
+
+def _predict(result, phi, joint_positions):
+    from pincal.measurements import PositionMeasurements
+
+    blank = PositionMeasurements(joint_positions, np.zeros((len(joint_positions), result.param.n_markers, 3)))
+    return blank.predict(result.param, phi)
+
+
+def _figure(result, before: np.ndarray, after: np.ndarray, path: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (rows, hist) = plt.subplots(1, 2, figsize=(11, 4))
+    train_before = np.linalg.norm(result.errors_before, axis=-1).ravel() * 1e3
+    train_after = np.linalg.norm(result.errors_after, axis=-1).ravel() * 1e3
+    index = np.arange(train_before.size)
+    rows.bar(index, train_before, color="tab:red", alpha=0.6, label="nominal (best base/tool)")
+    rows.bar(index, train_after, color="tab:blue", label="calibrated")
+    rows.set(xlabel="measurement row", ylabel="position error [mm]", title="Error per row (fitted rows)")
+    rows.legend()
+    bins = np.geomspace(1e-3, max(before.max(), 1e-2) * 1e3, 40)
+    hist.hist(before * 1e3, bins=bins, color="tab:red", alpha=0.6, label="nominal")
+    hist.hist(after * 1e3, bins=bins, color="tab:blue", alpha=0.8, label="calibrated")
+    hist.set(xscale="log", xlabel="position error [mm]", ylabel="configurations", title="Error on new configurations")
+    hist.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
