@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from pincal.errors import IdentifiabilityError
+from pincal.errors import DataError, IdentifiabilityError
 from pincal.kinematics import ChainState
 from pincal.transforms import kabsch
 
@@ -41,8 +41,12 @@ def register_base_and_tool(
     """
     seen = np.all(np.isfinite(measured), axis=2)
     origins = np.broadcast_to(tool_translations[:, None, :], measured.shape)[seen]
+    if origins.shape[0] < 3:
+        raise DataError(
+            f"too few measurements: {origins.shape[0]} measured points cannot place the measurement frame (3 at least)"
+        )
     spread = np.linalg.svd(origins - origins.mean(axis=0), compute_uv=False)
-    if origins.shape[0] < 3 or spread[1] < 1e-3 * max(spread[0], 1e-12):
+    if spread[1] < 1e-3 * max(spread[0], 1e-12):
         raise IdentifiabilityError(
             "the measured tool positions lie on a line: move more than one joint between rows"
         )
