@@ -7,7 +7,7 @@ import pinocchio as pin
 
 from pincal.errors import PincalError
 from pincal.identifiability import Identifiability, identify
-from pincal.measurements import PositionMeasurements
+from pincal.measurements import PoseMeasurements, PositionMeasurements
 from pincal.parametrisation import parametrise
 from pincal.robot import Robot, load_robot
 
@@ -27,16 +27,24 @@ def generic_identifiability(
         n_rows: Number of random configurations.
         seed: Seed of the random configurations.
     """
-    if measure != "position":
-        raise PincalError(f"measure '{measure}' is not supported yet: use position")
+    if measure not in ("position", "pose"):
+        raise PincalError(f"unknown measure '{measure}': use position or pose")
     if n_markers < 1:
         raise PincalError(f"--markers must be at least 1, not {n_markers}")
+    if n_rows < 1:
+        raise PincalError(f"--rows must be positive, not {n_rows}")
     rng = np.random.default_rng(seed)
-    param = parametrise(robot, n_markers)
     base = pin.SE3(pin.exp3(rng.uniform(-np.pi, np.pi, 3)), rng.uniform(-2.0, 2.0, 3))
-    phi = param.with_base_and_tool(param.nominal, base, rng.uniform(-0.1, 0.1, (n_markers, 3)))
     joint_positions = robot.random_joint_positions(n_rows, rng, margin=0.05)
-    model = PositionMeasurements(joint_positions, np.zeros((n_rows, n_markers, 3)), sigma=1.0)
+    if measure == "pose":
+        param = parametrise(robot, tool="pose")
+        tool = pin.SE3(pin.exp3(rng.uniform(-np.pi, np.pi, 3)), rng.uniform(-0.1, 0.1, 3))
+        phi = param.with_base_and_tool(param.nominal, base, tool)
+        model = PoseMeasurements(joint_positions, np.zeros((n_rows, 3)), np.tile(np.eye(3), (n_rows, 1, 1)), 1.0)
+    else:
+        param = parametrise(robot, n_markers)
+        phi = param.with_base_and_tool(param.nominal, base, rng.uniform(-0.1, 0.1, (n_markers, 3)))
+        model = PositionMeasurements(joint_positions, np.zeros((n_rows, n_markers, 3)), sigma=1.0)
     _, jacobian = model.linearize(param, phi)
     return identify(jacobian, param)
 

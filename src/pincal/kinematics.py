@@ -100,25 +100,66 @@ def joint_columns(param: Parametrisation, phi: np.ndarray, state: ChainState, po
     return out
 
 
-def _link_columns(link, values, state: ChainState, k: int, points: np.ndarray) -> dict[str, np.ndarray]:
-    """Columns of one joint's placement parameters (relative to the previous axis)."""
-    if link.form == "root":
-        return {}
+@dataclass(frozen=True)
+class _LinkFrames:
+    """World directions and points of one joint's link transform at N rows (see parametrisation)."""
+
+    z0: np.ndarray  # (N, 3) previous joint axis
+    x1: np.ndarray  # (N, 3) common normal (after theta)
+    y2: np.ndarray  # (N, 3) Hayati beta axis (after theta, alpha)
+    o0: np.ndarray  # (N, 3) previous axis frame origin
+    ok: np.ndarray  # (N, 3) this axis frame origin
+
+
+def _link_frames(link, values, state: ChainState, k: int) -> _LinkFrames:
     p = dict(zip(link.kinds, values))
     prev = link.previous_axis_frame
-    r0 = state.rotations[:, k - 1] @ prev.rotation  # previous axis frame, (N, 3, 3)
-    o0 = apply(state.rotations[:, k - 1], state.translations[:, k - 1], prev.translation)
-    ok = apply(state.rotations[:, k], state.translations[:, k], link.axis_frame.translation)
-    theta, alpha = p.get("theta", 0.0), p["alpha"]
-    z0 = r0[:, None, :, 2]
-    x1 = (r0 @ np.array([np.cos(theta), np.sin(theta), 0.0]))[:, None, :]
-    lever = points - ok[:, None, :]
+    r0 = state.rotations[:, k - 1] @ prev.rotation
+    theta, alpha = p.get("theta", 0.0), p.get("alpha", 0.0)
+    y_tilted = np.array([-np.sin(theta) * np.cos(alpha), np.cos(theta) * np.cos(alpha), np.sin(alpha)])
+    return _LinkFrames(
+        z0=r0[:, :, 2],
+        x1=r0 @ np.array([np.cos(theta), np.sin(theta), 0.0]),
+        y2=r0 @ y_tilted,
+        o0=apply(state.rotations[:, k - 1], state.translations[:, k - 1], prev.translation),
+        ok=apply(state.rotations[:, k], state.translations[:, k], link.axis_frame.translation),
+    )
+
+
+def _link_columns(link, values, state: ChainState, k: int, points: np.ndarray) -> dict[str, np.ndarray]:
+    """Linear columns of one joint's placement parameters (relative to the previous axis)."""
+    if link.form == "root":
+        return {}
+    f = _link_frames(link, values, state, k)
+    lever = points - f.ok[:, None, :]
+    x1 = f.x1[:, None, :]
     columns = {"a": np.broadcast_to(x1, points.shape), "alpha": np.cross(x1, lever)}
-    if "theta" in p:
-        columns["theta"] = np.cross(z0, points - o0[:, None, :])
+    if "theta" in link.kinds:
+        columns["theta"] = np.cross(f.z0[:, None, :], points - f.o0[:, None, :])
     if link.form == "dh":
-        columns["d"] = np.broadcast_to(z0, points.shape)
+        columns["d"] = np.broadcast_to(f.z0[:, None, :], points.shape)
     else:
-        y_tilted = np.array([-np.sin(theta) * np.cos(alpha), np.cos(theta) * np.cos(alpha), np.sin(alpha)])
-        columns["beta"] = np.cross((r0 @ y_tilted)[:, None, :], lever)
+        columns["beta"] = np.cross(f.y2[:, None, :], lever)
     return columns
+
+
+def joint_angular_columns(param: Parametrisation, phi: np.ndarray, state: ChainState) -> np.ndarray:
+    """Angular velocity of the tool (root frame) per unit change of each joint parameter.
+
+    Returns:
+        (N, 3, P), non-zero for the joint blocks' rotational parameters.
+    """
+    out = np.zeros((state.rotations.shape[0], 3, param.size))
+    for k, (link, block) in enumerate(zip(param.links, param.joint_slices)):
+        index = dict(zip(link.kinds, range(block.start, block.stop)))
+        if not link.joint.prismatic:
+            out[:, :, index["offset"]] = state.joint_jacobian[:, 3:, k]
+        if link.form == "root":
+            continue
+        f = _link_frames(link, phi[block], state, k)
+        out[:, :, index["alpha"]] = f.x1
+        if "theta" in index:
+            out[:, :, index["theta"]] = f.z0
+        if "beta" in index:
+            out[:, :, index["beta"]] = f.y2
+    return out

@@ -24,7 +24,9 @@ Blocks:
         ``NAME.alpha`` [rad], ``NAME.beta`` [rad], ``NAME.offset`` [rad or m];
     base: the URDF root in the measurement frame, ``base.x/y/z`` [m] and the
         rotation vector ``base.rx/ry/rz`` [rad]; updated on SE(3);
-    tool: each marker's point in the tool frame, ``markerK.x/y/z`` [m].
+    tool: each marker's point in the tool frame, ``markerK.x/y/z`` [m]; or,
+        for pose measurements, the measured frame in the tool frame,
+        ``tool.x/y/z`` [m] and ``tool.rx/ry/rz`` [rad], updated on SE(3).
 """
 
 from __future__ import annotations
@@ -116,6 +118,7 @@ class Parametrisation:
     robot: Robot
     links: tuple[JointLink, ...]
     n_markers: int
+    tool_kind: str
     parameters: tuple[Parameter, ...]
     nominal: np.ndarray
     joint_slices: tuple[slice, ...]
@@ -152,18 +155,28 @@ class Parametrisation:
         return se3(pin.exp3(v[3:]), v[:3])
 
     def tool_points(self, phi: np.ndarray) -> np.ndarray:
-        """(K, 3) marker points in the tool frame [m]."""
+        """(K, 3) marker points in the tool frame [m] (pose: the measured frame's origin)."""
+        if self.tool_kind == "pose":
+            return self.tool_placement(phi).translation[None, :]
         return phi[self.tool_slice].reshape(self.n_markers, 3)
+
+    def tool_placement(self, phi: np.ndarray) -> pin.SE3:
+        """The measured frame in the tool frame (pose measurements)."""
+        v = phi[self.tool_slice]
+        return se3(pin.exp3(v[3:]), v[:3])
 
     def offsets(self, phi: np.ndarray) -> dict[str, float]:
         """Encoder offset of each chain joint [rad] or [m]."""
         return {link.joint.name: float(phi[s][-1]) for link, s in zip(self.links, self.joint_slices)}
 
-    def with_base_and_tool(self, phi: np.ndarray, base: pin.SE3, points: np.ndarray) -> np.ndarray:
-        """A copy of ``phi`` with the base and tool blocks replaced."""
+    def with_base_and_tool(self, phi: np.ndarray, base: pin.SE3, tool: np.ndarray | pin.SE3) -> np.ndarray:
+        """A copy of ``phi`` with the base and tool blocks replaced.
+
+        ``tool`` is the (K, 3) marker points, or the measured frame's SE3 for poses.
+        """
         out = phi.copy()
-        out[self.base_slice] = np.concatenate([base.translation, pin.log3(base.rotation)])
-        out[self.tool_slice] = np.asarray(points, dtype=float).reshape(-1)
+        out[self.base_slice] = _se3_vector(base)
+        out[self.tool_slice] = _se3_vector(tool) if isinstance(tool, pin.SE3) else np.asarray(tool, float).reshape(-1)
         return out
 
     def retract(self, phi: np.ndarray, delta: np.ndarray) -> np.ndarray:
@@ -175,16 +188,28 @@ class Parametrisation:
         """
         out = phi + delta
         base = self.base_placement(phi) * pin.exp6(pin.Motion(delta[self.base_slice]))
+        if self.tool_kind == "pose":
+            tool = self.tool_placement(phi) * pin.exp6(pin.Motion(delta[self.tool_slice]))
+            return self.with_base_and_tool(out, base, tool)
         return self.with_base_and_tool(out, base, out[self.tool_slice])
 
 
-def parametrise(robot: Robot, n_markers: int = 1) -> Parametrisation:
+def _se3_vector(placement: pin.SE3) -> np.ndarray:
+    """Translation [m] and rotation vector [rad] of a placement."""
+    return np.concatenate([placement.translation, pin.log3(placement.rotation)])
+
+
+def parametrise(robot: Robot, n_markers: int = 1, tool: str = "points") -> Parametrisation:
     """The DH-plus-offset parametrisation of ``robot``, exact at nominal.
 
     Args:
         robot: The robot and its chain.
         n_markers: Number of marker points measured on the tool (K).
+        tool: ``"points"`` (K marker points) or ``"pose"`` (one measured frame).
     """
+    if tool not in ("points", "pose"):
+        raise ValueError(f"tool must be 'points' or 'pose', not {tool!r}")
+    n_markers = 1 if tool == "pose" else n_markers
     links = _joint_links(robot)
     parameters, slices, nominal = [], [], []
     for link in links:
@@ -197,16 +222,21 @@ def parametrise(robot: Robot, n_markers: int = 1) -> Parametrisation:
     base_slice = slice(len(parameters), len(parameters) + 6)
     for kind in ("x", "y", "z", "rx", "ry", "rz"):
         parameters.append(Parameter(f"base.{kind}", "m" if kind in "xyz" else "rad", "base", kind))
-    tool_slice = slice(len(parameters), len(parameters) + 3 * n_markers)
-    for marker in range(1, n_markers + 1):
-        for kind in "xyz":
-            parameters.append(Parameter(f"marker{marker}.{kind}", "m", "tool", kind))
-    nominal = np.concatenate([nominal, np.zeros(6 + 3 * n_markers)])
+    start = len(parameters)
+    if tool == "pose":
+        for kind in ("x", "y", "z", "rx", "ry", "rz"):
+            parameters.append(Parameter(f"tool.{kind}", "m" if kind in "xyz" else "rad", "tool", kind))
+    else:
+        for marker in range(1, n_markers + 1):
+            for kind in "xyz":
+                parameters.append(Parameter(f"marker{marker}.{kind}", "m", "tool", kind))
+    tool_slice = slice(start, len(parameters))
+    nominal = np.concatenate([nominal, np.zeros(len(parameters) - len(nominal))])
     index = {p.name: i for i, p in enumerate(parameters)}
     if len(index) != len(parameters):
         raise ValueError("duplicate parameter names: joint names must be unique")
     return Parametrisation(
-        robot, tuple(links), n_markers, tuple(parameters), nominal, tuple(slices), base_slice, tool_slice, index
+        robot, tuple(links), n_markers, tool, tuple(parameters), nominal, tuple(slices), base_slice, tool_slice, index
     )
 
 

@@ -1,5 +1,6 @@
 """Measurement models: each gives its residual and its Jacobian."""
 
+from pincal.measurements.pose import PoseMeasurements
 from pincal.measurements.position import PositionMeasurements
 
-__all__ = ["PositionMeasurements"]
+__all__ = ["PoseMeasurements", "PositionMeasurements"]
