@@ -1,0 +1,167 @@
+"""The command line: the contract of docs/interface.md, end to end, and its error paths."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pincal.cli import EXIT_OK, EXIT_USER_ERROR, main
+
+
+def run(capsys, *argv: str) -> tuple[int, str, str]:
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.fixture(scope="module")
+def campaign(tmp_path_factory) -> Path:
+    """A simulated UR10 campaign (60 rows) and its true URDF."""
+    directory = tmp_path_factory.mktemp("campaign")
+    code = main(["simulate", "ur10", "--tool", "tool0", "--n", "60", "--out", str(directory / "data.csv"),
+                 "--truth", str(directory / "true.urdf"), "--seed", "4"])
+    assert code == EXIT_OK
+    return directory
+
+
+def test_calibrate_writes_urdf_and_report(campaign, tmp_path, capsys):
+    out, report = tmp_path / "cal.urdf", tmp_path / "report.json"
+    code, stdout, _ = run(capsys, "calibrate", "ur10", "--data", str(campaign / "data.csv"), "--tool", "tool0",
+                          "--out", str(out), "--report", str(report), "--noise", "2e-5")
+    assert code == EXIT_OK
+    assert "RMS position error" in stdout
+    data = json.loads(report.read_text())
+    for key in ("base_placement", "tool_points", "rms_before", "rms_after", "identifiable_parameters", "parameters"):
+        assert key in data
+    assert data["identifiable_parameters"] == 27
+    assert np.array(data["base_placement"]).shape == (4, 4)
+    assert len(data["tool_points"]) == 1
+    assert data["rms_after"] < 40e-6 < 1e-3 < data["rms_before"]
+    assert all({"name", "value", "std", "unit"} <= set(p) for p in data["parameters"])
+    _check_prediction(campaign, out, data)
+
+
+def _check_prediction(campaign: Path, urdf: Path, report: dict) -> None:
+    """base_placement * FK_calibrated(q) * tool_point predicts the measurements (the contract)."""
+    import pinocchio as pin
+
+    from pincal.io.measurements_csv import read_measurements
+    from pincal.robot import load_robot
+
+    robot = load_robot(str(urdf), "tool0")
+    table = read_measurements(campaign / "data.csv", robot.joint_names)
+    model, data = robot.chain_model, robot.chain_model.createData()
+    base = np.array(report["base_placement"])
+    point = np.append(report["tool_points"][0], 1.0)
+    predicted = []
+    for q in robot.configuration(table.joint_positions):
+        pin.framesForwardKinematics(model, data, q)
+        predicted.append((base @ data.oMf[robot.tool_frame_id].homogeneous @ point)[:3])
+    errors = np.linalg.norm(np.array(predicted) - table.points[:, 0], axis=1)
+    assert np.sqrt(np.mean(errors**2)) == pytest.approx(report["rms_after"], rel=1e-6)
+
+
+@pytest.mark.parametrize(
+    "robot, tool, measure, expected",
+    [("ur10", "tool0", "position", 27), ("ur10", "tool0", "pose", 30), ("panda", "panda_link8", "pose", 34),
+     ("tiago", "arm_tool_link", "position", 33)],
+)
+def test_identify_counts(capsys, robot, tool, measure, expected):
+    code, out, _ = run(capsys, "identify", robot, "--tool", tool, "--measure", measure)
+    assert code == EXIT_OK
+    data = json.loads(out)
+    assert data["identifiable_parameters"] == expected == len(data["identifiable"])
+    assert all(u["merges_with"] for u in data["not_identifiable"])
+
+
+def test_identify_markers(capsys):
+    code, out, _ = run(capsys, "identify", "ur10", "--tool", "tool0", "--markers", "3")
+    assert code == EXIT_OK and json.loads(out)["identifiable_parameters"] == 33
+
+
+def test_demo(tmp_path, capsys):
+    code, out, _ = run(capsys, "demo", "--out-dir", str(tmp_path))
+    assert code == EXIT_OK
+    assert "on 200 new configs" in out
+    for name in ("ur10_calibrated.urdf", "report.json", "measurements.csv", "ur10_true.urdf", "errors.png"):
+        assert (tmp_path / name).stat().st_size > 0
+
+
+def _write_csv(path: Path, text: str) -> Path:
+    path.write_text(text)
+    return path
+
+
+JOINTS = "shoulder_pan_joint,shoulder_lift_joint,elbow_joint,wrist_1_joint,wrist_2_joint,wrist_3_joint"
+
+
+@pytest.mark.parametrize(
+    "case, make_args, message",
+    [
+        ("missing data", lambda d, c: ["ur10", "--data", str(d / "none.csv")], "none.csv"),
+        ("unknown robot", lambda d, c: ["no_such_robot", "--data", str(c)], "unknown robot 'no_such_robot'"),
+        ("missing urdf", lambda d, c: [str(d / "robot.urdf"), "--data", str(c)], "robot.urdf"),
+        ("malformed urdf", lambda d, c: [str(_write_csv(d / "bad.urdf", "<robot><link")), "--data", str(c)],
+         "bad.urdf"),
+        ("missing joint", lambda d, c: ["ur10", "--data", str(_write_csv(d / "m.csv", "x,y,z\n1,2,3\n"))],
+         "shoulder_pan_joint"),
+        ("text cell", lambda d, c: ["ur10", "--data", str(_write_csv(
+            d / "t.csv", f"{JOINTS},x,y,z\n0,0,0,0,0,0,1,abc,3\n"))], "line 2"),
+        ("nan cell", lambda d, c: ["ur10", "--data", str(_write_csv(
+            d / "n.csv", f"{JOINTS},x,y,z\n0,0,0,0,0,0,1,nan,3\n"))], "line 2"),
+        ("too few rows", lambda d, c: ["ur10", "--data", str(_write_csv(
+            d / "few.csv", "\n".join(c.read_text().splitlines()[:9]) + "\n"))], "too few measurements"),
+        ("identical rows", lambda d, c: ["ur10", "--data", str(_write_csv(
+            d / "same.csv", c.read_text().splitlines()[0] + "\n" + (c.read_text().splitlines()[1] + "\n") * 40))],
+         "line"),
+    ],
+)
+def test_calibrate_errors(campaign, tmp_path, capsys, case, make_args, message):
+    data = campaign / "data.csv"
+    before = data.read_bytes()
+    out, report = tmp_path / "out" / "cal.urdf", tmp_path / "out" / "r.json"
+    out.parent.mkdir()
+    args = ["calibrate", *make_args(tmp_path, data), "--tool", "tool0", "--out", str(out), "--report", str(report)]
+    code, _, err = run(capsys, *args)
+    assert code == EXIT_USER_ERROR, case
+    lines = err.strip().splitlines()
+    assert lines[-1].startswith("error: ") and message in lines[-1], (case, err)
+    assert "Traceback" not in err
+    assert list(out.parent.iterdir()) == []
+    assert data.read_bytes() == before
+
+
+def test_unknown_frame(campaign, tmp_path, capsys):
+    code, _, err = run(capsys, "calibrate", "ur10", "--data", str(campaign / "data.csv"), "--tool", "no_frame",
+                       "--out", str(tmp_path / "a.urdf"), "--report", str(tmp_path / "r.json"))
+    assert code == EXIT_USER_ERROR and "no_frame" in err and not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("which", ["out", "report"])
+def test_refuses_to_overwrite_inputs(campaign, tmp_path, capsys, which):
+    data = campaign / "data.csv"
+    before = data.read_bytes()
+    paths = {"out": str(tmp_path / "a.urdf"), "report": str(tmp_path / "r.json")}
+    paths[which] = str(data)
+    code, _, err = run(capsys, "calibrate", "ur10", "--data", str(data), "--tool", "tool0",
+                       "--out", paths["out"], "--report", paths["report"])
+    assert code == EXIT_USER_ERROR and "overwrite" in err
+    assert data.read_bytes() == before and not list(tmp_path.iterdir())
+
+
+def test_unwritable_output(campaign, tmp_path, capsys):
+    code, _, err = run(capsys, "calibrate", "ur10", "--data", str(campaign / "data.csv"), "--tool", "tool0",
+                       "--out", str(tmp_path / "nowhere" / "a.urdf"), "--report", str(tmp_path / "r.json"))
+    assert code == EXIT_USER_ERROR and "nowhere" in err and not list(tmp_path.iterdir())
+
+
+def test_console_script_help_and_version():
+    result = subprocess.run([sys.executable, "-m", "pincal.cli", "--version"], capture_output=True, text=True)
+    assert result.returncode == 0 and result.stdout.startswith("pincal ")
+    result = subprocess.run([sys.executable, "-m", "pincal.cli", "calibrate", "--help"], capture_output=True, text=True)
+    assert result.returncode == 0 and "--data" in result.stdout and "examples:" in result.stdout
