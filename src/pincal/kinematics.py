@@ -117,13 +117,12 @@ def _link_frames(link, values, state: ChainState, k: int) -> _LinkFrames:
     r0 = state.rotations[:, k - 1] @ prev.rotation
     theta, alpha = p.get("theta", 0.0), p.get("alpha", 0.0)
     y_tilted = np.array([-np.sin(theta) * np.cos(alpha), np.cos(theta) * np.cos(alpha), np.sin(alpha)])
-    return _LinkFrames(
-        z0=r0[:, :, 2],
-        x1=r0 @ np.array([np.cos(theta), np.sin(theta), 0.0]),
-        y2=r0 @ y_tilted,
-        o0=apply(state.rotations[:, k - 1], state.translations[:, k - 1], prev.translation),
-        ok=apply(state.rotations[:, k], state.translations[:, k], link.axis_frame.translation),
-    )
+    x1 = np.array([np.cos(theta), np.sin(theta), 0.0])
+    o0 = apply(state.rotations[:, k - 1], state.translations[:, k - 1], prev.translation)
+    # The axis frame origin from the link transform itself, not from joint k's frame,
+    # which a prismatic joint k has already slid along its axis.
+    step = p["a"] * x1 + p.get("d", 0.0) * np.array([0.0, 0.0, 1.0])
+    return _LinkFrames(z0=r0[:, :, 2], x1=r0 @ x1, y2=r0 @ y_tilted, o0=o0, ok=o0 + r0 @ step)
 
 
 def _link_columns(link, values, state: ChainState, k: int, points: np.ndarray) -> dict[str, np.ndarray]:

@@ -119,14 +119,21 @@ class CalibrationResult:
         return model
 
     def joint_origins(self) -> dict[str, pin.SE3]:
-        """Calibrated URDF ``<origin>`` of each chain joint (offsets folded in)."""
+        """Calibrated URDF ``<origin>`` of each chain joint whose parameters changed (offsets folded in).
+
+        Joints left exactly at nominal are not listed, so that their URDF
+        text is kept as it was.
+        """
         from pincal.io.urdf_export import read_joint_origins
 
         nominal_origins = read_joint_origins(self.param.robot.urdf_path)
         nominal = self.param.robot.chain_model.jointPlacements
         origins = {}
-        for joint, placement in zip(self.param.robot.chain, self.param.joint_placements(self.phi)):
-            origins[joint.name] = nominal_origins[joint.name] * nominal[joint.index].inverse() * placement
+        for link, block, placement in zip(self.param.links, self.param.joint_slices, self.param.joint_placements(self.phi)):
+            if np.array_equal(self.phi[block], self.param.nominal[block]):
+                continue
+            name = link.joint.name
+            origins[name] = nominal_origins[name] * nominal[link.joint.index].inverse() * placement
         return origins
 
     def write_urdf(self, path: str | os.PathLike) -> None:
