@@ -73,9 +73,9 @@ def _figure(result, before: np.ndarray, after: np.ndarray, path: Path) -> Path:
     train_before = np.linalg.norm(result.errors_before, axis=-1).ravel() * 1e3
     train_after = np.linalg.norm(result.errors_after, axis=-1).ravel() * 1e3
     index = np.arange(train_before.size)
-    rows.bar(index, train_before, color="tab:red", alpha=0.6, label="nominal (best base/tool)")
-    rows.bar(index, train_after, color="tab:blue", label="calibrated")
-    rows.set(xlabel="measurement row", ylabel="position error [mm]", title="Error per row (fitted rows)")
+    rows.plot(index, train_before, "o-", color="tab:red", label="nominal (best base/tool)")
+    rows.plot(index, train_after, "o-", color="tab:blue", label="calibrated")
+    rows.set(yscale="log", xlabel="measurement row", ylabel="position error [mm]", title="Error per row (fitted rows)")
     rows.legend()
     bins = np.geomspace(1e-3, max(before.max(), 1e-2) * 1e3, 40)
     hist.hist(before * 1e3, bins=bins, color="tab:red", alpha=0.6, label="nominal")

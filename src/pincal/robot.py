@@ -103,10 +103,18 @@ class Robot:
             (N, chain_model.nq) Pinocchio configurations (continuous joints
             as cos, sin).
         """
+        return self._configuration(self.chain_model, [j.index for j in self.chain], joint_positions)
+
+    def full_configuration(self, joint_positions: np.ndarray) -> np.ndarray:
+        """(N, model.nq) configurations of the full model: chain readings, other joints neutral."""
+        ids = [self.model.getJointId(j.name) for j in self.chain]
+        return self._configuration(self.model, ids, joint_positions)
+
+    def _configuration(self, model: pin.Model, joint_ids: list[int], joint_positions: np.ndarray) -> np.ndarray:
         readings = np.atleast_2d(np.asarray(joint_positions, dtype=float))
-        q = np.zeros((readings.shape[0], self.chain_model.nq))
-        for k, joint in enumerate(self.chain):
-            iq = self.chain_model.idx_qs[joint.index]
+        q = np.tile(pin.neutral(model), (readings.shape[0], 1))
+        for k, (joint, index) in enumerate(zip(self.chain, joint_ids)):
+            iq = model.idx_qs[index]
             if joint.continuous:
                 q[:, iq] = np.cos(readings[:, k])
                 q[:, iq + 1] = np.sin(readings[:, k])
