@@ -17,6 +17,7 @@ ARMS = [
     ("z1", "link06"),
     ("tiago", "arm_tool_link"),
     ("talos_arm", "gripper_left_base_link"),
+    ("fanuc_r2000ic_165f", "tool0"),  # from pincal's robots/ folder
 ]
 
 ARM_IDS = [name for name, _ in ARMS]

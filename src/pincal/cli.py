@@ -86,7 +86,9 @@ def _parser() -> argparse.ArgumentParser:
 
 def _robot_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("robot", metavar="ROBOT", help="URDF file or example-robot-data name (ur10, panda, ...)")
-    parser.add_argument("--tool", required=True, metavar="FRAME", help="frame carrying the markers")
+    parser.add_argument(
+        "--tool", metavar="FRAME", help="frame carrying the markers (default: the robot's flange, for known names)"
+    )
 
 
 def _run_calibrate(args) -> int:

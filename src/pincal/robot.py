@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from pincal.catalogue import catalogue_urdf, default_tool_frame
 from pincal.errors import RobotError
 
 _REVOLUTE = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"}
@@ -143,7 +144,7 @@ def resolve_urdf(source: str) -> Path:
         if not path.is_file():
             raise RobotError(f"robot file '{source}' does not exist")
         return path
-    return _example_robot_data_urdf(source)
+    return catalogue_urdf(source) or _example_robot_data_urdf(source)
 
 
 def _example_robot_data_urdf(name: str) -> Path:
@@ -160,12 +161,14 @@ def _example_robot_data_urdf(name: str) -> Path:
     return Path(example_robot_data.getModelPath(relative)) / relative
 
 
-def load_robot(source: str | os.PathLike, tool_frame: str) -> Robot:
+def load_robot(source: str | os.PathLike, tool_frame: str | None = None) -> Robot:
     """Load a robot and the chain from its URDF root to ``tool_frame``.
 
     Args:
-        source: URDF path or example-robot-data name (``"ur10"``, ``"panda"``...).
-        tool_frame: The frame (link or URDF frame) that carries the markers.
+        source: URDF path, example-robot-data name (``"ur10"``, ``"panda"``...)
+            or a robot of pincal's ``robots/`` folder (``"fanuc_r2000ic_165f"``).
+        tool_frame: The frame (link or URDF frame) that carries the markers;
+            for a known robot name, its default (``robots/defaults.json``).
 
     Raises:
         RobotError: The file is missing or malformed, the frame is unknown or
@@ -173,6 +176,10 @@ def load_robot(source: str | os.PathLike, tool_frame: str) -> Robot:
     """
     source = str(source)
     urdf_path = resolve_urdf(source)
+    if tool_frame is None:
+        tool_frame = default_tool_frame(source)
+        if tool_frame is None:
+            raise RobotError(f"no default tool frame for '{source}': name the frame that carries the markers (--tool)")
     model = _build_model(urdf_path)
     if not model.existFrame(tool_frame):
         raise RobotError(f"{urdf_path.name}: no frame or link named '{tool_frame}'")

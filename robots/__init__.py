@@ -1,0 +1,1 @@
+"""Package data of pincal: robot descriptions and per-robot defaults (see README.md here)."""

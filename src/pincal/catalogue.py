@@ -1,0 +1,32 @@
+"""Robots pincal knows beyond example-robot-data: descriptions and default tool frames.
+
+The data lives in the repository's ``robots/`` folder, installed as the
+package ``pincal.robots``.
+"""
+
+from __future__ import annotations
+
+import json
+from functools import lru_cache
+from importlib import resources
+from pathlib import Path
+
+
+@lru_cache(maxsize=1)
+def _defaults() -> dict[str, dict]:
+    text = resources.files("pincal.robots").joinpath("defaults.json").read_text(encoding="utf-8")
+    return {name: entry for name, entry in json.loads(text).items() if not name.startswith("_")}
+
+
+def default_tool_frame(robot: str) -> str | None:
+    """The default tool frame of a known robot name, else None."""
+    entry = _defaults().get(robot)
+    return entry.get("tool_frame") if entry else None
+
+
+def catalogue_urdf(robot: str) -> Path | None:
+    """The URDF shipped in ``robots/`` for ``robot``, else None."""
+    entry = _defaults().get(robot)
+    if not entry or "urdf" not in entry:
+        return None
+    return Path(str(resources.files("pincal.robots").joinpath(entry["urdf"])))
