@@ -6,17 +6,18 @@ problem -> (registration, identifiability, staged solves) -> result.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from pincal.errors import DataError, IdentifiabilityError
 from pincal.identifiability import RANK_TOLERANCE, Identifiability, identify
-from pincal.kinematics import chain_state
-from pincal.measurements import PositionMeasurements
+from pincal.measurements import MeasurementModel
 from pincal.parametrisation import Parametrisation, parametrise
+from pincal.prior import DEFAULT_PRIOR, Prior
 from pincal.problem import CalibrationProblem
-from pincal.registration import register_from_state
+from pincal.registration import initial_parameters
 from pincal.result import CalibrationResult, StageResult
 from pincal.robot import Robot
 from pincal.solver import SolverOptions, solve
@@ -55,31 +56,37 @@ DEFAULT_STAGES = (BASE_AND_TOOL, OFFSETS, FULL)
 
 def calibrate(
     robot: Robot,
-    measurements: PositionMeasurements,
+    measurements: MeasurementModel | Sequence[MeasurementModel],
     stages: tuple[Stage, ...] = DEFAULT_STAGES,
     options: SolverOptions = SolverOptions(),
     rank_tolerance: float = RANK_TOLERANCE,
+    prior: Prior | None = DEFAULT_PRIOR,
 ) -> CalibrationResult:
     """Estimate the robot's geometry, base placement and marker points.
 
     Args:
         robot: The robot and its chain (nominal geometry).
-        measurements: Marker positions at many configurations.
+        measurements: One measurement model (marker positions, or poses), or
+            several of one kind (instruments with different noise).
         stages: Solves in sequence; the first must free only base and tool
             (its result is the nominal model's best fit, ``rms_before``).
         options: Solver stopping rules.
         rank_tolerance: Relative rank tolerance for identifiability.
+        prior: Gaussian prior on the joint parameters around nominal (None:
+            the data alone). It decides nothing that the data identifies
+            well, and keeps weakly identified directions at realistic values.
 
     Raises:
         DataError: Too few measurements for the parameters.
         IdentifiabilityError: The data identifies no geometric parameter.
     """
-    param = parametrise(robot, measurements.n_markers)
-    problem = CalibrationProblem(param, (measurements,))
-    phi = _registered_start(param, measurements)
+    models = _as_models(measurements)
+    param = parametrise(robot, getattr(models[0], "n_markers", 1), models[0].tool_kind)
+    problem = CalibrationProblem(param, models, prior)
+    phi = initial_parameters(param, models)
     results, identifiability = [], None
     for stage in stages:
-        _, jacobian = problem.linearize(phi)
+        _, jacobian = problem.measurement_jacobian(phi)
         identifiability = identify(jacobian, param, stage.candidates(param), rank_tolerance)
         _check_redundancy(problem, identifiability, stage)
         solved = solve(problem, phi, identifiability.free, options)
@@ -90,10 +97,13 @@ def calibrate(
     return CalibrationResult.from_solution(problem, phi, identifiability, tuple(results))
 
 
-def _registered_start(param: Parametrisation, measurements: PositionMeasurements) -> np.ndarray:
-    state = chain_state(param.robot.chain_model, param.robot.configuration(measurements.joint_positions), jacobian=False)
-    base, points = register_from_state(state, param.robot.tool_in_last_joint, measurements.points)
-    return param.with_base_and_tool(param.nominal, base, points)
+def _as_models(measurements) -> tuple[MeasurementModel, ...]:
+    models = tuple(measurements) if isinstance(measurements, (list, tuple)) else (measurements,)
+    if not models:
+        raise DataError("no measurements given")
+    if len({(m.tool_kind, getattr(m, "n_markers", 1)) for m in models}) > 1:
+        raise DataError("measurement sets of different kinds (markers, poses) cannot be mixed yet")
+    return models
 
 
 def _check_redundancy(problem: CalibrationProblem, identifiability: Identifiability, stage: Stage) -> None:

@@ -52,11 +52,20 @@ def _parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     _robot_arguments(cal)
-    cal.add_argument("--data", required=True, help="measurements CSV (joint columns, x,y,z or x1..zK)")
+    cal.add_argument("--data", required=True, help="measurements CSV (joint columns; x,y,z or x1..zK; qx,qy,qz,qw)")
     cal.add_argument("--out", required=True, help="corrected URDF to write")
     cal.add_argument("--report", required=True, help="report JSON to write")
     cal.add_argument("--noise", type=float, default=1e-5, help="instrument noise per coordinate [m] (default 1e-5)")
+    cal.add_argument(
+        "--lever", type=float, default=0.1, help="pose rows: metres that one radian of orientation error weighs (0.1)"
+    )
     cal.add_argument("--max-iterations", type=int, default=50, help="iteration cap per stage (default 50)")
+    cal.add_argument(
+        "--prior", default="default", metavar="default|none|L,A,O",
+        help="prior on the joint parameters around nominal: lengths [m], angles [rad], encoder offsets [rad] "
+        "(default 0.005,0.01,0.05)",
+    )
+    cal.add_argument("--cv", type=int, default=0, metavar="K", help="also report K-fold cross-validated errors")
     cal.set_defaults(run=_run_calibrate)
 
     ide = commands.add_parser("identify", help="list the parameters that measurements can identify")
@@ -97,47 +106,60 @@ def _run_calibrate(args) -> int:
     from pincal.io.measurements_csv import read_measurements
     from pincal.io.report import report_json
     from pincal.io.urdf_export import corrected_urdf_bytes
-    from pincal.measurements import PositionMeasurements
+    from pincal.measurements.from_table import model_from_table
     from pincal.robot import load_robot
     from pincal.solver import SolverOptions
+    from pincal.validation import cross_validate
 
     robot = load_robot(args.robot, args.tool)
     check_outputs([args.out, args.report], [str(robot.urdf_path), args.data])
     table = read_measurements(args.data, robot.joint_names)
     if table.ignored_columns:
         print(f"note: ignoring columns {', '.join(table.ignored_columns)} of {args.data}", file=sys.stderr)
-    _refuse_unsupported(table)
-    measurements = PositionMeasurements(table.joint_positions, table.points, sigma=args.noise)
-    result = calibrate(robot, measurements, options=SolverOptions(max_iterations=args.max_iterations))
+    measurements = model_from_table(table, args.noise, args.lever)
+    options = {"options": SolverOptions(max_iterations=args.max_iterations), "prior": _prior(args.prior)}
+    result = calibrate(robot, measurements, **options)
+    validation = cross_validate(robot, measurements, args.cv, **options) if args.cv else None
     urdf = corrected_urdf_bytes(robot.urdf_path, result.joint_origins())
     inputs = {"robot": args.robot, "data": args.data, "tool": args.tool}
     write_atomically(args.out, urdf)
-    write_atomically(args.report, report_json(result, inputs).encode())
-    _print_summary(result)
+    write_atomically(args.report, report_json(result, inputs, validation).encode())
+    _print_summary(result, validation)
     if not result.converged:
         print("error: the fit did not converge (see the report's stages)", file=sys.stderr)
         return EXIT_NOT_CONVERGED
     return EXIT_OK
 
 
-def _refuse_unsupported(table) -> None:
-    from pincal.errors import DataError
+def _prior(text: str):
+    from pincal.errors import PincalError
+    from pincal.prior import DEFAULT_PRIOR, Prior
 
-    if table.orientations is not None:
-        raise DataError(f"{table.source}: orientation columns (pose rows) are not supported by calibrate yet")
-    if table.planes is not None:
-        raise DataError(f"{table.source}: plane contacts are not supported by calibrate yet")
+    if text == "default":
+        return DEFAULT_PRIOR
+    if text == "none":
+        return None
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        values = []
+    if len(values) != 3 or not all(v > 0 for v in values):
+        raise PincalError(f"--prior takes default, none or three positive numbers L,A,O, not '{text}'")
+    return Prior(*values)
 
 
-def _print_summary(result) -> None:
+def _print_summary(result, validation=None) -> None:
     ident = result.identifiability
     lines = [
-        f"rows {result.problem.measurements[0].n_rows}, markers {result.param.n_markers}, "
+        f"rows {result.n_rows}, {'pose rows' if result.param.tool_kind == 'pose' else f'markers {result.param.n_markers}'}, "
         f"identifiable parameters {ident.n_identifiable} of {result.param.size}",
         f"RMS position error: nominal {result.rms_before * 1e3:.4f} mm -> calibrated {result.rms_after * 1e3:.4f} mm",
         f"iterations {result.iterations}, {'converged' if result.converged else 'NOT converged'}, "
         f"condition number {ident.condition_number:.1f}",
     ]
+    if validation is not None:
+        lines.insert(2, f"held-out RMS ({validation.folds}-fold): nominal {validation.rms_nominal * 1e3:.4f} mm "
+                        f"-> calibrated {validation.rms_calibrated * 1e3:.4f} mm")
     print("\n".join(lines))
 
 

@@ -22,6 +22,7 @@ def run_demo(out_dir: Path, seed: int = 0) -> bool:
     from pincal.io.measurements_csv import write_measurements
     from pincal.io.report import report_json
     from pincal.io.files import write_atomically
+    from pincal.result import predict_points
     from pincal.robot import load_robot
     from pincal.simulate import perturbed_truth, simulate_campaign
 
@@ -41,7 +42,7 @@ def run_demo(out_dir: Path, seed: int = 0) -> bool:
     measured = truth.measure(held_out)
     after = np.linalg.norm(result.predict(held_out) - measured, axis=-1).ravel()
     nominal_fit = result.stages[0].solver.phi
-    before = np.linalg.norm(_predict(result, nominal_fit, held_out) - measured, axis=-1).ravel()
+    before = np.linalg.norm(predict_points(result.param, nominal_fit, held_out) - measured, axis=-1).ravel()
     figure = _figure(result, before, after, out_dir / "errors.png")
 
     rms = lambda e: float(np.sqrt(np.mean(e**2)))  # noqa: E731
@@ -54,13 +55,6 @@ def run_demo(out_dir: Path, seed: int = 0) -> bool:
     print(f"  max error on new configs {before.max() * 1e3:9.3f} mm      {after.max() * 1e6:9.1f} um")
     print(f"  wrote {out_dir}/: ur10_calibrated.urdf report.json measurements.csv ur10_true.urdf {figure.name}")
     return result.converged
-
-
-def _predict(result, phi, joint_positions):
-    from pincal.measurements import PositionMeasurements
-
-    blank = PositionMeasurements(joint_positions, np.zeros((len(joint_positions), result.param.n_markers, 3)))
-    return blank.predict(result.param, phi)
 
 
 def _figure(result, before: np.ndarray, after: np.ndarray, path: Path) -> Path:

@@ -1,4 +1,4 @@
-"""A calibration problem: measurement models stacked over one parametrisation."""
+"""A calibration problem: measurement models (and a prior) over one parametrisation."""
 
 from __future__ import annotations
 
@@ -6,32 +6,44 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pincal.measurements import PositionMeasurements
 from pincal.parametrisation import Parametrisation
+from pincal.prior import Prior
 
 
 @dataclass(frozen=True)
 class CalibrationProblem:
-    """Residual blocks (measurement models) over the parameters of one robot.
+    """Residual blocks over the parameters of one robot.
 
     Attributes:
         param: The parametrisation (joint, base and tool blocks).
         measurements: The measurement models, each weighted by its own noise.
+        prior: Optional prior on the joint parameters (an extra residual block).
     """
 
     param: Parametrisation
-    measurements: tuple[PositionMeasurements, ...]
+    measurements: tuple
+    prior: Prior | None = None
+
+    @property
+    def blocks(self) -> tuple:
+        return self.measurements + ((self.prior,) if self.prior is not None else ())
 
     @property
     def n_residuals(self) -> int:
+        """Residuals of the measurements (the prior's excluded)."""
         return sum(m.n_residuals for m in self.measurements)
 
     def compute_error(self, phi: np.ndarray) -> np.ndarray:
         """Stacked weighted residuals (measured - predicted) / sigma."""
-        return np.concatenate([m.compute_error(self.param, phi) for m in self.measurements])
+        return np.concatenate([b.compute_error(self.param, phi) for b in self.blocks])
 
     def linearize(self, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Stacked weighted residuals and Jacobian of the prediction."""
+        blocks = [b.linearize(self.param, phi) for b in self.blocks]
+        return np.concatenate([b[0] for b in blocks]), np.vstack([b[1] for b in blocks])
+
+    def measurement_jacobian(self, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Residuals and Jacobian of the measurements alone (for identifiability)."""
         blocks = [m.linearize(self.param, phi) for m in self.measurements]
         return np.concatenate([b[0] for b in blocks]), np.vstack([b[1] for b in blocks])
 

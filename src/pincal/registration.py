@@ -12,9 +12,12 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from collections.abc import Sequence
+
 from pincal.errors import DataError, IdentifiabilityError
-from pincal.kinematics import ChainState
-from pincal.transforms import kabsch
+from pincal.kinematics import chain_state
+from pincal.parametrisation import Parametrisation
+from pincal.transforms import kabsch, se3
 
 
 def register_base_and_tool(
@@ -65,11 +68,32 @@ def register_base_and_tool(
     return base, points
 
 
-def register_from_state(state: ChainState, tool_in_last_joint: pin.SE3, measured: np.ndarray):
-    """:func:`register_base_and_tool` for a chain state (tool frame from the last joint)."""
-    rotations = state.rotations[:, -1] @ tool_in_last_joint.rotation
-    translations = state.rotations[:, -1] @ tool_in_last_joint.translation + state.translations[:, -1]
-    return register_base_and_tool(rotations, translations, measured)
+def initial_parameters(param: Parametrisation, models: Sequence) -> np.ndarray:
+    """Nominal geometry with the closed-form base and tool for these measurements.
+
+    Pose measurements register their frame origins as a marker point, then
+    take the measured frame's orientation as the rotation mean of
+    ``(B T_i)^T P_i`` over the rows.
+    """
+    robot = param.robot
+    joint_positions = np.vstack([m.joint_positions for m in models])
+    state = chain_state(robot.chain_model, robot.configuration(joint_positions), jacobian=False)
+    tool = robot.tool_in_last_joint
+    rotations = state.rotations[:, -1] @ tool.rotation
+    translations = state.rotations[:, -1] @ tool.translation + state.translations[:, -1]
+    targets = np.concatenate([m.registration_targets() for m in models])
+    base, points = register_base_and_tool(rotations, translations, targets)
+    if param.tool_kind != "pose":
+        return param.with_base_and_tool(param.nominal, base, points)
+    measured = np.concatenate([m.rotations for m in models])
+    relative = np.einsum("nji,njk->nik", base.rotation @ rotations, measured)
+    return param.with_base_and_tool(param.nominal, base, se3(_mean_rotation(relative), points[0]))
+
+
+def _mean_rotation(rotations: np.ndarray) -> np.ndarray:
+    """The rotation closest (chordal distance) to a set of rotations."""
+    u, _, vt = np.linalg.svd(rotations.sum(axis=0))
+    return u @ np.diag([1.0, 1.0, np.sign(np.linalg.det(u @ vt)) or 1.0]) @ vt
 
 
 def _points_given_base(rotations, translations, measured, seen, base: pin.SE3) -> np.ndarray:

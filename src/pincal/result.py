@@ -34,8 +34,10 @@ class CalibrationResult:
         covariance: (P, P) covariance of the parameters (local coordinates for the base).
         identifiability: Identifiable set of the last stage.
         stages: Per-stage outcomes, in order.
-        errors_before: (N, K, 3) measured - predicted [m], nominal geometry with best base/tool.
-        errors_after: (N, K, 3) the same for the calibrated model.
+        errors_before: (R, 3) measured - predicted position of every measured
+            point (markers seen, or measured frame origins) [m], nominal
+            geometry with its best base and tool.
+        errors_after: (R, 3) the same for the calibrated model.
         noise: Estimated standard deviation of one weighted residual (1 = as stated).
     """
 
@@ -51,8 +53,8 @@ class CalibrationResult:
 
     @classmethod
     def from_solution(cls, problem, phi, identifiability, stages) -> "CalibrationResult":
-        measurements = problem.measurements[0]
-        residual, jacobian = problem.linearize(phi)
+        residual, _ = problem.measurement_jacobian(phi)
+        _, jacobian = problem.linearize(phi)
         covariance, noise = _covariance(residual, jacobian, identifiability.free)
         std = np.sqrt(np.diag(covariance))
         base = problem.param.base_placement(phi).rotation
@@ -65,8 +67,8 @@ class CalibrationResult:
             covariance=covariance,
             identifiability=identifiability,
             stages=stages,
-            errors_before=measurements.errors(problem.param, stages[0].solver.phi),
-            errors_after=measurements.errors(problem.param, phi),
+            errors_before=_position_errors(problem, stages[0].solver.phi),
+            errors_after=_position_errors(problem, phi),
             noise=noise,
         )
 
@@ -93,14 +95,29 @@ class CalibrationResult:
         return _rms(self.errors_after)
 
     @property
+    def n_rows(self) -> int:
+        return sum(m.n_rows for m in self.problem.measurements)
+
+    def orientation_rms(self, phi: np.ndarray | None = None) -> float | None:
+        """RMS orientation error [rad] of pose rows (None without pose rows)."""
+        phi = self.phi if phi is None else phi
+        errors = [m.orientation_errors(self.param, phi) for m in self.problem.measurements if m.tool_kind == "pose"]
+        return _rms(np.concatenate(errors)) if errors else None
+
+    @property
     def base_placement(self) -> pin.SE3:
         """The URDF root in the measurement frame."""
         return self.param.base_placement(self.phi)
 
     @property
     def tool_points(self) -> np.ndarray:
-        """(K, 3) marker points in the tool frame [m]."""
+        """(K, 3) marker points in the tool frame [m] (pose rows: the measured frame's origin)."""
         return self.param.tool_points(self.phi)
+
+    @property
+    def tool_placement(self) -> pin.SE3 | None:
+        """The measured frame in the tool frame (pose rows), else None."""
+        return self.param.tool_placement(self.phi) if self.param.tool_kind == "pose" else None
 
     @property
     def offsets(self) -> dict[str, float]:
@@ -143,12 +160,8 @@ class CalibrationResult:
         write_corrected_urdf(self.param.robot.urdf_path, path, self.joint_origins())
 
     def predict(self, joint_positions: np.ndarray) -> np.ndarray:
-        """(N, K, 3) marker positions in the measurement frame predicted by the calibrated model [m]."""
-        from pincal.measurements import PositionMeasurements
-
-        rows = np.atleast_2d(joint_positions)
-        blank = PositionMeasurements(rows, np.zeros((rows.shape[0], self.param.n_markers, 3)))
-        return blank.predict(self.param, self.phi)
+        """(N, K, 3) marker positions (pose rows: frame origins) in the measurement frame [m]."""
+        return predict_points(self.param, self.phi, joint_positions)
 
     def parameter_table(self) -> list[dict]:
         """Every parameter: name, unit, value, std, nominal, identifiable."""
@@ -169,13 +182,27 @@ class CalibrationResult:
         return rows
 
 
+def predict_points(param: Parametrisation, phi: np.ndarray, joint_positions: np.ndarray) -> np.ndarray:
+    """(N, K, 3) tool points of ``param`` at ``phi`` in the measurement frame [m]."""
+    from pincal.measurements import PositionMeasurements
+
+    rows = np.atleast_2d(joint_positions)
+    points = param.tool_points(phi)
+    blank = PositionMeasurements(rows, np.zeros((rows.shape[0], points.shape[0], 3)))
+    return blank.predict(param, phi)
+
+
+def _position_errors(problem: CalibrationProblem, phi: np.ndarray) -> np.ndarray:
+    return np.concatenate([m.position_errors(problem.param, phi) for m in problem.measurements])
+
+
 def _rms(errors: np.ndarray) -> float:
     norms = np.linalg.norm(errors, axis=-1)
     return float(np.sqrt(np.nanmean(norms**2)))
 
 
 def _covariance(residual: np.ndarray, jacobian: np.ndarray, free: np.ndarray) -> tuple[np.ndarray, float]:
-    """Parameter covariance from the weighted Jacobian, noise estimated from the residuals."""
+    """Parameter covariance from the weighted Jacobian (prior rows included), noise from the measurement residuals."""
     size = jacobian.shape[1]
     covariance = np.zeros((size, size))
     dof = residual.size - int(free.sum())

@@ -16,7 +16,7 @@ import numpy as np
 import pinocchio as pin
 
 from pincal.kinematics import chain_state
-from pincal.measurements import PositionMeasurements
+from pincal.measurements import PoseMeasurements, PositionMeasurements
 from pincal.robot import Robot
 from pincal.transforms import joint_motion, se3
 
@@ -47,6 +47,7 @@ class Truth:
         offsets: Per chain joint, the encoder zero error [rad] / [m].
         base: The URDF root in the measurement frame.
         tool_points: (K, 3) marker points in the tool frame [m].
+        tool_placement: The measured frame in the tool frame (pose campaigns).
     """
 
     robot: Robot
@@ -54,6 +55,7 @@ class Truth:
     offsets: dict[str, float]
     base: pin.SE3
     tool_points: np.ndarray
+    tool_placement: pin.SE3
 
     def joint_placements(self) -> list[pin.SE3]:
         """True Pinocchio joint placements of the chain, offsets folded in."""
@@ -71,14 +73,42 @@ class Truth:
 
     def measure(self, joint_positions: np.ndarray, noise: float = 0.0, rng: np.random.Generator | None = None) -> np.ndarray:
         """(N, K, 3) marker positions in the measurement frame [m], with Gaussian noise per coordinate."""
-        state = chain_state(self.chain_model(), self.robot.configuration(joint_positions), jacobian=False)
-        tool = self.robot.tool_in_last_joint
-        local = self.tool_points @ tool.rotation.T + tool.translation
-        in_root = np.einsum("nij,kj->nki", state.rotations[:, -1], local) + state.translations[:, -1][:, None]
+        rotations, translations = self._tool_frames(joint_positions)
+        in_root = np.einsum("nij,kj->nki", rotations, self.tool_points) + translations[:, None]
         points = in_root @ self.base.rotation.T + self.base.translation
         if noise > 0.0:
             points = points + (rng or np.random.default_rng()).normal(0.0, noise, points.shape)
         return points
+
+    def measure_poses(
+        self,
+        joint_positions: np.ndarray,
+        noise: float = 0.0,
+        rotation_noise: float = 0.0,
+        rng: np.random.Generator | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Poses of the measured frame in the measurement frame: (N, 3) positions [m], (N, 3, 3) rotations.
+
+        Noise: Gaussian per position coordinate [m], and a rotation vector with
+        Gaussian components [rad] applied in the measured frame.
+        """
+        rng = rng or np.random.default_rng()
+        rotations, translations = self._tool_frames(joint_positions)
+        x = self.tool_placement
+        positions = (rotations @ x.translation + translations) @ self.base.rotation.T + self.base.translation
+        frames = np.einsum("ij,njk->nik", self.base.rotation, rotations @ x.rotation)
+        if noise > 0.0:
+            positions = positions + rng.normal(0.0, noise, positions.shape)
+        if rotation_noise > 0.0:
+            frames = np.array([f @ pin.exp3(rng.normal(0.0, rotation_noise, 3)) for f in frames])
+        return positions, frames
+
+    def _tool_frames(self, joint_positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Tool frame rotations (N, 3, 3) and origins (N, 3) in the root frame, true geometry."""
+        state = chain_state(self.chain_model(), self.robot.configuration(joint_positions), jacobian=False)
+        tool = self.robot.tool_in_last_joint
+        r = state.rotations[:, -1]
+        return r @ tool.rotation, r @ tool.translation + state.translations[:, -1]
 
     def joint_origins(self) -> dict[str, pin.SE3]:
         """True URDF ``<origin>`` of each chain joint (offsets folded in)."""
@@ -125,7 +155,8 @@ def perturbed_truth(
         direction = rng.normal(size=3)
         base = se3(pin.exp3(rng.uniform(-np.pi, np.pi, 3)), 2.5 * direction / np.linalg.norm(direction))
     points = rng.uniform(-0.08, 0.08, (n_markers, 3)) + np.array([0.0, 0.0, 0.06])
-    return Truth(robot, errors, offsets, base, points)
+    camera = se3(pin.exp3(rng.uniform(-np.pi, np.pi, 3)), rng.uniform(-0.08, 0.08, 3))
+    return Truth(robot, errors, offsets, base, points, camera)
 
 
 def simulate_campaign(
@@ -135,6 +166,21 @@ def simulate_campaign(
     joint_positions = truth.robot.random_joint_positions(n_rows, rng, margin)
     points = truth.measure(joint_positions, noise, rng)
     return PositionMeasurements(joint_positions, points, sigma=max(noise, 1e-9))
+
+
+def simulate_pose_campaign(
+    truth: Truth,
+    n_rows: int,
+    noise: float,
+    rotation_noise: float,
+    rng: np.random.Generator,
+    margin: float = 0.05,
+) -> PoseMeasurements:
+    """A campaign of measured poses (a camera on a marker board, say)."""
+    joint_positions = truth.robot.random_joint_positions(n_rows, rng, margin)
+    positions, rotations = truth.measure_poses(joint_positions, noise, rotation_noise, rng)
+    lever = noise / rotation_noise if noise > 0 and rotation_noise > 0 else 0.1
+    return PoseMeasurements(joint_positions, positions, rotations, sigma=max(noise, 1e-9), lever=lever)
 
 
 def _random_vector(rng: np.random.Generator, magnitude: float) -> np.ndarray:

@@ -70,11 +70,11 @@ def solve(problem: Problem, phi0: np.ndarray, free: np.ndarray, options: SolverO
     """Minimise the problem's cost over the parameters marked ``free``."""
     phi = phi0.copy()
     cost = _cost(problem.compute_error(phi))
-    costs, damping = [cost], options.damping
+    costs, damping = [cost], _Damping(options.damping)
     for iteration in range(1, options.max_iterations + 1):
         residual, jacobian = problem.linearize(phi)
         scaled, scale = _scale_columns(jacobian[:, free])
-        step, new_phi, new_cost, damping = _accepted_step(problem, phi, free, residual, scaled, scale, cost, damping)
+        step, new_phi, new_cost = _accepted_step(problem, phi, free, residual, scaled, scale, cost, damping)
         if step is None:
             return SolverResult(phi, cost, tuple(costs), iteration, True, "no step lowers the cost: at a minimum")
         decrease = cost - new_cost
@@ -90,6 +90,25 @@ def solve(problem: Problem, phi0: np.ndarray, free: np.ndarray, options: SolverO
     )
 
 
+class _Damping:
+    """Levenberg-Marquardt damping with Nielsen's update; zero means a Gauss-Newton step."""
+
+    def __init__(self, value: float) -> None:
+        self.value, self.growth = value, 2.0
+
+    def accept(self, gain: float) -> None:
+        if self.value > 0.0:
+            self.value *= max(1.0 / 3.0, 1.0 - (2.0 * gain - 1.0) ** 3)
+            self.growth = 2.0
+
+    def reject(self, largest_singular_value: float) -> None:
+        if self.value == 0.0:
+            self.value = 1e-6 * largest_singular_value**2
+        else:
+            self.value *= self.growth
+            self.growth = min(2.0 * self.growth, 1e6)
+
+
 def _cost(residual: np.ndarray) -> float:
     return 0.5 * float(residual @ residual)
 
@@ -101,20 +120,22 @@ def _scale_columns(jacobian: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return jacobian * scale, scale
 
 
-def _accepted_step(problem, phi, free, residual, scaled, scale, cost, damping):
-    """A cost-lowering step: Gauss-Newton first, damped if needed."""
+def _accepted_step(problem, phi, free, residual, scaled, scale, cost, damping: _Damping):
+    """A cost-lowering step: Gauss-Newton while it works, damped when it does not."""
     u, s, vt = np.linalg.svd(scaled, full_matrices=False)
     projected = u.T @ residual
-    for _ in range(30):
-        step = _damped_step(s, vt, projected, damping)
+    for _ in range(60):
+        step = _damped_step(s, vt, projected, damping.value)
         delta = np.zeros(phi.size)
         delta[free] = scale * step
         new_phi = problem.retract(phi, delta)
         new_cost = _cost(problem.compute_error(new_phi))
+        predicted = _cost(projected) - _cost(projected - s * (vt @ step))
         if np.isfinite(new_cost) and new_cost <= cost:
-            return step, new_phi, new_cost, (damping / 10.0 if damping > 1e-8 else 0.0)
-        damping = max(10.0 * damping, 1e-4 * s[0] ** 2 if s.size else 1.0)
-    return None, phi, cost, damping
+            damping.accept((cost - new_cost) / predicted if predicted > 0 else 1.0)
+            return step, new_phi, new_cost
+        damping.reject(s[0] if s.size else 1.0)
+    return None, phi, cost
 
 
 def _damped_step(s: np.ndarray, vt: np.ndarray, projected: np.ndarray, damping: float) -> np.ndarray:

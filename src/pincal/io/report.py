@@ -9,7 +9,7 @@ import numpy as np
 from pincal.result import CalibrationResult
 
 
-def report_dict(result: CalibrationResult, inputs: dict[str, str] | None = None) -> dict:
+def report_dict(result: CalibrationResult, inputs: dict[str, str] | None = None, validation=None) -> dict:
     """Everything a user or a check needs from a calibration, JSON-ready.
 
     Units: metres and radians. ``base_placement`` is the URDF root in the
@@ -20,25 +20,29 @@ def report_dict(result: CalibrationResult, inputs: dict[str, str] | None = None)
 
     norms_before = np.linalg.norm(result.errors_before, axis=-1)
     norms_after = np.linalg.norm(result.errors_after, axis=-1)
-    measurements = result.problem.measurements[0]
     ident = result.identifiability
-    return {
+    models = result.problem.measurements
+    tool = result.tool_placement
+    report = {
         "pincal_version": __version__,
         "inputs": dict(inputs or {}),
         "robot": result.param.robot.source,
         "tool_frame": result.param.robot.tool_frame,
         "chain": list(result.param.robot.joint_names),
-        "rows": measurements.n_rows,
-        "markers": measurements.n_markers,
+        "rows": result.n_rows,
+        "measurement": result.param.tool_kind,
+        "markers": result.param.n_markers,
         "base_placement": result.base_placement.homogeneous.tolist(),
         "tool_points": result.tool_points.tolist(),
+        **({"tool_placement": tool.homogeneous.tolist()} if tool is not None else {}),
         "rms_before": result.rms_before,
         "rms_after": result.rms_after,
         "max_before": float(np.nanmax(norms_before)),
         "max_after": float(np.nanmax(norms_after)),
         "identifiable_parameters": ident.n_identifiable,
         "condition_number": ident.condition_number,
-        "noise_estimate": result.noise * measurements.sigma,
+        "noise_scale": result.noise,
+        "noise_estimate": result.noise * models[0].sigma,
         "converged": result.converged,
         "iterations": result.iterations,
         "stages": [
@@ -56,8 +60,16 @@ def report_dict(result: CalibrationResult, inputs: dict[str, str] | None = None)
         "parameters": result.parameter_table(),
         "not_identifiable": [{"name": u.name, "merges_with": list(u.merges_with)} for u in ident.unidentifiable],
     }
+    prior = result.problem.prior
+    report["prior"] = None if prior is None else {"length": prior.length, "angle": prior.angle, "offset": prior.offset}
+    if validation is not None:
+        report["validation"] = validation.as_dict()
+    if tool is not None:
+        report["orientation_rms_before"] = result.orientation_rms(result.stages[0].solver.phi)
+        report["orientation_rms_after"] = result.orientation_rms()
+    return report
 
 
-def report_json(result: CalibrationResult, inputs: dict[str, str] | None = None) -> str:
+def report_json(result: CalibrationResult, inputs: dict[str, str] | None = None, validation=None) -> str:
     """:func:`report_dict` as indented JSON text (deterministic key order)."""
-    return json.dumps(report_dict(result, inputs), indent=2) + "\n"
+    return json.dumps(report_dict(result, inputs, validation), indent=2) + "\n"

@@ -1,6 +1,13 @@
 """Measurement models: each gives its residual and its Jacobian."""
 
+from __future__ import annotations
+
+from typing import Union
+
 from pincal.measurements.pose import PoseMeasurements
 from pincal.measurements.position import PositionMeasurements
 
-__all__ = ["PoseMeasurements", "PositionMeasurements"]
+#: What :func:`pincal.calibrate` accepts.
+MeasurementModel = Union[PositionMeasurements, PoseMeasurements]
+
+__all__ = ["MeasurementModel", "PoseMeasurements", "PositionMeasurements"]

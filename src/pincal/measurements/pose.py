@@ -10,7 +10,7 @@ weighs like ``lever`` metres; both are divided by ``sigma``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pinocchio as pin
@@ -38,6 +38,13 @@ class PoseMeasurements:
     sigma: float = 1e-4
     lever: float = 0.1
 
+    #: The tool block this model needs: the measured frame's placement.
+    tool_kind = "pose"
+
+    def subset(self, rows: np.ndarray):
+        """The same instrument restricted to ``rows`` (indices or mask)."""
+        return replace(self, joint_positions=self.joint_positions[rows], positions=self.positions[rows], rotations=self.rotations[rows])
+
     @property
     def n_rows(self) -> int:
         return self.positions.shape[0]
@@ -50,6 +57,19 @@ class PoseMeasurements:
         """Predicted (N, 3) positions [m] and (N, 3, 3) orientations in the measurement frame."""
         state = chain_state(param.model(phi), param.robot.configuration(self.joint_positions), jacobian=False)
         return self._pose(param, phi, state)
+
+    def position_errors(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:
+        """(N, 3) measured minus predicted origin of the measured frame [m]."""
+        return self.positions - self.predict(param, phi)[0]
+
+    def orientation_errors(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:
+        """(N, 3) rotation vectors log3(R_pred^T R_meas) [rad], in the predicted frame."""
+        rotations = self.predict(param, phi)[1]
+        return np.array([pin.log3(r.T @ m) for r, m in zip(rotations, self.rotations)])
+
+    def registration_targets(self) -> np.ndarray:
+        """(N, 1, 3) measured origins for the closed-form start."""
+        return self.positions[:, None, :]
 
     def compute_error(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:
         """Weighted residual: position error and lever x orientation error, per row."""

@@ -12,7 +12,7 @@ can be stacked.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -35,6 +35,13 @@ class PositionMeasurements:
     joint_positions: np.ndarray
     points: np.ndarray
     sigma: float = 1e-5
+
+    #: The tool block this model needs: marker points.
+    tool_kind = "points"
+
+    def subset(self, rows: np.ndarray):
+        """The same instrument restricted to ``rows`` (indices or mask)."""
+        return replace(self, joint_positions=self.joint_positions[rows], points=self.points[rows])
 
     @property
     def n_rows(self) -> int:
@@ -63,6 +70,14 @@ class PositionMeasurements:
     def errors(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:
         """(N, K, 3) measured minus predicted positions [m] (NaN where unseen)."""
         return self.points - self.predict(param, phi)
+
+    def position_errors(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:
+        """(R, 3) measured minus predicted position of every seen marker [m]."""
+        return self.errors(param, phi)[self.seen]
+
+    def registration_targets(self) -> np.ndarray:
+        """(N, K, 3) measured points for the closed-form start (NaN where unseen)."""
+        return self.points
 
     def compute_error(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:
         """Weighted residual vector (measured - predicted) / sigma over seen markers."""

@@ -1,0 +1,42 @@
+"""Measurement models from a measurement table (what a CSV file holds)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from pincal.errors import DataError
+from pincal.measurements.pose import PoseMeasurements
+from pincal.measurements.position import PositionMeasurements
+
+
+def model_from_table(table, sigma: float, lever: float = 0.1) -> PositionMeasurements | PoseMeasurements:
+    """The measurement model of a :class:`~pincal.io.measurements_csv.MeasurementTable`.
+
+    Rows with orientation columns are pose rows (one measured frame); rows
+    without are marker positions.
+
+    Args:
+        table: The table read from a file.
+        sigma: Noise of one position coordinate [m].
+        lever: Length [m] that weighs one radian of orientation error (pose rows).
+    """
+    if table.planes is not None:
+        raise DataError(f"{table.source}: plane contacts are not supported by calibrate yet")
+    if sigma <= 0 or not np.isfinite(sigma):
+        raise DataError(f"the noise must be a positive number of metres, not {sigma}")
+    if table.orientations is None:
+        return PositionMeasurements(table.joint_positions, table.points, sigma)
+    return _pose_model(table, sigma, lever)
+
+
+def _pose_model(table, sigma: float, lever: float) -> PoseMeasurements:
+    if table.n_markers != 1:
+        raise DataError(f"{table.source}: pose rows of {table.n_markers} measured frames are not supported yet (one)")
+    quaternions, positions = table.orientations[:, 0], table.points[:, 0]
+    incomplete = ~(np.all(np.isfinite(quaternions), axis=1) & np.all(np.isfinite(positions), axis=1))
+    if incomplete.any():
+        line = int(table.lines[np.flatnonzero(incomplete)[0]])
+        raise DataError(f"{table.source}, line {line}: a pose row needs both position and orientation")
+    rotations = np.array([pin.Quaternion(q[3], q[0], q[1], q[2]).normalized().toRotationMatrix() for q in quaternions])
+    return PoseMeasurements(table.joint_positions, positions, rotations, sigma, lever)

@@ -1,0 +1,90 @@
+"""Held-out and k-fold cross-validation: the error on rows the fit did not see.
+
+The training error of a calibration always looks good; what users can trust
+is how well the calibrated model predicts measurements it was not fitted
+to. Each fold is calibrated on the other rows (base and tool included) and
+judged on its own rows; the nominal model is judged the same way (its best
+base and tool fit on the training rows).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pincal.errors import DataError
+
+
+@dataclass(frozen=True)
+class Validation:
+    """Position errors on held-out rows.
+
+    Attributes:
+        folds: Number of folds (1 for a single held-out split).
+        errors_nominal: (R, 3) held-out errors of the nominal model [m] (its best base/tool on the training rows).
+        errors_calibrated: (R, 3) held-out errors of the calibrated model [m].
+        held_out_rows: Row indices that were held out, fold after fold.
+    """
+
+    folds: int
+    errors_nominal: np.ndarray
+    errors_calibrated: np.ndarray
+    held_out_rows: np.ndarray
+
+    @property
+    def rms_nominal(self) -> float:
+        return _rms(self.errors_nominal)
+
+    @property
+    def rms_calibrated(self) -> float:
+        return _rms(self.errors_calibrated)
+
+    def as_dict(self) -> dict:
+        return {
+            "folds": self.folds,
+            "held_out_rows": int(self.held_out_rows.size),
+            "rms_nominal": self.rms_nominal,
+            "rms_calibrated": self.rms_calibrated,
+            "max_nominal": float(np.max(np.linalg.norm(self.errors_nominal, axis=1))),
+            "max_calibrated": float(np.max(np.linalg.norm(self.errors_calibrated, axis=1))),
+        }
+
+
+def cross_validate(robot, measurements, folds: int = 5, seed: int = 0, **calibrate_options) -> Validation:
+    """K-fold cross-validation of :func:`pincal.calibrate` on one measurement set.
+
+    Args:
+        robot: The robot.
+        measurements: One measurement model (its rows are split).
+        folds: Number of folds (at least 2).
+        seed: Seed of the random assignment of rows to folds.
+        **calibrate_options: Passed to :func:`pincal.calibrate` (prior, stages...).
+    """
+    if folds < 2 or folds > measurements.n_rows:
+        raise DataError(f"cross-validation needs 2 to {measurements.n_rows} folds, not {folds}")
+    order = np.random.default_rng(seed).permutation(measurements.n_rows)
+    parts = [np.sort(order[i::folds]) for i in range(folds)]
+    return _evaluate(robot, measurements, parts, calibrate_options)
+
+
+def held_out(robot, measurements, rows: np.ndarray, **calibrate_options) -> Validation:
+    """Calibrate on all rows but ``rows`` and judge on ``rows``."""
+    return _evaluate(robot, measurements, [np.asarray(rows)], calibrate_options)
+
+
+def _evaluate(robot, measurements, parts, calibrate_options) -> Validation:
+    from pincal.calibration import calibrate
+
+    nominal, calibrated = [], []
+    for test in parts:
+        train = np.setdiff1d(np.arange(measurements.n_rows), test)
+        result = calibrate(robot, measurements.subset(train), **calibrate_options)
+        judged = measurements.subset(test)
+        nominal.append(judged.position_errors(result.param, result.stages[0].solver.phi))
+        calibrated.append(judged.position_errors(result.param, result.phi))
+    return Validation(len(parts), np.concatenate(nominal), np.concatenate(calibrated), np.concatenate(parts))
+
+
+def _rms(errors: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.sum(errors**2, axis=1))))
