@@ -1,0 +1,72 @@
+"""Held-out accuracy on the five real data sets: nominal, pincal, and the FD baseline.
+
+Each set is split into the same K folds for every method (seeded); each fold
+is fitted on the other rows and judged on its own. Run by hand:
+
+    .venv/bin/python benchmarks/real_data.py [--folds 5] [--data ../shared/data]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import pincal  # noqa: E402
+from fd_baseline import fit_baseline  # noqa: E402
+from pincal.measurements.from_table import model_from_table  # noqa: E402
+from pincal.validation import cross_validate  # noqa: E402
+
+#: (file, robot, tool frame, position noise [m]) as ../shared/data/README.md describes them.
+SETS = [
+    ("tiago.csv", "tiago", "wrist_ft_tool_link", 1e-3),
+    ("talos.csv", "talos", "gripper_left_base_link", 1e-3),
+    ("ur10.csv", "ur10", "tool0", 1e-3),
+    ("fr3.csv", "panda", "panda_link8", 1e-3),
+    ("fanuc.csv", "fanuc_r2000ic_165f", "tool0", 5e-5),
+]
+
+
+def baseline_cv(robot, measurements, folds: int, seed: int) -> float:
+    order = np.random.default_rng(seed).permutation(measurements.n_rows)
+    errors = []
+    for i in range(folds):
+        test = np.sort(order[i::folds])
+        train = np.setdiff1d(np.arange(measurements.n_rows), test)
+        fit = fit_baseline(robot, measurements.subset(train))
+        errors.append(fit.position_errors(measurements.subset(test)))
+    e = np.concatenate(errors)
+    return float(np.sqrt(np.mean(np.sum(e**2, axis=1))))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--folds", type=int, default=5)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--data", default=str(Path(__file__).resolve().parents[2] / "shared" / "data"))
+    args = parser.parse_args()
+    print(f"{args.folds}-fold cross-validated RMS position error [mm] (seed {args.seed})")
+    print(f"{'data set':12s} {'rows':>5s} {'nominal':>9s} {'pincal':>9s} {'FD 6/joint':>11s} {'pincal s':>9s} {'FD s':>7s}")
+    for name, robot_name, tool, noise in SETS:
+        robot = pincal.load_robot(robot_name, tool)
+        table = pincal.read_measurements(Path(args.data) / name, robot.joint_names)
+        measurements = model_from_table(table, noise)
+        start = time.perf_counter()
+        validation = cross_validate(robot, measurements, args.folds, args.seed)
+        pincal_seconds = time.perf_counter() - start
+        start = time.perf_counter()
+        baseline = baseline_cv(robot, measurements, args.folds, args.seed)
+        baseline_seconds = time.perf_counter() - start
+        print(
+            f"{name:12s} {table.n_rows:5d} {validation.rms_nominal * 1e3:9.3f} {validation.rms_calibrated * 1e3:9.3f} "
+            f"{baseline * 1e3:11.3f} {pincal_seconds:9.2f} {baseline_seconds:7.2f}"
+        )
+
+
+if __name__ == "__main__":
+    main()
