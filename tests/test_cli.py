@@ -165,3 +165,44 @@ def test_console_script_help_and_version():
     assert result.returncode == 0 and result.stdout.startswith("pincal ")
     result = subprocess.run([sys.executable, "-m", "pincal.cli", "calibrate", "--help"], capture_output=True, text=True)
     assert result.returncode == 0 and "--data" in result.stdout and "examples:" in result.stdout
+
+
+def test_offsets_separate_and_parameter_files(campaign, tmp_path, capsys):
+    """--offsets separate: the URDF keeps its joint zeros; readings + offsets reproduce the folded URDF."""
+    import pinocchio as pin
+    import yaml
+
+    from pincal.robot import load_robot
+
+    data = str(campaign / "data.csv")
+    common = ["calibrate", "ur10", "--data", data, "--tool", "tool0"]
+    assert run(capsys, *common, "--out", str(tmp_path / "f.urdf"), "--report", str(tmp_path / "f.json"))[0] == 0
+    code, _, err = run(capsys, *common, "--out", str(tmp_path / "s.urdf"), "--report", str(tmp_path / "s.json"),
+                       "--offsets", "separate", "--offsets-file", str(tmp_path / "off.yaml"),
+                       "--parameters", str(tmp_path / "par.json"))
+    assert code == 0, err
+    offsets = yaml.safe_load((tmp_path / "off.yaml").read_text())["joint_offsets"]
+    parameters = json.loads((tmp_path / "par.json").read_text())
+    assert parameters["identifiability"]["identifiable_parameters"] == 27
+    assert set(parameters["encoder_offsets"]["joints"]) == set(offsets)
+    assert any(abs(v) > 1e-4 for v in offsets.values())
+    folded, separate = load_robot(str(tmp_path / "f.urdf"), "tool0"), load_robot(str(tmp_path / "s.urdf"), "tool0")
+    readings = folded.random_joint_positions(50, np.random.default_rng(0))
+    corrected = readings + np.array([offsets[name] for name in separate.joint_names])
+    for q_raw, q_model in zip(folded.configuration(readings), separate.configuration(corrected)):
+        a, b = folded.chain_model.createData(), separate.chain_model.createData()
+        pin.framesForwardKinematics(folded.chain_model, a, q_raw)
+        pin.framesForwardKinematics(separate.chain_model, b, q_model)
+        assert np.allclose(a.oMf[folded.tool_frame_id].homogeneous, b.oMf[separate.tool_frame_id].homogeneous, atol=1e-9)
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--offsets", "separate"], "needs --offsets-file"),
+    (["--parameters", "p.txt"], "unknown format"),
+    (["--prior", "1,2"], "--prior takes"),
+])
+def test_option_errors_leave_no_output(campaign, tmp_path, capsys, extra, message):
+    extra = [str(tmp_path / e) if e.endswith(".txt") else e for e in extra]
+    code, _, err = run(capsys, "calibrate", "ur10", "--data", str(campaign / "data.csv"), "--tool", "tool0",
+                       "--out", str(tmp_path / "a.urdf"), "--report", str(tmp_path / "r.json"), *extra)
+    assert code == EXIT_USER_ERROR and message in err and not list(tmp_path.iterdir())

@@ -66,6 +66,13 @@ def _parser() -> argparse.ArgumentParser:
         "(default 0.005,0.01,0.05)",
     )
     cal.add_argument("--cv", type=int, default=0, metavar="K", help="also report K-fold cross-validated errors")
+    cal.add_argument(
+        "--offsets", choices=("folded", "separate"), default="folded",
+        help="folded (default): encoder offsets go into the joint origins; separate: the URDF keeps its "
+        "joint zeros and the offsets go to --offsets-file",
+    )
+    cal.add_argument("--offsets-file", metavar="OFFSETS.yaml", help="write the encoder offsets (YAML or JSON)")
+    cal.add_argument("--parameters", metavar="PARAMS.yaml", help="write all parameters with std (YAML or JSON)")
     cal.set_defaults(run=_run_calibrate)
 
     ide = commands.add_parser("identify", help="list the parameters that measurements can identify")
@@ -103,7 +110,9 @@ def _robot_arguments(parser: argparse.ArgumentParser) -> None:
 def _run_calibrate(args) -> int:
     from pincal.calibration import calibrate
     from pincal.io.files import check_outputs, write_atomically
+    from pincal.errors import PincalError
     from pincal.io.measurements_csv import read_measurements
+    from pincal.io.parameters import check_document_path, offsets_document, parameters_document, write_document
     from pincal.io.report import report_json
     from pincal.io.urdf_export import corrected_urdf_bytes
     from pincal.measurements.from_table import model_from_table
@@ -112,7 +121,12 @@ def _run_calibrate(args) -> int:
     from pincal.validation import cross_validate
 
     robot = load_robot(args.robot, args.tool)
-    check_outputs([args.out, args.report], [str(robot.urdf_path), args.data])
+    extra = [p for p in (args.offsets_file, args.parameters) if p]
+    check_outputs([args.out, args.report, *extra], [str(robot.urdf_path), args.data])
+    if args.offsets == "separate" and not args.offsets_file:
+        raise PincalError("--offsets separate needs --offsets-file, where the offsets go")
+    for path in extra:
+        check_document_path(path)
     table = read_measurements(args.data, robot.joint_names)
     if table.ignored_columns:
         print(f"note: ignoring columns {', '.join(table.ignored_columns)} of {args.data}", file=sys.stderr)
@@ -120,10 +134,14 @@ def _run_calibrate(args) -> int:
     options = {"options": SolverOptions(max_iterations=args.max_iterations), "prior": _prior(args.prior)}
     result = calibrate(robot, measurements, **options)
     validation = cross_validate(robot, measurements, args.cv, **options) if args.cv else None
-    urdf = corrected_urdf_bytes(robot.urdf_path, result.joint_origins())
-    inputs = {"robot": args.robot, "data": args.data, "tool": args.tool}
+    urdf = corrected_urdf_bytes(robot.urdf_path, result.joint_origins(fold_offsets=args.offsets == "folded"))
+    inputs = {"robot": args.robot, "data": args.data, "tool": args.tool, "offsets": args.offsets}
     write_atomically(args.out, urdf)
     write_atomically(args.report, report_json(result, inputs, validation).encode())
+    if args.offsets_file:
+        write_document(offsets_document(result), args.offsets_file)
+    if args.parameters:
+        write_document(parameters_document(result), args.parameters)
     _print_summary(result, validation)
     if not result.converged:
         print("error: the fit did not converge (see the report's stages)", file=sys.stderr)

@@ -138,9 +138,19 @@ class Parametrisation:
         """Position of the parameter called exactly ``name``."""
         return self._index[name]
 
-    def joint_placements(self, phi: np.ndarray) -> list[pin.SE3]:
-        """Pinocchio joint placements of the chain for parameters ``phi``."""
-        return [link.placement(phi[s]) for link, s in zip(self.links, self.joint_slices)]
+    def joint_placements(self, phi: np.ndarray, fold_offsets: bool = True) -> list[pin.SE3]:
+        """Pinocchio joint placements of the chain for parameters ``phi``.
+
+        With ``fold_offsets=False`` the encoder offsets are left out (the
+        placements then go with readings corrected by the offsets).
+        """
+        placements = []
+        for link, block in zip(self.links, self.joint_slices):
+            values = phi[block].copy()
+            if not fold_offsets:
+                values[-1] = 0.0
+            placements.append(link.placement(values))
+        return placements
 
     def model(self, phi: np.ndarray) -> pin.Model:
         """A copy of the chain model with the joint placements of ``phi``."""

@@ -135,29 +135,36 @@ class CalibrationResult:
             model.jointPlacements[model.getJointId(joint.name)] = placement
         return model
 
-    def joint_origins(self) -> dict[str, pin.SE3]:
-        """Calibrated URDF ``<origin>`` of each chain joint whose parameters changed (offsets folded in).
+    def joint_origins(self, fold_offsets: bool = True) -> dict[str, pin.SE3]:
+        """Calibrated URDF ``<origin>`` of each chain joint whose placement changed.
 
-        Joints left exactly at nominal are not listed, so that their URDF
-        text is kept as it was.
+        Args:
+            fold_offsets: Fold each encoder offset into its joint's origin
+                (``origin * Rot(axis, offset)``), so that raw readings drive the
+                URDF; if False, the origins carry the geometry only and the
+                offsets must be added to the readings (see :attr:`offsets`).
+
+        Joints whose placement stays exactly nominal are not listed, so that
+        their URDF text is kept as it was.
         """
         from pincal.io.urdf_export import read_joint_origins
 
         nominal_origins = read_joint_origins(self.param.robot.urdf_path)
         nominal = self.param.robot.chain_model.jointPlacements
+        placements = self.param.joint_placements(self.phi, fold_offsets)
+        unchanged = self.param.joint_placements(self.param.nominal)
         origins = {}
-        for link, block, placement in zip(self.param.links, self.param.joint_slices, self.param.joint_placements(self.phi)):
-            if np.array_equal(self.phi[block], self.param.nominal[block]):
+        for joint, placement, reference in zip(self.param.robot.chain, placements, unchanged):
+            if np.array_equal(placement.homogeneous, reference.homogeneous):
                 continue
-            name = link.joint.name
-            origins[name] = nominal_origins[name] * nominal[link.joint.index].inverse() * placement
+            origins[joint.name] = nominal_origins[joint.name] * nominal[joint.index].inverse() * placement
         return origins
 
-    def write_urdf(self, path: str | os.PathLike) -> None:
+    def write_urdf(self, path: str | os.PathLike, fold_offsets: bool = True) -> None:
         """Write the corrected URDF: the input with only chain joint origins changed."""
         from pincal.io.urdf_export import write_corrected_urdf
 
-        write_corrected_urdf(self.param.robot.urdf_path, path, self.joint_origins())
+        write_corrected_urdf(self.param.robot.urdf_path, path, self.joint_origins(fold_offsets))
 
     def predict(self, joint_positions: np.ndarray) -> np.ndarray:
         """(N, K, 3) marker positions (pose rows: frame origins) in the measurement frame [m]."""
