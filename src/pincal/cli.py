@@ -108,12 +108,14 @@ def _robot_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _run_calibrate(args) -> int:
+    import json
+
     from pincal.calibration import calibrate
     from pincal.io.files import check_outputs, write_atomically
     from pincal.errors import PincalError
     from pincal.io.measurements_csv import read_measurements
     from pincal.io.parameters import check_document_path, offsets_document, parameters_document, write_document
-    from pincal.io.report import report_json
+    from pincal.io.report import report_dict
     from pincal.io.urdf_export import corrected_urdf_bytes
     from pincal.measurements.from_table import model_from_table
     from pincal.robot import load_robot
@@ -137,12 +139,13 @@ def _run_calibrate(args) -> int:
     urdf = corrected_urdf_bytes(robot.urdf_path, result.joint_origins(fold_offsets=args.offsets == "folded"))
     inputs = {"robot": args.robot, "data": args.data, "tool": args.tool, "offsets": args.offsets}
     write_atomically(args.out, urdf)
-    write_atomically(args.report, report_json(result, inputs, validation).encode())
+    report = report_dict(result, inputs, validation)
+    write_atomically(args.report, (json.dumps(report, indent=2) + "\n").encode())
     if args.offsets_file:
         write_document(offsets_document(result), args.offsets_file)
     if args.parameters:
         write_document(parameters_document(result), args.parameters)
-    _print_summary(result, validation)
+    _print_summary(result, report, validation)
     if not result.converged:
         print("error: the fit did not converge (see the report's stages)", file=sys.stderr)
         return EXIT_NOT_CONVERGED
@@ -166,7 +169,7 @@ def _prior(text: str):
     return Prior(*values)
 
 
-def _print_summary(result, validation=None) -> None:
+def _print_summary(result, report: dict, validation=None) -> None:
     ident = result.identifiability
     lines = [
         f"rows {result.n_rows}, {'pose rows' if result.param.tool_kind == 'pose' else f'markers {result.param.n_markers}'}, "
@@ -174,6 +177,7 @@ def _print_summary(result, validation=None) -> None:
         f"RMS position error: nominal {result.rms_before * 1e3:.4f} mm -> calibrated {result.rms_after * 1e3:.4f} mm",
         f"iterations {result.iterations}, {'converged' if result.converged else 'NOT converged'}, "
         f"condition number {ident.condition_number:.1f}",
+        f"predicted accuracy over the workspace: {report['uncertainty']['predicted_accuracy']['rms'] * 1e3:.4f} mm RMS",
     ]
     if validation is not None:
         lines.insert(2, f"held-out RMS ({validation.folds}-fold): nominal {validation.rms_nominal * 1e3:.4f} mm "

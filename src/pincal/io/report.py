@@ -7,6 +7,7 @@ import json
 import numpy as np
 
 from pincal.result import CalibrationResult
+from pincal.uncertainty import uncertainty
 
 
 def report_dict(result: CalibrationResult, inputs: dict[str, str] | None = None, validation=None) -> dict:
@@ -60,6 +61,7 @@ def report_dict(result: CalibrationResult, inputs: dict[str, str] | None = None,
         "parameters": result.parameter_table(),
         "not_identifiable": [{"name": u.name, "merges_with": list(u.merges_with)} for u in ident.unidentifiable],
     }
+    report["uncertainty"] = uncertainty(result).as_dict()
     prior = result.problem.prior
     report["prior"] = None if prior is None else {"length": prior.length, "angle": prior.angle, "offset": prior.offset}
     if validation is not None:
