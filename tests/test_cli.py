@@ -206,3 +206,21 @@ def test_option_errors_leave_no_output(campaign, tmp_path, capsys, extra, messag
     code, _, err = run(capsys, "calibrate", "ur10", "--data", str(campaign / "data.csv"), "--tool", "tool0",
                        "--out", str(tmp_path / "a.urdf"), "--report", str(tmp_path / "r.json"), *extra)
     assert code == EXIT_USER_ERROR and message in err and not list(tmp_path.iterdir())
+
+
+def test_robust_names_file_lines(campaign, tmp_path, capsys):
+    lines = (campaign / "data.csv").read_text().splitlines()
+    header = lines[0].split(",")
+    for i in (5, 17, 40):
+        cells = lines[i].split(",")
+        cells[header.index("x")] = repr(float(cells[header.index("x")]) + 0.005)
+        lines[i] = ",".join(cells)
+    data = tmp_path / "dirty.csv"
+    data.write_text("\n".join(lines) + "\n")
+    code, out, _ = run(capsys, "calibrate", "ur10", "--data", str(data), "--tool", "tool0", "--noise", "2e-5",
+                       "--out", str(tmp_path / "a.urdf"), "--report", str(tmp_path / "r.json"), "--robust")
+    assert code == EXIT_OK
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert [o["line"] for o in report["outliers"]] == [6, 18, 41]
+    assert "file lines 6, 18, 41" in out
+    assert report["rms_after_inliers"] < 50e-6

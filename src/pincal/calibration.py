@@ -18,6 +18,7 @@ from pincal.parametrisation import Parametrisation, parametrise
 from pincal.prior import DEFAULT_PRIOR, Prior
 from pincal.problem import CalibrationProblem
 from pincal.registration import initial_parameters
+from pincal.robust import RobustLoss, RobustProblem
 from pincal.result import CalibrationResult, StageResult
 from pincal.robot import Robot
 from pincal.solver import SolverOptions, solve
@@ -61,6 +62,7 @@ def calibrate(
     options: SolverOptions = SolverOptions(),
     rank_tolerance: float = RANK_TOLERANCE,
     prior: Prior | None = DEFAULT_PRIOR,
+    robust: RobustLoss | None = None,
 ) -> CalibrationResult:
     """Estimate the robot's geometry, base placement and marker points.
 
@@ -75,6 +77,8 @@ def calibrate(
         prior: Gaussian prior on the joint parameters around nominal (None:
             the data alone). It decides nothing that the data identifies
             well, and keeps weakly identified directions at realistic values.
+        robust: A robust loss (None: least squares). Rows beyond its
+            threshold at the solution are reported as outliers.
 
     Raises:
         DataError: Too few measurements for the parameters.
@@ -84,17 +88,34 @@ def calibrate(
     param = parametrise(robot, getattr(models[0], "n_markers", 1), models[0].tool_kind)
     problem = CalibrationProblem(param, models, prior)
     phi = initial_parameters(param, models)
-    results, identifiability = [], None
+    results, identifiability, target = [], None, problem
     for stage in stages:
         _, jacobian = problem.measurement_jacobian(phi)
         identifiability = identify(jacobian, param, stage.candidates(param), rank_tolerance)
         _check_redundancy(problem, identifiability, stage)
-        solved = solve(problem, phi, identifiability.free, options)
+        target = RobustProblem.at(problem, robust, phi) if robust else problem
+        solved = solve(target, phi, identifiability.free, options)
         results.append(StageResult(stage.name, identifiability.free, solved))
         phi = solved.phi
     if not any(identifiability.free[s].any() for s in param.joint_slices):
         raise IdentifiabilityError("the data identifies no joint parameter: the configurations are too few or too alike")
-    return CalibrationResult.from_solution(problem, phi, identifiability, tuple(results))
+    if robust:
+        target, phi, results[-1] = _settle_outliers(target, phi, results[-1], options)
+    return CalibrationResult.from_solution(target, phi, identifiability, tuple(results))
+
+
+def _settle_outliers(target: RobustProblem, phi, last: StageResult, options: SolverOptions, rounds: int = 4):
+    """Re-solve the last stage with the threshold of its own solution until the outliers settle."""
+    outliers = target.outliers(phi)
+    for _ in range(rounds):
+        target = RobustProblem.at(target.problem, target.loss, phi)
+        solved = solve(target, phi, last.free, options)
+        phi, last = solved.phi, StageResult(last.name, last.free, solved)
+        now = target.outliers(phi)
+        if all(np.array_equal(a, b) for a, b in zip(now, outliers)):
+            break
+        outliers = now
+    return target, phi, last
 
 
 def _as_models(measurements) -> tuple[MeasurementModel, ...]:

@@ -65,6 +65,12 @@ def _parser() -> argparse.ArgumentParser:
         help="prior on the joint parameters around nominal: lengths [m], angles [rad], encoder offsets [rad] "
         "(default 0.005,0.01,0.05)",
     )
+    cal.add_argument(
+        "--robust", nargs="?", const="cauchy", choices=("cauchy", "huber"),
+        help="robust loss (default cauchy when given): rows far off the model count less and are listed as outliers",
+    )
+    cal.add_argument("--robust-factor", type=float, default=3.0, metavar="K",
+                     help="outlier threshold: K times the median residual norm (default 3)")
     cal.add_argument("--cv", type=int, default=0, metavar="K", help="also report K-fold cross-validated errors")
     cal.add_argument(
         "--offsets", choices=("folded", "separate"), default="folded",
@@ -120,6 +126,7 @@ def _run_calibrate(args) -> int:
     from pincal.measurements.from_table import model_from_table
     from pincal.robot import load_robot
     from pincal.solver import SolverOptions
+    from pincal.robust import RobustLoss
     from pincal.validation import cross_validate
 
     robot = load_robot(args.robot, args.tool)
@@ -133,13 +140,17 @@ def _run_calibrate(args) -> int:
     if table.ignored_columns:
         print(f"note: ignoring columns {', '.join(table.ignored_columns)} of {args.data}", file=sys.stderr)
     measurements = model_from_table(table, args.noise, args.lever)
-    options = {"options": SolverOptions(max_iterations=args.max_iterations), "prior": _prior(args.prior)}
+    options = {
+        "options": SolverOptions(max_iterations=args.max_iterations),
+        "prior": _prior(args.prior),
+        "robust": RobustLoss(args.robust, args.robust_factor) if args.robust else None,
+    }
     result = calibrate(robot, measurements, **options)
     validation = cross_validate(robot, measurements, args.cv, **options) if args.cv else None
     urdf = corrected_urdf_bytes(robot.urdf_path, result.joint_origins(fold_offsets=args.offsets == "folded"))
     inputs = {"robot": args.robot, "data": args.data, "tool": args.tool, "offsets": args.offsets}
     write_atomically(args.out, urdf)
-    report = report_dict(result, inputs, validation)
+    report = report_dict(result, inputs, validation, table.lines)
     write_atomically(args.report, (json.dumps(report, indent=2) + "\n").encode())
     if args.offsets_file:
         write_document(offsets_document(result), args.offsets_file)
@@ -179,6 +190,11 @@ def _print_summary(result, report: dict, validation=None) -> None:
         f"condition number {ident.condition_number:.1f}",
         f"predicted accuracy over the workspace: {report['uncertainty']['predicted_accuracy']['rms'] * 1e3:.4f} mm RMS",
     ]
+    if result.robust_threshold is not None:
+        outliers = report["outliers"]
+        shown = ", ".join(str(o["line"]) for o in outliers[:10]) + (" ..." if len(outliers) > 10 else "")
+        lines.append(f"outliers: {len(outliers)} rows" + (f" (file lines {shown})" if outliers else "")
+                     + f"; calibrated RMS without them {result.rms_after_inliers * 1e3:.4f} mm")
     if validation is not None:
         lines.insert(2, f"held-out RMS ({validation.folds}-fold): nominal {validation.rms_nominal * 1e3:.4f} mm "
                         f"-> calibrated {validation.rms_calibrated * 1e3:.4f} mm")

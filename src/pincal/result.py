@@ -39,6 +39,9 @@ class CalibrationResult:
             geometry with its best base and tool.
         errors_after: (R, 3) the same for the calibrated model.
         noise: Estimated standard deviation of one weighted residual (1 = as stated).
+        outliers: Per measurement model, the rows a robust loss found beyond
+            its threshold (empty without a robust loss).
+        robust_threshold: That threshold (noise units), or None.
     """
 
     problem: CalibrationProblem
@@ -50,11 +53,16 @@ class CalibrationResult:
     errors_before: np.ndarray
     errors_after: np.ndarray
     noise: float
+    outliers: tuple[np.ndarray, ...] = ()
+    robust_threshold: float | None = None
 
     @classmethod
-    def from_solution(cls, problem, phi, identifiability, stages) -> "CalibrationResult":
-        residual, _ = problem.measurement_jacobian(phi)
-        _, jacobian = problem.linearize(phi)
+    def from_solution(cls, target, phi, identifiability, stages) -> "CalibrationResult":
+        """The result at ``phi`` of a (plain or robust) problem."""
+        robust = getattr(target, "loss", None) is not None
+        problem = target.problem if robust else target
+        residual, jacobian = target.linearize(phi)
+        residual = residual[: problem.n_residuals]  # the prior's rows are not measurements
         covariance, noise = _covariance(residual, jacobian, identifiability.free)
         std = np.sqrt(np.diag(covariance))
         base = problem.param.base_placement(phi).rotation
@@ -70,6 +78,8 @@ class CalibrationResult:
             errors_before=_position_errors(problem, stages[0].solver.phi),
             errors_after=_position_errors(problem, phi),
             noise=noise,
+            outliers=tuple(target.outliers(phi)) if robust else (),
+            robust_threshold=target.threshold if robust else None,
         )
 
     @property
@@ -93,6 +103,14 @@ class CalibrationResult:
     def rms_after(self) -> float:
         """RMS of the 3D position error norms [m], calibrated model."""
         return _rms(self.errors_after)
+
+    @property
+    def rms_after_inliers(self) -> float:
+        """RMS of the calibrated model's position errors on rows that are not outliers [m]."""
+        keep = []
+        for model, rows in zip(self.problem.measurements, self.outliers or [()] * len(self.problem.measurements)):
+            keep.append(~np.isin(model.group_rows(), rows))
+        return _rms(self.errors_after[np.concatenate(keep)])
 
     @property
     def n_rows(self) -> int:

@@ -10,12 +10,15 @@ from pincal.result import CalibrationResult
 from pincal.uncertainty import uncertainty
 
 
-def report_dict(result: CalibrationResult, inputs: dict[str, str] | None = None, validation=None) -> dict:
+def report_dict(
+    result: CalibrationResult, inputs: dict[str, str] | None = None, validation=None, row_lines=None
+) -> dict:
     """Everything a user or a check needs from a calibration, JSON-ready.
 
     Units: metres and radians. ``base_placement`` is the URDF root in the
     measurement frame; a measured point is predicted as
-    ``base_placement * FK_calibrated(q) * tool_point``.
+    ``base_placement * FK_calibrated(q) * tool_point``. ``row_lines`` maps
+    data rows to the file lines they came from (for naming outliers).
     """
     from pincal import __version__
 
@@ -62,6 +65,13 @@ def report_dict(result: CalibrationResult, inputs: dict[str, str] | None = None,
         "not_identifiable": [{"name": u.name, "merges_with": list(u.merges_with)} for u in ident.unidentifiable],
     }
     report["uncertainty"] = uncertainty(result).as_dict()
+    if result.robust_threshold is not None:
+        rows = result.outliers[0] if result.outliers else []
+        report["robust_threshold"] = result.robust_threshold
+        report["rms_after_inliers"] = result.rms_after_inliers
+        report["outliers"] = [
+            {"row": int(r), **({"line": int(row_lines[r])} if row_lines is not None else {})} for r in rows
+        ]
     prior = result.problem.prior
     report["prior"] = None if prior is None else {"length": prior.length, "angle": prior.angle, "offset": prior.offset}
     if validation is not None:

@@ -40,6 +40,12 @@ class PoseMeasurements:
 
     #: The tool block this model needs: the measured frame's placement.
     tool_kind = "pose"
+    #: Residuals per measured pose (one group for robust losses).
+    group_size = 6
+
+    def group_rows(self) -> np.ndarray:
+        """Row index of each residual group."""
+        return np.arange(self.n_rows)
 
     def subset(self, rows: np.ndarray):
         """The same instrument restricted to ``rows`` (indices or mask)."""

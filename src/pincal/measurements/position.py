@@ -38,6 +38,12 @@ class PositionMeasurements:
 
     #: The tool block this model needs: marker points.
     tool_kind = "points"
+    #: Residuals per measured point (one group for robust losses).
+    group_size = 3
+
+    def group_rows(self) -> np.ndarray:
+        """Row index of each residual group (seen markers, row-major)."""
+        return np.nonzero(self.seen)[0]
 
     def subset(self, rows: np.ndarray):
         """The same instrument restricted to ``rows`` (indices or mask)."""
