@@ -39,7 +39,7 @@ def fit_baseline(robot, measurements, lever: float = 0.1) -> BaselineFit:
     """Fit the 6-per-joint model to one measurement set (positions or poses)."""
     n_markers = getattr(measurements, "n_markers", 1)
     param = parametrise(robot, n_markers, measurements.tool_kind)
-    start = initial_parameters(param, (measurements,))
+    _, start = initial_parameters(param, (measurements,))
     n = robot.n_joints
     x0 = np.concatenate([np.zeros(6 * n), start[param.base_slice], start[param.tool_slice]])
     fit = BaselineFit(robot, x0, measurements.tool_kind, n_markers, 0)

@@ -7,12 +7,13 @@ problem -> (registration, identifiability, staged solves) -> result.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from pincal.errors import DataError, IdentifiabilityError
-from pincal.identifiability import RANK_TOLERANCE, Identifiability, identify
+from pincal.gauge import ScaleGauge
+from pincal.identifiability import RANK_TOLERANCE, Identifiability, identify, scale_is_observable
 from pincal.measurements import MeasurementModel
 from pincal.parametrisation import Parametrisation, parametrise
 from pincal.prior import DEFAULT_PRIOR, Prior
@@ -30,7 +31,7 @@ class Stage:
 
     Attributes:
         name: Shown in reports.
-        blocks: Parameter blocks freed (``"base"``, ``"tool"``, ``"joint"``).
+        blocks: Parameter blocks freed (``"base"``, ``"tool"``, ``"plane"``, ``"joint"``).
         joint_kinds: If given, only these joint parameter kinds are freed.
     """
 
@@ -48,9 +49,9 @@ class Stage:
         )
 
 
-BASE_AND_TOOL = Stage("base and tool", frozenset({"base", "tool"}))
-OFFSETS = Stage("encoder offsets", frozenset({"base", "tool", "joint"}), frozenset({"offset"}))
-FULL = Stage("full geometry", frozenset({"base", "tool", "joint"}))
+BASE_AND_TOOL = Stage("base and tool", frozenset({"base", "tool", "plane"}))
+OFFSETS = Stage("encoder offsets", frozenset({"base", "tool", "plane", "joint"}), frozenset({"offset"}))
+FULL = Stage("full geometry", frozenset({"base", "tool", "plane", "joint"}))
 #: Calibrate the worst-known quantities first, then everything.
 DEFAULT_STAGES = (BASE_AND_TOOL, OFFSETS, FULL)
 
@@ -85,26 +86,42 @@ def calibrate(
         IdentifiabilityError: The data identifies no geometric parameter.
     """
     models = _as_models(measurements)
-    param = parametrise(robot, getattr(models[0], "n_markers", 1), models[0].tool_kind)
+    planes = sorted({name for m in models for name in getattr(m, "plane_names", ())})
+    param = parametrise(robot, max(getattr(m, "n_markers", 1) for m in models), models[0].tool_kind, planes)
+    param, phi = initial_parameters(param, models)
     problem = CalibrationProblem(param, models, prior)
-    phi = initial_parameters(param, models)
-    results, identifiability, target = [], None, problem
+    results, identifiability, target, scale_seen = [], None, problem, True
     for stage in stages:
-        _, jacobian = problem.measurement_jacobian(phi)
-        identifiability = identify(jacobian, param, stage.candidates(param), rank_tolerance)
+        residual, jacobian = problem.measurement_jacobian(phi)
+        candidates = stage.candidates(param)
+        gauge = _scale_gauge(param, residual, jacobian, candidates, phi, rank_tolerance)
+        identifiability = identify(jacobian, param, candidates, rank_tolerance, gauge.direction(phi) if gauge else None)
         _check_redundancy(problem, identifiability, stage)
         target = RobustProblem.at(problem, robust, phi) if robust else problem
-        solved = solve(target, phi, identifiability.free, options)
+        solved = solve(target, phi, identifiability.free, options, gauge)
         results.append(StageResult(stage.name, identifiability.free, solved))
-        phi = solved.phi
+        phi, scale_seen = solved.phi, gauge is None
     if not any(identifiability.free[s].any() for s in param.joint_slices):
         raise IdentifiabilityError("the data identifies no joint parameter: the configurations are too few or too alike")
     if robust:
         target, phi, results[-1] = _settle_outliers(target, phi, results[-1], options)
-    return CalibrationResult.from_solution(target, phi, identifiability, tuple(results))
+    result = CalibrationResult.from_solution(target, phi, identifiability, tuple(results))
+    return replace(result, scale_observable=scale_seen)
+
+
+def _scale_gauge(param: Parametrisation, residual, jacobian, candidates, phi, tolerance):
+    """The overall-scale direction to hold fixed, if the data cannot see it (plane contacts alone)."""
+    lengths = np.array([p.block == "joint" and p.unit == "m" for p in param.parameters]) & candidates
+    if not lengths.any():
+        return None
+    direction = param.scale_direction(phi) * candidates
+    if scale_is_observable(jacobian[:, candidates], residual, direction[candidates], tolerance):
+        return None
+    return ScaleGauge.at(param, candidates, phi)
 
 
 def _settle_outliers(target: RobustProblem, phi, last: StageResult, options: SolverOptions, rounds: int = 4):
+    # The scale gauge is not needed here: robust losses go with measured points, which fix the scale.
     """Re-solve the last stage with the threshold of its own solution until the outliers settle."""
     outliers = target.outliers(phi)
     for _ in range(rounds):
@@ -122,8 +139,8 @@ def _as_models(measurements) -> tuple[MeasurementModel, ...]:
     models = tuple(measurements) if isinstance(measurements, (list, tuple)) else (measurements,)
     if not models:
         raise DataError("no measurements given")
-    if len({(m.tool_kind, getattr(m, "n_markers", 1)) for m in models}) > 1:
-        raise DataError("measurement sets of different kinds (markers, poses) cannot be mixed yet")
+    if len({m.tool_kind for m in models}) > 1:
+        raise DataError("pose rows and marker rows (positions, contacts, distances) cannot be mixed yet")
     return models
 
 

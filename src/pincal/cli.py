@@ -184,12 +184,16 @@ def _print_summary(result, report: dict, validation=None) -> None:
     ident = result.identifiability
     lines = [
         f"rows {result.n_rows}, {'pose rows' if result.param.tool_kind == 'pose' else f'markers {result.param.n_markers}'}, "
+        + (f"planes {len(result.param.planes)}, " if result.param.planes else "")
+        + 
         f"identifiable parameters {ident.n_identifiable} of {result.param.size}",
         f"RMS position error: nominal {result.rms_before * 1e3:.4f} mm -> calibrated {result.rms_after * 1e3:.4f} mm",
         f"iterations {result.iterations}, {'converged' if result.converged else 'NOT converged'}, "
         f"condition number {ident.condition_number:.1f}",
         f"predicted accuracy over the workspace: {report['uncertainty']['predicted_accuracy']['rms'] * 1e3:.4f} mm RMS",
     ]
+    if not result.scale_observable:
+        lines.append("warning: these measurements cannot tell the overall scale; lengths keep the nominal scale")
     if result.robust_threshold is not None:
         outliers = report["outliers"]
         shown = ", ".join(str(o["line"]) for o in outliers[:10]) + (" ..." if len(outliers) > 10 else "")

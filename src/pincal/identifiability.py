@@ -68,11 +68,41 @@ class Identifiability:
 
 
 def preference_order(param: Parametrisation) -> list[int]:
-    """Parameter indices in the order identifiable columns are kept."""
+    """Parameter indices in the order identifiable columns are kept.
+
+    Planes come before the base: with contacts only, the measurement frame
+    is then the one left unidentified (it stays the URDF root).
+    """
+    planes = list(range(param.plane_slice.start, param.plane_slice.stop))
     base = list(range(param.base_slice.start, param.base_slice.stop))
     tool = list(range(param.tool_slice.start, param.tool_slice.stop))
     joints = [i for s in param.joint_slices for i in range(s.start, s.stop)]
-    return base + tool + joints
+    return planes + base + tool + joints
+
+
+def scale_is_observable(
+    jacobian: np.ndarray, residual: np.ndarray, direction: np.ndarray, tolerance: float = RANK_TOLERANCE
+) -> bool:
+    """Whether the measurements can tell the overall scale of the model.
+
+    ``direction`` scales every length. If scaling changes the predictions
+    only by scaling the residuals themselves (plane contacts: each distance
+    to its plane grows by the same factor), the data holds no length: the
+    cost is then lowest with the arm shrunk to nothing, and the scale must be
+    fixed, not fitted. Decided on unit-norm columns, like the rank: the
+    scaled Jacobian's image of the direction, less its part along the
+    residual, is below ``tolerance`` of the direction's length.
+    """
+    norms = np.linalg.norm(jacobian, axis=0)
+    scaled_direction = direction * norms
+    if not np.any(scaled_direction):
+        return True
+    unit_columns = jacobian / np.where(norms > 0, norms, 1.0)
+    image = unit_columns @ scaled_direction / np.linalg.norm(scaled_direction)
+    if np.linalg.norm(residual) > 0:
+        along = residual / np.linalg.norm(residual)
+        image = image - (image @ along) * along
+    return float(np.linalg.norm(image)) > tolerance
 
 
 def identify(
@@ -80,6 +110,7 @@ def identify(
     param: Parametrisation,
     candidates: np.ndarray | None = None,
     tolerance: float = RANK_TOLERANCE,
+    gauge: np.ndarray | None = None,
 ) -> Identifiability:
     """The identifiable parameters of ``jacobian`` (M x P).
 
@@ -88,10 +119,14 @@ def identify(
         param: The parametrisation (names and preference order).
         candidates: (P,) mask of parameters allowed to be free (default: all).
         tolerance: Relative rank tolerance on unit-norm columns.
+        gauge: A direction the data cannot see that is held fixed instead
+            (the overall scale): its parameters then stay identifiable.
     """
     allowed = np.ones(param.size, bool) if candidates is None else np.asarray(candidates, bool)
     norms = np.linalg.norm(jacobian, axis=0)
     scaled = jacobian / np.where(norms > 0, norms, 1.0)
+    if gauge is not None:
+        scaled = _with_gauge(scaled, gauge * norms, tolerance)
     _, s, vt = np.linalg.svd(scaled, full_matrices=False)
     small = s[:, None] * vt  # same Gram matrix as `scaled`
     free = np.zeros(param.size, bool)
@@ -111,6 +146,28 @@ def identify(
     )
     kept = np.linalg.svd(scaled[:, free], compute_uv=False) if free.any() else np.zeros(0)
     return Identifiability(free, unidentifiable, kept, param.names)
+
+
+def _with_gauge(scaled: np.ndarray, direction: np.ndarray, tolerance: float) -> np.ndarray:
+    """Unit-column Jacobian blind to ``direction`` and with that direction fixed by one row.
+
+    The residual-space image of the direction is removed (every exact
+    redundancy of the data is kept), and the fixing row is the direction
+    less its part in the data's null space, so that it decides only the
+    gauge and breaks no other redundancy.
+    """
+    d = direction / np.linalg.norm(direction)
+    image = scaled @ d
+    if np.linalg.norm(image) > 0:
+        image = image / np.linalg.norm(image)
+        blind = scaled - np.outer(image, image @ scaled)
+    else:
+        blind = scaled
+    _, s, vt = np.linalg.svd(scaled, full_matrices=True)
+    rank = int(np.sum(s > tolerance * s[0])) if s.size else 0
+    null = vt[rank:]
+    row = d - null.T @ (null @ d)
+    return np.vstack([blind, row[None, :] / np.linalg.norm(row)])
 
 
 def _merge(i: int, small: np.ndarray, free: np.ndarray, names: tuple[str, ...]) -> Unidentifiable:

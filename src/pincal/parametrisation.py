@@ -26,12 +26,17 @@ Blocks:
         rotation vector ``base.rx/ry/rz`` [rad]; updated on SE(3);
     tool: each marker's point in the tool frame, ``markerK.x/y/z`` [m]; or,
         for pose measurements, the measured frame in the tool frame,
-        ``tool.x/y/z`` [m] and ``tool.rx/ry/rz`` [rad], updated on SE(3).
+        ``tool.x/y/z`` [m] and ``tool.rx/ry/rz`` [rad], updated on SE(3);
+    planes (calibration table): each touched plane ``n . m = c`` in the
+        measurement frame, ``plane.NAME.a/b`` (its normal is
+        ``R0 normalize([a, b, 1])`` with ``R0`` fixed at the start) and
+        ``plane.NAME.c`` [m].
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pinocchio as pin
@@ -112,7 +117,8 @@ class Parametrisation:
     """All calibration parameters of a robot, its markers and its base.
 
     The parameter vector ``phi`` stacks the joint blocks (chain order), then
-    the base block (6), then the tool block (3 per marker).
+    the base block (6), then the tool block (3 per marker, or 6 for a pose),
+    then 3 per plane.
     """
 
     robot: Robot
@@ -125,6 +131,10 @@ class Parametrisation:
     base_slice: slice
     tool_slice: slice
     _index: dict[str, int] = field(repr=False, compare=False)
+    planes: tuple[str, ...] = ()
+    plane_frames: tuple[np.ndarray, ...] = ()
+    plane_slice: slice = field(default_factory=lambda: slice(0, 0))
+    first_axis_frame: pin.SE3 = field(default_factory=pin.SE3.Identity, repr=False, compare=False)
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -175,6 +185,79 @@ class Parametrisation:
         v = phi[self.tool_slice]
         return se3(pin.exp3(v[3:]), v[:3])
 
+    def plane(self, phi: np.ndarray, k: int) -> tuple[np.ndarray, float]:
+        """Unit normal and offset [m] of plane ``k`` in the measurement frame (``n . m = c``)."""
+        a, b, c = phi[self.plane_slice][3 * k : 3 * k + 3]
+        u = np.array([a, b, 1.0])
+        return self.plane_frames[k] @ (u / np.linalg.norm(u)), float(c)
+
+    def plane_normal_derivatives(self, phi: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """d(normal)/da and d(normal)/db of plane ``k``."""
+        a, b, _ = phi[self.plane_slice][3 * k : 3 * k + 3]
+        u = np.array([a, b, 1.0])
+        norm = np.linalg.norm(u)
+        jac = (np.eye(3) - np.outer(u, u) / norm**2) / norm
+        return self.plane_frames[k] @ jac[:, 0], self.plane_frames[k] @ jac[:, 1]
+
+    def with_plane_frames(self, frames: Sequence[np.ndarray]) -> "Parametrisation":
+        """The same parametrisation with the planes' reference frames ``R0`` set."""
+        return replace(self, plane_frames=tuple(np.asarray(f, dtype=float) for f in frames))
+
+    def scale_direction(self, phi: np.ndarray) -> np.ndarray:
+        """(P,) the step that scales every length of the model about the measurement frame origin.
+
+        Scaling the arm, the tool, the base translation and the planes by
+        ``1 + e`` changes no plane contact and no distance ratio: if the
+        Jacobian maps this direction to nothing, the data cannot tell the
+        overall scale (prismatic joint readings, or measured positions, fix it).
+        """
+        out = np.zeros(self.size)
+        for i, p in enumerate(self.parameters):
+            if p.block == "joint" and p.unit == "m":
+                out[i] = phi[i]
+        base = self.base_placement(phi)
+        out[self.base_slice.start : self.base_slice.start + 3] = (
+            base.rotation.T @ base.translation + self.first_axis_frame.translation
+        )
+        tool_in_axis = self.links[-1].axis_frame.inverse() * self.robot.tool_in_last_joint
+        lever = tool_in_axis.rotation.T @ tool_in_axis.translation
+        if self.tool_kind == "pose":
+            placement = self.tool_placement(phi)
+            out[self.tool_slice.start : self.tool_slice.start + 3] = placement.rotation.T @ (placement.translation + lever)
+        else:
+            out[self.tool_slice] = (self.tool_points(phi) + lever).reshape(-1)
+        out[self.plane_slice.start + 2 : self.plane_slice.stop : 3] = phi[self.plane_slice.start + 2 : self.plane_slice.stop : 3]
+        return out
+
+    def length_mask(self) -> np.ndarray:
+        """(P,) True for the joint parameters that are lengths [m]."""
+        return np.array([p.block == "joint" and p.unit == "m" for p in self.parameters])
+
+    def scaled(self, phi: np.ndarray, factor: float) -> np.ndarray:
+        """The parameters of the same model scaled by ``factor`` about the measurement frame origin.
+
+        Every length scales: joint lengths, the base translation (taken at the
+        first joint's axis frame), marker points (taken at the last joint's
+        axis frame) and plane offsets; angles do not. ``scale_direction`` is
+        the derivative of this at ``factor = 1``.
+        """
+        out = phi.copy()
+        lengths = self.length_mask()
+        out[lengths] = factor * phi[lengths]
+        base = self.base_placement(phi)
+        first = self.first_axis_frame.translation
+        base_translation = factor * (base.translation + base.rotation @ first) - base.rotation @ first
+        tool_in_axis = self.links[-1].axis_frame.inverse() * self.robot.tool_in_last_joint
+        r, t = tool_in_axis.rotation, tool_in_axis.translation
+        if self.tool_kind == "pose":
+            x = self.tool_placement(phi)
+            tool = se3(x.rotation, r.T @ (factor * (r @ x.translation + t) - t))
+        else:
+            tool = (factor * (self.tool_points(phi) @ r.T + t) - t) @ r
+        out = self.with_base_and_tool(out, se3(base.rotation, base_translation), tool)
+        out[self.plane_slice.start + 2 : self.plane_slice.stop : 3] *= factor
+        return out
+
     def offsets(self, phi: np.ndarray) -> dict[str, float]:
         """Encoder offset of each chain joint [rad] or [m]."""
         return {link.joint.name: float(phi[s][-1]) for link, s in zip(self.links, self.joint_slices)}
@@ -209,13 +292,16 @@ def _se3_vector(placement: pin.SE3) -> np.ndarray:
     return np.concatenate([placement.translation, pin.log3(placement.rotation)])
 
 
-def parametrise(robot: Robot, n_markers: int = 1, tool: str = "points") -> Parametrisation:
+def parametrise(
+    robot: Robot, n_markers: int = 1, tool: str = "points", planes: Sequence[str] = ()
+) -> Parametrisation:
     """The DH-plus-offset parametrisation of ``robot``, exact at nominal.
 
     Args:
         robot: The robot and its chain.
         n_markers: Number of marker points measured on the tool (K).
         tool: ``"points"`` (K marker points) or ``"pose"`` (one measured frame).
+        planes: Names of the planes touched (calibration table), if any.
     """
     if tool not in ("points", "pose"):
         raise ValueError(f"tool must be 'points' or 'pose', not {tool!r}")
@@ -241,13 +327,24 @@ def parametrise(robot: Robot, n_markers: int = 1, tool: str = "points") -> Param
             for kind in "xyz":
                 parameters.append(Parameter(f"marker{marker}.{kind}", "m", "tool", kind))
     tool_slice = slice(start, len(parameters))
+    plane_slice = slice(len(parameters), len(parameters) + 3 * len(planes))
+    for name in planes:
+        for kind in "abc":
+            parameters.append(Parameter(f"plane.{name}.{kind}", "m" if kind == "c" else "rad", "plane", kind))
     nominal = np.concatenate([nominal, np.zeros(len(parameters) - len(nominal))])
     index = {p.name: i for i, p in enumerate(parameters)}
     if len(index) != len(parameters):
-        raise ValueError("duplicate parameter names: joint names must be unique")
+        raise ValueError("duplicate parameter names: joint and plane names must be unique")
     return Parametrisation(
-        robot, tuple(links), n_markers, tool, tuple(parameters), nominal, tuple(slices), base_slice, tool_slice, index
+        robot, tuple(links), n_markers, tool, tuple(parameters), nominal, tuple(slices), base_slice, tool_slice, index,
+        planes=tuple(planes), plane_frames=tuple(np.eye(3) for _ in planes), plane_slice=plane_slice,
+        first_axis_frame=_first_axis_frame(robot, links[0]),
     )
+
+
+def _first_axis_frame(robot: Robot, first: JointLink) -> pin.SE3:
+    """The first joint's axis frame in the URDF root frame (at nominal)."""
+    return first.nominal_placement * first.axis_frame
 
 
 def _joint_links(robot: Robot) -> list[JointLink]:

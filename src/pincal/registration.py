@@ -68,26 +68,71 @@ def register_base_and_tool(
     return base, points
 
 
-def initial_parameters(param: Parametrisation, models: Sequence) -> np.ndarray:
-    """Nominal geometry with the closed-form base and tool for these measurements.
+def initial_parameters(param: Parametrisation, models: Sequence) -> tuple[Parametrisation, np.ndarray]:
+    """Nominal geometry with a closed-form base, tool and planes for these measurements.
 
-    Pose measurements register their frame origins as a marker point, then
-    take the measured frame's orientation as the rotation mean of
-    ``(B T_i)^T P_i`` over the rows.
+    Measured points (marker positions, pose origins) register the base and
+    the marker points; pose orientations then give the measured frame's
+    orientation as the rotation mean of ``(B T_i)^T P_i``. Without measured
+    points (contacts and distances only) the measurement frame is the URDF
+    root and the markers start at the tool frame's origin. Each plane starts
+    as the plane fitted to its contacts' nominal positions.
+
+    Returns:
+        The parametrisation with the planes' reference frames set, and the
+        starting parameters.
     """
-    robot = param.robot
-    joint_positions = np.vstack([m.joint_positions for m in models])
-    state = chain_state(robot.chain_model, robot.configuration(joint_positions), jacobian=False)
-    tool = robot.tool_in_last_joint
-    rotations = state.rotations[:, -1] @ tool.rotation
-    translations = state.rotations[:, -1] @ tool.translation + state.translations[:, -1]
-    targets = np.concatenate([m.registration_targets() for m in models])
-    base, points = register_base_and_tool(rotations, translations, targets)
-    if param.tool_kind != "pose":
-        return param.with_base_and_tool(param.nominal, base, points)
-    measured = np.concatenate([m.rotations for m in models])
-    relative = np.einsum("nji,njk->nik", base.rotation @ rotations, measured)
-    return param.with_base_and_tool(param.nominal, base, se3(_mean_rotation(relative), points[0]))
+    located = [m for m in models if hasattr(m, "registration_targets")]
+    phi = param.nominal.copy()
+    if located:
+        rotations, translations = _tool_frames(param, np.vstack([m.joint_positions for m in located]))
+        targets = np.concatenate([_pad(m.registration_targets(), param.n_markers) for m in located])
+        base, points = register_base_and_tool(rotations, translations, targets)
+        if param.tool_kind == "pose":
+            measured = np.concatenate([m.rotations for m in located])
+            relative = np.einsum("nji,njk->nik", base.rotation @ rotations, measured)
+            phi = param.with_base_and_tool(phi, base, se3(_mean_rotation(relative), points[0]))
+        else:
+            phi = param.with_base_and_tool(phi, base, points)
+    return _initial_planes(param, phi, [m for m in models if hasattr(m, "plane_names")])
+
+
+def _tool_frames(param: Parametrisation, joint_positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    state = chain_state(param.robot.chain_model, param.robot.configuration(joint_positions), jacobian=False)
+    tool = param.robot.tool_in_last_joint
+    return state.rotations[:, -1] @ tool.rotation, state.rotations[:, -1] @ tool.translation + state.translations[:, -1]
+
+
+def _pad(targets: np.ndarray, n_markers: int) -> np.ndarray:
+    """(N, n_markers, 3) targets, NaN for markers a model does not measure."""
+    out = np.full((targets.shape[0], n_markers, 3), np.nan)
+    out[:, : targets.shape[1]] = targets
+    return out
+
+
+def _initial_planes(param: Parametrisation, phi: np.ndarray, contacts: Sequence) -> tuple[Parametrisation, np.ndarray]:
+    """Fit each plane to its contacts' predicted points; set its reference frame on the fitted normal."""
+    frames = []
+    for k, name in enumerate(param.planes):
+        points = np.concatenate(
+            [m.subset(np.array([p == name for p in m.planes]))._probe(param).predict(param, phi)[:, m.marker]
+             for m in contacts]
+        )
+        centre = points.mean(axis=0)
+        _, spread, vt = np.linalg.svd(points - centre)
+        if points.shape[0] < 3 or spread[1] < 1e-3 * max(spread[0], 1e-12):
+            raise DataError(f"plane '{name}': its contacts lie on a line; touch it at 3 points or more, spread out")
+        frames.append(_frame_on_normal(vt[2]))
+        phi[param.plane_slice.start + 3 * k + 2] = float(vt[2] @ centre)
+    return param.with_plane_frames(frames), phi
+
+
+def _frame_on_normal(normal: np.ndarray) -> np.ndarray:
+    """A rotation whose z axis is ``normal``."""
+    helper = np.eye(3)[np.argmin(np.abs(normal))]
+    x = np.cross(helper, normal)
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, np.cross(normal, x), normal])
 
 
 def _mean_rotation(rotations: np.ndarray) -> np.ndarray:

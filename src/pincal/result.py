@@ -42,6 +42,9 @@ class CalibrationResult:
         outliers: Per measurement model, the rows a robust loss found beyond
             its threshold (empty without a robust loss).
         robust_threshold: That threshold (noise units), or None.
+        scale_observable: False if the measurements cannot tell the overall
+            scale (plane contacts alone): the lengths then keep the nominal
+            model's scale, which is an assumption, not a finding.
     """
 
     problem: CalibrationProblem
@@ -55,6 +58,7 @@ class CalibrationResult:
     noise: float
     outliers: tuple[np.ndarray, ...] = ()
     robust_threshold: float | None = None
+    scale_observable: bool = True
 
     @classmethod
     def from_solution(cls, target, phi, identifiability, stages) -> "CalibrationResult":

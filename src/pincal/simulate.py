@@ -16,7 +16,7 @@ import numpy as np
 import pinocchio as pin
 
 from pincal.kinematics import chain_state
-from pincal.measurements import PoseMeasurements, PositionMeasurements
+from pincal.measurements import PlaneContacts, PoseMeasurements, PositionMeasurements
 from pincal.robot import Robot
 from pincal.transforms import joint_motion, se3
 
@@ -186,3 +186,63 @@ def simulate_pose_campaign(
 def _random_vector(rng: np.random.Generator, magnitude: float) -> np.ndarray:
     """A vector whose norm has RMS ``magnitude``."""
     return rng.normal(0.0, magnitude / np.sqrt(3.0), 3)
+
+
+@dataclass(frozen=True)
+class Plane:
+    """A plane ``normal . m = offset`` in the measurement frame (unit normal, offset [m])."""
+
+    name: str
+    normal: np.ndarray
+    offset: float
+
+
+def table_planes(truth: Truth, rng: np.random.Generator, names=("A", "B", "C")) -> tuple[Plane, ...]:
+    """Mutually orthogonal planes through a reachable point of the workspace (a calibration table's faces)."""
+    sample = truth.measure(truth.robot.random_joint_positions(200, rng, 0.1))[:, 0]
+    centre = np.median(sample, axis=0)
+    axes = pin.exp3(rng.uniform(-np.pi, np.pi, 3))
+    return tuple(Plane(name, axes[:, k], float(axes[:, k] @ centre)) for k, name in enumerate(names))
+
+
+def simulate_plane_contacts(
+    truth: Truth,
+    planes: tuple[Plane, ...],
+    contacts_per_plane: int,
+    noise: float,
+    rng: np.random.Generator,
+    margin: float = 0.05,
+) -> PlaneContacts:
+    """Contacts of marker 1 with each plane at configurations inside the limits.
+
+    Each configuration starts random and is pulled onto the plane by
+    least-norm Newton steps on the joints; ``noise`` [m] is the contact's
+    standard deviation along the normal (it is applied to the point before the
+    pull, so the contact really lies ``noise`` off the plane).
+    """
+    rows, names = [], []
+    for plane in planes:
+        while sum(n == plane.name for n in names) < contacts_per_plane:
+            q = _onto_plane(truth, plane, truth.robot.random_joint_positions(1, rng, margin)[0], rng.normal(0, noise))
+            if q is not None:
+                rows.append(q)
+                names.append(plane.name)
+    return PlaneContacts(np.array(rows), tuple(names), sigma=max(noise, 1e-9))
+
+
+def _onto_plane(truth: Truth, plane: Plane, q: np.ndarray, miss: float) -> np.ndarray | None:
+    lower = np.array([j.lower for j in truth.robot.chain])
+    upper = np.array([j.upper for j in truth.robot.chain])
+    for _ in range(30):
+        distance = plane.normal @ truth.measure(q[None])[0, 0] - plane.offset - miss
+        if abs(distance) < 1e-12:
+            return q if np.all((q >= lower) & (q <= upper)) else None
+        gradient = np.array([plane.normal @ _point_derivative(truth, q, k) for k in range(q.size)])
+        q = q - gradient * distance / (gradient @ gradient)
+    return None
+
+
+def _point_derivative(truth: Truth, q: np.ndarray, k: int, h: float = 1e-7) -> np.ndarray:
+    step = np.zeros(q.size)
+    step[k] = h
+    return (truth.measure((q + step)[None])[0, 0] - truth.measure((q - step)[None])[0, 0]) / (2 * h)

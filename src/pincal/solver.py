@@ -18,6 +18,14 @@ from typing import Protocol
 import numpy as np
 
 
+class Gauge(Protocol):
+    """A direction held fixed: its value at ``phi``, and the projection back onto it."""
+
+    def direction(self, phi: np.ndarray) -> np.ndarray: ...
+
+    def fix(self, phi: np.ndarray) -> np.ndarray: ...
+
+
 class Problem(Protocol):
     """What the solver needs: residual, linearisation and the parameter update."""
 
@@ -66,15 +74,29 @@ class SolverResult:
     message: str
 
 
-def solve(problem: Problem, phi0: np.ndarray, free: np.ndarray, options: SolverOptions = SolverOptions()) -> SolverResult:
-    """Minimise the problem's cost over the parameters marked ``free``."""
+def solve(
+    problem: Problem,
+    phi0: np.ndarray,
+    free: np.ndarray,
+    options: SolverOptions = SolverOptions(),
+    gauge: Gauge | None = None,
+) -> SolverResult:
+    """Minimise the problem's cost over the parameters marked ``free``.
+
+    Args:
+        gauge: Optional direction the data cannot see (the overall scale):
+            steps keep no component along it, and each new point is brought
+            back onto the gauge's manifold.
+    """
     phi = phi0.copy()
     cost = _cost(problem.compute_error(phi))
     costs, damping = [cost], _Damping(options.damping)
     for iteration in range(1, options.max_iterations + 1):
         residual, jacobian = problem.linearize(phi)
         scaled, scale = _scale_columns(jacobian[:, free])
-        step, new_phi, new_cost = _accepted_step(problem, phi, free, residual, scaled, scale, cost, damping)
+        if gauge is not None:
+            scaled = _without_direction(scaled, gauge.direction(phi)[free] / scale)
+        step, new_phi, new_cost = _accepted_step(problem, phi, free, residual, scaled, scale, cost, damping, gauge)
         if step is None:
             return SolverResult(phi, cost, tuple(costs), iteration, True, "no step lowers the cost: at a minimum")
         decrease = cost - new_cost
@@ -113,6 +135,12 @@ def _cost(residual: np.ndarray) -> float:
     return 0.5 * float(residual @ residual)
 
 
+def _without_direction(jacobian: np.ndarray, direction: np.ndarray) -> np.ndarray:
+    """``J (I - d d^T)``: the Jacobian blind to ``direction``, so no step moves along it."""
+    d = direction / np.linalg.norm(direction)
+    return jacobian - np.outer(jacobian @ d, d)
+
+
 def _scale_columns(jacobian: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Unit-norm columns, so that metres and radians weigh alike."""
     norms = np.linalg.norm(jacobian, axis=0)
@@ -120,7 +148,7 @@ def _scale_columns(jacobian: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return jacobian * scale, scale
 
 
-def _accepted_step(problem, phi, free, residual, scaled, scale, cost, damping: _Damping):
+def _accepted_step(problem, phi, free, residual, scaled, scale, cost, damping: _Damping, gauge=None):
     """A cost-lowering step: Gauss-Newton while it works, damped when it does not."""
     u, s, vt = np.linalg.svd(scaled, full_matrices=False)
     projected = u.T @ residual
@@ -129,6 +157,8 @@ def _accepted_step(problem, phi, free, residual, scaled, scale, cost, damping: _
         delta = np.zeros(phi.size)
         delta[free] = scale * step
         new_phi = problem.retract(phi, delta)
+        if gauge is not None:
+            new_phi = gauge.fix(new_phi)
         new_cost = _cost(problem.compute_error(new_phi))
         predicted = _cost(projected) - _cost(projected - s * (vt @ step))
         if np.isfinite(new_cost) and new_cost <= cost:

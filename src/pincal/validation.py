@@ -24,7 +24,7 @@ class Validation:
         folds: Number of folds (1 for a single held-out split).
         errors_nominal: (R, 3) held-out errors of the nominal model [m] (its best base/tool on the training rows).
         errors_calibrated: (R, 3) held-out errors of the calibrated model [m].
-        held_out_rows: Row indices that were held out, fold after fold.
+        held_out_rows: Row indices that were held out, fold after fold (model after model within a fold).
     """
 
     folds: int
@@ -52,38 +52,48 @@ class Validation:
 
 
 def cross_validate(robot, measurements, folds: int = 5, seed: int = 0, **calibrate_options) -> Validation:
-    """K-fold cross-validation of :func:`pincal.calibrate` on one measurement set.
+    """K-fold cross-validation of :func:`pincal.calibrate`.
 
     Args:
         robot: The robot.
-        measurements: One measurement model (its rows are split).
+        measurements: One measurement model, or several (each split into the
+            folds on its own, so every fold holds rows of every kind).
         folds: Number of folds (at least 2).
         seed: Seed of the random assignment of rows to folds.
         **calibrate_options: Passed to :func:`pincal.calibrate` (prior, stages...).
     """
-    if folds < 2 or folds > measurements.n_rows:
-        raise DataError(f"cross-validation needs 2 to {measurements.n_rows} folds, not {folds}")
-    order = np.random.default_rng(seed).permutation(measurements.n_rows)
-    parts = [np.sort(order[i::folds]) for i in range(folds)]
-    return _evaluate(robot, measurements, parts, calibrate_options)
+    models = _models(measurements)
+    smallest = min(m.n_rows for m in models)
+    if folds < 2 or folds > smallest:
+        raise DataError(f"cross-validation needs 2 to {smallest} folds, not {folds}")
+    rng = np.random.default_rng(seed)
+    orders = [rng.permutation(m.n_rows) for m in models]
+    parts = [[np.sort(order[i::folds]) for order in orders] for i in range(folds)]
+    return _evaluate(robot, models, parts, calibrate_options)
 
 
 def held_out(robot, measurements, rows: np.ndarray, **calibrate_options) -> Validation:
-    """Calibrate on all rows but ``rows`` and judge on ``rows``."""
-    return _evaluate(robot, measurements, [np.asarray(rows)], calibrate_options)
+    """Calibrate on all rows but ``rows`` and judge on ``rows`` (one measurement model)."""
+    return _evaluate(robot, (measurements,), [[np.asarray(rows)]], calibrate_options)
 
 
-def _evaluate(robot, measurements, parts, calibrate_options) -> Validation:
+def _models(measurements) -> tuple:
+    return tuple(measurements) if isinstance(measurements, (list, tuple)) else (measurements,)
+
+
+def _evaluate(robot, models, parts, calibrate_options) -> Validation:
     from pincal.calibration import calibrate
 
-    nominal, calibrated = [], []
-    for test in parts:
-        train = np.setdiff1d(np.arange(measurements.n_rows), test)
-        result = calibrate(robot, measurements.subset(train), **calibrate_options)
-        judged = measurements.subset(test)
-        nominal.append(judged.position_errors(result.param, result.stages[0].solver.phi))
-        calibrated.append(judged.position_errors(result.param, result.phi))
-    return Validation(len(parts), np.concatenate(nominal), np.concatenate(calibrated), np.concatenate(parts))
+    nominal, calibrated, rows = [], [], []
+    for tests in parts:
+        train = [m.subset(np.setdiff1d(np.arange(m.n_rows), t)) for m, t in zip(models, tests)]
+        result = calibrate(robot, train if len(train) > 1 else train[0], **calibrate_options)
+        for model, test in zip(models, tests):
+            judged = model.subset(test)
+            nominal.append(judged.position_errors(result.param, result.stages[0].solver.phi))
+            calibrated.append(judged.position_errors(result.param, result.phi))
+        rows.append(np.concatenate(tests))
+    return Validation(len(parts), np.concatenate(nominal), np.concatenate(calibrated), np.concatenate(rows))
 
 
 def _rms(errors: np.ndarray) -> float:

@@ -65,6 +65,17 @@ def report_dict(
         "not_identifiable": [{"name": u.name, "merges_with": list(u.merges_with)} for u in ident.unidentifiable],
     }
     report["uncertainty"] = uncertainty(result).as_dict()
+    report["scale_identifiable"] = result.scale_observable
+    if not result.scale_observable:
+        report["scale_note"] = (
+            "the measurements do not fix the overall scale (plane contacts alone): lengths keep the nominal "
+            "model's scale (norm of the joint lengths), an assumption, not a finding"
+        )
+    if result.param.planes:
+        report["planes"] = [
+            {"name": name, "normal": result.param.plane(result.phi, k)[0].tolist(), "offset": result.param.plane(result.phi, k)[1]}
+            for k, name in enumerate(result.param.planes)
+        ]
     if result.robust_threshold is not None:
         rows = result.outliers[0] if result.outliers else []
         report["robust_threshold"] = result.robust_threshold

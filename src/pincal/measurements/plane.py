@@ -1,0 +1,104 @@
+r"""Plane contacts (calibration table): a marker point touches a named, unknown plane.
+
+Row ``i`` says that marker ``k``'s point touched plane ``j``: the predicted
+distance of the point to the plane, :math:`n_j \cdot m_{ik} - c_j`, should
+be zero. The residual is minus that distance [m] over ``sigma``. Contacts
+carry no coordinates: together with the planes, the measurement frame
+moves freely, and alone they cannot fix the overall scale.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from pincal.measurements.position import PositionMeasurements
+from pincal.parametrisation import Parametrisation
+
+
+@dataclass(frozen=True)
+class PlaneContacts:
+    """Contacts of a marker point with named planes at N configurations.
+
+    Attributes:
+        joint_positions: (N, n) joint readings in chain order [rad] / [m].
+        planes: (N,) name of the plane touched in each row.
+        sigma: Standard deviation of a contact's distance to its plane [m].
+        marker: Index of the marker point that touches (0 = marker 1).
+    """
+
+    joint_positions: np.ndarray
+    planes: tuple[str, ...]
+    sigma: float = 1e-5
+    marker: int = 0
+
+    tool_kind = "points"
+    group_size = 1
+
+    @property
+    def n_rows(self) -> int:
+        return len(self.planes)
+
+    @property
+    def n_markers(self) -> int:
+        return self.marker + 1
+
+    @property
+    def n_residuals(self) -> int:
+        return self.n_rows
+
+    @property
+    def plane_names(self) -> tuple[str, ...]:
+        return tuple(sorted(set(self.planes)))
+
+    def subset(self, rows: np.ndarray) -> "PlaneContacts":
+        rows = np.arange(self.n_rows)[rows]
+        return replace(self, joint_positions=self.joint_positions[rows], planes=tuple(self.planes[i] for i in rows))
+
+    def group_rows(self) -> np.ndarray:
+        return np.arange(self.n_rows)
+
+    def distances(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:
+        """(N,) signed distance of the touching point to its plane, as predicted [m]."""
+        points = self._probe(param).predict(param, phi)[:, self.marker]
+        normals, offsets = self._planes(param, phi)
+        return np.einsum("ni,ni->n", normals, points) - offsets
+
+    def position_errors(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:
+        """(N, 3) the contact's error as a vector along the plane normal [m]."""
+        normals, _ = self._planes(param, phi)
+        return -self.distances(param, phi)[:, None] * normals
+
+    def compute_error(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:
+        return -self.distances(param, phi) / self.sigma
+
+    def linearize(self, param: Parametrisation, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Residuals and the Jacobian of the predicted distance."""
+        probe = self._probe(param)
+        negated, point_jacobian = probe.linearize(param, phi)  # probe measures zeros: residual = -prediction
+        points = -negated.reshape(self.n_rows, param.n_markers, 3)[:, self.marker]
+        point_jacobian = point_jacobian.reshape(self.n_rows, param.n_markers, 3, -1)[:, self.marker]
+        normals, offsets = self._planes(param, phi)
+        jacobian = np.einsum("ni,nip->np", normals, point_jacobian)
+        index = self._plane_index(param)
+        for k in range(len(param.planes)):
+            rows = index == k
+            da, db = param.plane_normal_derivatives(phi, k)
+            start = param.plane_slice.start + 3 * k
+            jacobian[rows, start] = points[rows] @ da
+            jacobian[rows, start + 1] = points[rows] @ db
+            jacobian[rows, start + 2] = -1.0
+        distances = np.einsum("ni,ni->n", normals, points) - offsets
+        return -distances / self.sigma, jacobian / self.sigma
+
+    def _probe(self, param: Parametrisation) -> PositionMeasurements:
+        return PositionMeasurements(self.joint_positions, np.zeros((self.n_rows, param.n_markers, 3)), 1.0)
+
+    def _plane_index(self, param: Parametrisation) -> np.ndarray:
+        return np.array([param.planes.index(name) for name in self.planes])
+
+    def _planes(self, param: Parametrisation, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        planes = [param.plane(phi, k) for k in range(len(param.planes))]
+        index = self._plane_index(param)
+        return np.array([planes[k][0] for k in index]), np.array([planes[k][1] for k in index])
