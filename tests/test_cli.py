@@ -224,3 +224,61 @@ def test_robust_names_file_lines(campaign, tmp_path, capsys):
     assert [o["line"] for o in report["outliers"]] == [6, 18, 41]
     assert "file lines 6, 18, 41" in out
     assert report["rms_after_inliers"] < 50e-6
+
+
+UR_DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "ur_calibrations"
+
+
+def test_calibrate_ur_yaml_rebuilds_the_calibrated_urdf(tmp_path, capsys):
+    """The YAML, read as ur_description reads it (URDF rpy), gives the calibrated URDF's kinematics to 1 um."""
+    import pinocchio as pin
+
+    from pincal.io.urdf_export import write_corrected_urdf
+    from pincal.robot import load_robot
+    from pincal.ur_calibration import JOINTS, read_ur_yaml
+
+    data = tmp_path / "ur5.csv"
+    assert main(["simulate", "ros_ur5", "--n", "60", "--out", str(data), "--seed", "3"]) == 0
+    code, _, err = run(capsys, "calibrate", "ros_ur5", "--data", str(data), "--noise", "2e-5",
+                       "--out", str(tmp_path / "cal.urdf"), "--report", str(tmp_path / "r.json"),
+                       "--ur-yaml", str(tmp_path / "cal.yaml"))
+    assert code == 0, err
+    kinematics = read_ur_yaml(tmp_path / "cal.yaml", convention="urdf")
+    rebuilt = tmp_path / "rebuilt.urdf"
+    nominal = load_robot("ros_ur5")
+    write_corrected_urdf(nominal.urdf_path, rebuilt, {JOINTS[s]: kinematics.segments[s] for s in JOINTS})
+    calibrated, from_yaml = load_robot(str(tmp_path / "cal.urdf"), "tool0"), load_robot(str(rebuilt), "tool0")
+    readings = calibrated.random_joint_positions(200, np.random.default_rng(1))
+    worst = 0.0
+    for q in calibrated.configuration(readings):
+        a, b = calibrated.chain_model.createData(), from_yaml.chain_model.createData()
+        pin.framesForwardKinematics(calibrated.chain_model, a, q)
+        pin.framesForwardKinematics(from_yaml.chain_model, b, q)
+        worst = max(worst, np.linalg.norm(a.oMf[calibrated.tool_frame_id].translation - b.oMf[from_yaml.tool_frame_id].translation))
+    assert worst < 1e-6
+    assert load_robot("ros_ur5").urdf_path.read_bytes() == nominal.urdf_path.read_bytes()
+
+
+def test_ur_yaml_needs_the_ur_layout(campaign, tmp_path, capsys):
+    code, _, err = run(capsys, "calibrate", "ur10", "--data", str(campaign / "data.csv"), "--tool", "tool0",
+                       "--out", str(tmp_path / "a.urdf"), "--report", str(tmp_path / "r.json"),
+                       "--ur-yaml", str(tmp_path / "k.yaml"))
+    assert code == EXIT_USER_ERROR and "axis 0 0 1" in err and not list(tmp_path.iterdir())
+
+
+@pytest.mark.skipif(not UR_DATA.is_dir(), reason="shared UR calibrations not found")
+@pytest.mark.parametrize("robot, calibration, expected", [
+    ("ros_ur5", "tungkw_ur5.yaml", None),
+    ("ros_ur5e", "pearl_ur5e.yaml", "785 mm"),
+    ("ros_ur5", "yongyu_ur10e.yaml", "not a ur5 calibration"),
+])
+def test_import_ur_command(tmp_path, capsys, robot, calibration, expected):
+    source = UR_DATA / calibration
+    before = source.read_bytes()
+    code, out, err = run(capsys, "import-ur", robot, "--calibration", str(source), "--out", str(tmp_path / "o.urdf"))
+    if expected is None:
+        assert code == EXIT_OK and "6 joint origins" in out and (tmp_path / "o.urdf").exists()
+    else:
+        assert code == EXIT_USER_ERROR and err.startswith("error: ") and expected in err
+        assert not list(tmp_path.iterdir())
+    assert source.read_bytes() == before

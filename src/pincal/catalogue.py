@@ -30,3 +30,9 @@ def catalogue_urdf(robot: str) -> Path | None:
     if not entry or "urdf" not in entry:
         return None
     return Path(str(resources.files("pincal.robots").joinpath(entry["urdf"])))
+
+
+def ur_model(robot: str) -> str | None:
+    """The UR model (``"ur5e"``...) of a robot of the catalogue laid out as ur_description does, else None."""
+    entry = _defaults().get(robot)
+    return entry.get("ur_model") if entry else None

@@ -79,7 +79,23 @@ def _parser() -> argparse.ArgumentParser:
     )
     cal.add_argument("--offsets-file", metavar="OFFSETS.yaml", help="write the encoder offsets (YAML or JSON)")
     cal.add_argument("--parameters", metavar="PARAMS.yaml", help="write all parameters with std (YAML or JSON)")
+    cal.add_argument(
+        "--ur-yaml", metavar="KINEMATICS.yaml",
+        help="UR arms in ur_description's layout: also write the calibration as ur_calibration's YAML, "
+        "with angles as ur_description reads them",
+    )
     cal.set_defaults(run=_run_calibrate)
+
+    imp = commands.add_parser(
+        "import-ur", help="apply a UR factory calibration (ur_calibration YAML or calibration.conf) to a URDF",
+        epilog="examples:\n  pincal import-ur ros_ur5e --calibration my_robot_calibration.yaml --out ur5e_cal.urdf\n"
+        "  pincal import-ur ros_ur10 --calibration calibration.conf --out ur10_cal.urdf\n",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    imp.add_argument("robot", metavar="ROBOT", help="URDF in ur_description's layout, or ros_ur3 ... ros_ur16e")
+    imp.add_argument("--calibration", required=True, help="ur_calibration YAML, or the controller's calibration.conf")
+    imp.add_argument("--out", required=True, help="calibrated URDF to write")
+    imp.set_defaults(run=_run_import_ur)
 
     ide = commands.add_parser("identify", help="list the parameters that measurements can identify")
     _robot_arguments(ide)
@@ -127,15 +143,18 @@ def _run_calibrate(args) -> int:
     from pincal.robot import load_robot
     from pincal.solver import SolverOptions
     from pincal.robust import RobustLoss
+    from pincal.ur_calibration import check_ur_layout, ur_kinematics_of, write_ur_yaml
     from pincal.validation import cross_validate
 
     robot = load_robot(args.robot, args.tool)
-    extra = [p for p in (args.offsets_file, args.parameters) if p]
+    extra = [p for p in (args.offsets_file, args.parameters, args.ur_yaml) if p]
     check_outputs([args.out, args.report, *extra], [str(robot.urdf_path), args.data])
     if args.offsets == "separate" and not args.offsets_file:
         raise PincalError("--offsets separate needs --offsets-file, where the offsets go")
     for path in extra:
         check_document_path(path)
+    if args.ur_yaml:
+        check_ur_layout(robot)
     table = read_measurements(args.data, robot.joint_names)
     if table.ignored_columns:
         print(f"note: ignoring columns {', '.join(table.ignored_columns)} of {args.data}", file=sys.stderr)
@@ -147,7 +166,8 @@ def _run_calibrate(args) -> int:
     }
     result = calibrate(robot, measurements, **options)
     validation = cross_validate(robot, measurements, args.cv, **options) if args.cv else None
-    urdf = corrected_urdf_bytes(robot.urdf_path, result.joint_origins(fold_offsets=args.offsets == "folded"))
+    origins = result.joint_origins(fold_offsets=args.offsets == "folded")
+    urdf = corrected_urdf_bytes(robot.urdf_path, origins)
     inputs = {"robot": args.robot, "data": args.data, "tool": args.tool, "offsets": args.offsets}
     write_atomically(args.out, urdf)
     report = report_dict(result, inputs, validation, table.lines)
@@ -156,6 +176,8 @@ def _run_calibrate(args) -> int:
         write_document(offsets_document(result), args.offsets_file)
     if args.parameters:
         write_document(parameters_document(result), args.parameters)
+    if args.ur_yaml:
+        write_ur_yaml(ur_kinematics_of(robot, origins), args.ur_yaml)
     _print_summary(result, report, validation)
     if not result.converged:
         print("error: the fit did not converge (see the report's stages)", file=sys.stderr)
@@ -203,6 +225,15 @@ def _print_summary(result, report: dict, validation=None) -> None:
         lines.insert(2, f"held-out RMS ({validation.folds}-fold): nominal {validation.rms_nominal * 1e3:.4f} mm "
                         f"-> calibrated {validation.rms_calibrated * 1e3:.4f} mm")
     print("\n".join(lines))
+
+
+def _run_import_ur(args) -> int:
+    from pincal.ur_calibration import import_ur
+
+    result = import_ur(args.robot, args.calibration, args.out)
+    label = f" ({result.hash})" if result.hash else ""
+    print(f"applied the {result.model} calibration {args.calibration}{label}: {len(result.origins)} joint origins -> {args.out}")
+    return EXIT_OK
 
 
 def _run_identify(args) -> int:

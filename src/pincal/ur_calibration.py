@@ -24,13 +24,11 @@ rotation matrices and converts angles only at the file boundary.
 from __future__ import annotations
 
 import hashlib
-import json
 import math
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass
-from functools import lru_cache
-from importlib import resources
+from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -38,10 +36,12 @@ import pinocchio as pin
 import yaml
 
 from pincal.catalogue import catalogue_urdf
+from pincal.catalogue import ur_model as catalogue_ur_model
 from pincal.errors import DataError, RobotError
 from pincal.io.files import check_outputs, write_atomically
 from pincal.io.urdf_export import read_joint_origins, rotation_to_rpy, write_corrected_urdf
 from pincal.robot import Robot, load_robot
+from pincal.transforms import rot_x, rot_y, rot_z
 
 __all__ = [
     "FLANGE_JOINT",
@@ -55,6 +55,7 @@ __all__ = [
     "check_matches_model",
     "check_ur_layout",
     "closest_ur_model",
+    "flange_pose",
     "import_ur",
     "model_kinematics",
     "read_calibration_conf",
@@ -127,24 +128,9 @@ class URImport:
 # --- rotations ---------------------------------------------------------------------------
 
 
-def _rx(angle: float) -> np.ndarray:
-    c, s = math.cos(angle), math.sin(angle)
-    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
-
-
-def _ry(angle: float) -> np.ndarray:
-    c, s = math.cos(angle), math.sin(angle)
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-
-
-def _rz(angle: float) -> np.ndarray:
-    c, s = math.cos(angle), math.sin(angle)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
 _CONVENTIONS = {
-    "as_written": lambda roll, pitch, yaw: _rx(roll) @ _ry(pitch) @ _rz(yaw),
-    "urdf": lambda roll, pitch, yaw: _rz(yaw) @ _ry(pitch) @ _rx(roll),
+    "as_written": lambda roll, pitch, yaw: rot_x(roll) @ rot_y(pitch) @ rot_z(yaw),
+    "urdf": lambda roll, pitch, yaw: rot_z(yaw) @ rot_y(pitch) @ rot_x(roll),
 }
 
 
@@ -270,7 +256,7 @@ def _digest(values: list[float]) -> str:
 # --- models and checks -------------------------------------------------------------------
 
 
-@lru_cache(maxsize=None)
+@cache
 def _default_origins(model: str) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
     path = catalogue_urdf(f"ros_{model}") if model in UR_MODELS else None
     if path is None:
@@ -299,12 +285,6 @@ def closest_ur_model(kinematics: URKinematics) -> tuple[str, float]:
     return best, deviations[best]
 
 
-def _catalogue_ur_model(name: str) -> str | None:
-    text = resources.files("pincal.robots").joinpath("defaults.json").read_text(encoding="utf-8")
-    entry = json.loads(text).get(name)
-    return entry.get("ur_model") if isinstance(entry, dict) else None
-
-
 def ur_model_of(robot: Robot) -> str | None:
     """The UR model of a robot: ``ur_model`` in robots/defaults.json, else inferred from its URDF.
 
@@ -312,7 +292,7 @@ def ur_model_of(robot: Robot) -> str | None:
     and returns the closest model, or None if none is within 5 mm in every
     segment (or the URDF is not in ur_description's layout).
     """
-    named = _catalogue_ur_model(robot.source)
+    named = catalogue_ur_model(robot.source)
     if named is not None:
         return named
     try:
@@ -363,7 +343,7 @@ def flange_pose(kinematics: URKinematics, joint_positions: np.ndarray) -> pin.SE
     """Placement of the flange (wrist_3_link, = tool0) in base_link_inertia (UR's Base) at the given readings [rad]."""
     pose = pin.SE3.Identity()
     for name, q in zip(SEGMENTS, joint_positions):
-        pose = pose * kinematics.segments[name] * _se3(_rz(q))
+        pose = pose * kinematics.segments[name] * _se3(rot_z(q))
     return pose * kinematics.segments.get("flange", pin.SE3.Identity())
 
 
@@ -427,7 +407,8 @@ def apply_ur_calibration(robot: Robot, kinematics: URKinematics) -> dict[str, pi
 
 
 def ur_calibration_origins(robot: Robot, yaml_path: str | Path, convention: str = "as_written") -> URImport:
-    """Read a kinematics YAML, check it against the robot's UR model, and return the joint origins to write.
+    """Read a kinematics YAML (or a controller's ``calibration.conf``), check it against the robot's UR
+    model, and return the joint origins to write.
 
     Raises:
         RobotError: The robot is not a UR arm in ur_description's layout, or its model is unknown.
@@ -440,9 +421,20 @@ def ur_calibration_origins(robot: Robot, yaml_path: str | Path, convention: str 
             f"{robot.urdf_path.name}: cannot tell which UR model this is: its joint origins are not within "
             f"{MODEL_TOLERANCE * 1e3:g} mm of any of {', '.join(UR_MODELS)}"
         )
-    kinematics = read_ur_yaml(yaml_path, convention)
+    if Path(yaml_path).suffix.lower() == ".conf":
+        kinematics = ur_dh_kinematics(model, read_calibration_conf(yaml_path))
+    else:
+        kinematics = read_ur_yaml(yaml_path, convention)
     check_matches_model(kinematics, model, str(yaml_path))
     return URImport(model, kinematics.hash, apply_ur_calibration(robot, kinematics))
+
+
+def ur_kinematics_of(robot: Robot, origins: Mapping[str, pin.SE3]) -> URKinematics:
+    """The six segments of a ur_description-layout robot: ``origins`` where given, else its URDF's."""
+    from pincal.io.urdf_export import read_joint_origins
+
+    nominal = read_joint_origins(robot.urdf_path)
+    return URKinematics({seg: origins.get(joint, nominal[joint]) for seg, joint in JOINTS.items()})
 
 
 def import_ur(
@@ -545,18 +537,18 @@ def ur_dh_kinematics(model: str, deltas: Mapping[str, np.ndarray] | None = None)
     theta, d, a, alpha = _calibrated_dh(model, deltas or {})
     segments, pending = [], pin.SE3.Identity()  # pending: DH frame i-1 in link frame i-1
     for k in range(6):
-        axis = pending * _se3(_rz(theta[k]))
+        axis = pending * _se3(rot_z(theta[k]))
         slide = d[k] if k in (0, 5) else _slide(axis, _nominal_translation(model, k))
         segments.append(axis * _se3(translation=(0.0, 0.0, slide)))
-        pending = _se3(translation=(0.0, 0.0, d[k] - slide)) * _se3(translation=(a[k], 0.0, 0.0)) * _se3(_rx(alpha[k]))
+        pending = _se3(translation=(0.0, 0.0, d[k] - slide)) * _se3(translation=(a[k], 0.0, 0.0)) * _se3(rot_x(alpha[k]))
     spins = [0.0] * 6
     for k in (2, 3):  # the segments after a parallel axis: spin their parent link along the arm
         spins[k - 1] = _spin(segments[k].translation, _nominal_translation(model, k))
     result = {
-        name: _se3(_rz(-spins[k - 1] if k else 0.0)) * segments[k] * _se3(_rz(spins[k]))
+        name: _se3(rot_z(-spins[k - 1] if k else 0.0)) * segments[k] * _se3(rot_z(spins[k]))
         for k, name in enumerate(SEGMENTS)
     }
-    if not pending.isIdentity(0.0):
+    if not pending.isIdentity(1e-12):  # a6 or alpha6 beyond rounding
         result["flange"] = pending
     return URKinematics(result)
 
