@@ -5,7 +5,7 @@ import pytest
 
 from pincal.calibration import calibrate
 from pincal.identifiability import scale_is_observable
-from pincal.measurements import DistanceMeasurements, PlaneContacts, PositionMeasurements
+from pincal.measurements import DistanceMeasurements, PlaneContacts
 from pincal.parametrisation import parametrise
 from pincal.simulate import perturbed_truth, simulate_campaign, simulate_plane_contacts, table_planes
 from pincal.transforms import kabsch
