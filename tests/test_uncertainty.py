@@ -64,3 +64,55 @@ def test_correlations_named(robots):
     names = set(result.param.names)
     assert all(a in names and b in names and abs(c) > 0.95 for a, b, c in report.correlations)
     assert report.condition_number == pytest.approx(result.identifiability.condition_number)
+
+
+HONESTY_ARMS = [("ur10", "tool0"), ("panda", "panda_link8"), ("kinova", "j2s6s200_end_effector"),
+                ("xarm7", "link7"), ("z1", "link06")]
+
+
+def _within_three_std(result, reference) -> tuple[int, int]:
+    """Joint parameters identifiable in both, matched by name."""
+    names = [p.name for p, free in zip(result.param.parameters, result.identifiability.free) if free and p.block == "joint"]
+    names = [n for n in names if reference.identifiability.free[reference.param.index(n)]]
+    mine = np.array([result.param.index(n) for n in names])
+    theirs = np.array([reference.param.index(n) for n in names])
+    z = np.abs(result.phi[mine] - reference.phi[theirs]) / result.std[mine]
+    return int(np.sum(z < 3.0)), int(z.size)
+
+
+def test_pose_standard_deviations_are_honest(robots):
+    from pincal.measurements import PoseMeasurements
+    from pincal.simulate import simulate_pose_campaign
+
+    inside = total = 0
+    for name, tool in HONESTY_ARMS:
+        robot = robots(name, tool)
+        for seed in range(20):
+            rng = np.random.default_rng(seed)
+            truth = perturbed_truth(robot, rng)
+            noisy = simulate_pose_campaign(truth, 60, 20e-6, 0.2e-3, rng)
+            exact = PoseMeasurements(noisy.joint_positions, *truth.measure_poses(noisy.joint_positions),
+                                     sigma=noisy.sigma, lever=noisy.lever)
+            counts = _within_three_std(calibrate(robot, noisy, prior=None), calibrate(robot, exact, prior=None))
+            inside, total = inside + counts[0], total + counts[1]
+    print(f"poses: {inside} of {total} within 3 std")
+    assert inside / total >= 0.99
+
+
+def test_table_standard_deviations_are_honest(robots):
+    """Plane contacts plus reference holes; the truth's parameters from noise-free positions at many rows."""
+    from pincal.simulate import simulate_plane_contacts, table_planes
+
+    inside = total = 0
+    for name, tool in HONESTY_ARMS:
+        robot = robots(name, tool)
+        for seed in range(20):
+            rng = np.random.default_rng(seed)
+            truth = perturbed_truth(robot, rng)
+            contacts = simulate_plane_contacts(truth, table_planes(truth, rng), 25, 10e-6, rng)
+            holes = simulate_campaign(truth, 6, 10e-6, rng)
+            reference = calibrate(robot, simulate_campaign(truth, 150, 0.0, rng), prior=None)
+            counts = _within_three_std(calibrate(robot, [contacts, holes], prior=None), reference)
+            inside, total = inside + counts[0], total + counts[1]
+    print(f"table: {inside} of {total} within 3 std")
+    assert inside / total >= 0.99

@@ -109,10 +109,16 @@ def _parser() -> argparse.ArgumentParser:
     _robot_arguments(sim)
     sim.add_argument("--n", type=int, required=True, help="number of rows (configurations)")
     sim.add_argument("--out", required=True, help="measurements CSV to write")
-    sim.add_argument("--noise", type=float, default=2e-5, help="noise per coordinate [m] (default 2e-5)")
+    sim.add_argument("--instrument", choices=("tracker", "mocap", "camera"), default="tracker",
+                     help="tracker (10 um), mocap (0.1 mm) or camera (poses: 0.3 mm, 1 mrad); default tracker")
+    sim.add_argument("--noise", type=float, help="noise per position coordinate [m] (default: the instrument's)")
+    sim.add_argument("--rotation-noise", type=float, help="camera: noise per orientation axis [rad]")
     sim.add_argument("--markers", type=int, default=1)
     sim.add_argument("--seed", type=int, default=0)
     sim.add_argument("--truth", help="write the simulated true robot as a URDF here")
+    sim.add_argument("--no-collision-check", action="store_true", help="allow self-colliding configurations")
+    sim.add_argument("--srdf", help="collision pairs to ignore (default: an SRDF found next to the URDF)")
+    sim.add_argument("--package-dir", action="append", default=[], help="folder holding package:// meshes")
     sim.set_defaults(run=_run_simulate)
 
     demo = commands.add_parser("demo", help="end-to-end run on a simulated UR10 with a laser tracker")
@@ -248,23 +254,45 @@ def _run_identify(args) -> int:
 def _run_simulate(args) -> int:
     import numpy as np
 
+    from pincal.collision import self_collision
     from pincal.io.files import check_outputs
     from pincal.io.measurements_csv import write_measurements
     from pincal.robot import load_robot
-    from pincal.simulate import perturbed_truth, simulate_campaign
+    from pincal.simulate import INSTRUMENTS, perturbed_truth, simulate_campaign, simulate_pose_campaign
 
     robot = load_robot(args.robot, args.tool)
     outputs = [args.out] + ([args.truth] if args.truth else [])
     check_outputs(outputs, [str(robot.urdf_path)])
     _check_positive("--n", args.n)
+    _check_positive("--markers", args.markers)
+    instrument = INSTRUMENTS[args.instrument]
+    noise = instrument.noise if args.noise is None else args.noise
+    collision = None if args.no_collision_check else self_collision(robot, args.srdf, args.package_dir)
     rng = np.random.default_rng(args.seed)
     truth = perturbed_truth(robot, rng, n_markers=args.markers)
-    campaign = simulate_campaign(truth, args.n, args.noise, rng)
+    if instrument.rotation_noise is not None:
+        rotation_noise = instrument.rotation_noise if args.rotation_noise is None else args.rotation_noise
+        poses = simulate_pose_campaign(truth, args.n, noise, rotation_noise, rng, collision=collision)
+        quaternions = np.array([_quaternion(r) for r in poses.rotations])[:, None, :]
+        rows = (poses.joint_positions, poses.positions[:, None, :], quaternions)
+    else:
+        campaign = simulate_campaign(truth, args.n, noise, rng, collision=collision)
+        rows = (campaign.joint_positions, campaign.points, None)
     if args.truth:
         truth.write_urdf(args.truth)
-    write_measurements(args.out, robot.joint_names, campaign.joint_positions, campaign.points)
-    print(f"wrote {args.n} rows to {args.out}" + (f" and the true robot to {args.truth}" if args.truth else ""))
+    write_measurements(args.out, robot.joint_names, *rows)
+    checked = "no collision check" if collision is None else "collision-free"
+    print(f"wrote {args.n} rows ({instrument.name}, noise {noise:g} m, {checked}) to {args.out}"
+          + (f" and the true robot to {args.truth}" if args.truth else ""))
     return EXIT_OK
+
+
+def _quaternion(rotation):
+    import numpy as np
+    import pinocchio as pin
+
+    q = pin.Quaternion(rotation).coeffs()  # x, y, z, w
+    return np.asarray(q) * (1.0 if q[3] >= 0 else -1.0)
 
 
 def _check_positive(flag: str, value: int) -> None:

@@ -159,11 +159,43 @@ def perturbed_truth(
     return Truth(robot, errors, offsets, base, points, camera)
 
 
+@dataclass(frozen=True)
+class Instrument:
+    """A measuring instrument's noise: per position coordinate [m], per orientation axis [rad] (poses)."""
+
+    name: str
+    noise: float
+    rotation_noise: float | None = None
+
+
+#: Typical instruments: a laser tracker (5-20 um), motion capture (~0.1 mm), a camera on a marker board (poses).
+INSTRUMENTS = {
+    "tracker": Instrument("laser tracker", 10e-6),
+    "mocap": Instrument("motion capture", 0.1e-3),
+    "camera": Instrument("camera on a marker board", 0.3e-3, 1e-3),
+}
+
+
+def free_joint_positions(
+    robot: Robot, n_rows: int, rng: np.random.Generator, margin: float = 0.05, collision=None, max_tries: int = 100
+) -> np.ndarray:
+    """(n, joints) random readings inside the limits, and free of self-collision if a checker is given."""
+    if collision is None:
+        return robot.random_joint_positions(n_rows, rng, margin)
+    rows: list[np.ndarray] = []
+    for _ in range(max_tries):
+        candidates = robot.random_joint_positions(2 * (n_rows - len(rows)) + 4, rng, margin)
+        rows.extend(candidates[collision.is_free(candidates)])
+        if len(rows) >= n_rows:
+            return np.array(rows[:n_rows])
+    raise RuntimeError(f"found only {len(rows)} collision-free configurations of {n_rows}")
+
+
 def simulate_campaign(
-    truth: Truth, n_rows: int, noise: float, rng: np.random.Generator, margin: float = 0.05
+    truth: Truth, n_rows: int, noise: float, rng: np.random.Generator, margin: float = 0.05, collision=None
 ) -> PositionMeasurements:
-    """A measurement campaign: random configurations inside the limits, noisy marker positions."""
-    joint_positions = truth.robot.random_joint_positions(n_rows, rng, margin)
+    """A measurement campaign: random configurations inside the limits (and collision-free), noisy marker positions."""
+    joint_positions = free_joint_positions(truth.robot, n_rows, rng, margin, collision)
     points = truth.measure(joint_positions, noise, rng)
     return PositionMeasurements(joint_positions, points, sigma=max(noise, 1e-9))
 
@@ -175,9 +207,10 @@ def simulate_pose_campaign(
     rotation_noise: float,
     rng: np.random.Generator,
     margin: float = 0.05,
+    collision=None,
 ) -> PoseMeasurements:
     """A campaign of measured poses (a camera on a marker board, say)."""
-    joint_positions = truth.robot.random_joint_positions(n_rows, rng, margin)
+    joint_positions = free_joint_positions(truth.robot, n_rows, rng, margin, collision)
     positions, rotations = truth.measure_poses(joint_positions, noise, rotation_noise, rng)
     lever = noise / rotation_noise if noise > 0 and rotation_noise > 0 else 0.1
     return PoseMeasurements(joint_positions, positions, rotations, sigma=max(noise, 1e-9), lever=lever)
@@ -233,16 +266,26 @@ def simulate_plane_contacts(
 def _onto_plane(truth: Truth, plane: Plane, q: np.ndarray, miss: float) -> np.ndarray | None:
     lower = np.array([j.lower for j in truth.robot.chain])
     upper = np.array([j.upper for j in truth.robot.chain])
+    model = truth.chain_model()
+    data = model.createData()
     for _ in range(30):
-        distance = plane.normal @ truth.measure(q[None])[0, 0] - plane.offset - miss
+        point, jacobian = _marker_and_jacobian(truth, model, data, q)
+        distance = plane.normal @ point - plane.offset - miss
         if abs(distance) < 1e-12:
             return q if np.all((q >= lower) & (q <= upper)) else None
-        gradient = np.array([plane.normal @ _point_derivative(truth, q, k) for k in range(q.size)])
+        gradient = plane.normal @ jacobian
         q = q - gradient * distance / (gradient @ gradient)
     return None
 
 
-def _point_derivative(truth: Truth, q: np.ndarray, k: int, h: float = 1e-7) -> np.ndarray:
-    step = np.zeros(q.size)
-    step[k] = h
-    return (truth.measure((q + step)[None])[0, 0] - truth.measure((q - step)[None])[0, 0]) / (2 * h)
+def _marker_and_jacobian(truth: Truth, model: pin.Model, data: pin.Data, q: np.ndarray):
+    """Marker 1 in the measurement frame [m] and its derivative (3, n) with respect to the readings."""
+    configuration = truth.robot.configuration(q[None])[0]
+    frame = truth.robot.tool_frame_id
+    pin.computeJointJacobians(model, data, configuration)
+    pin.updateFramePlacements(model, data)
+    jacobian = pin.getFrameJacobian(model, data, frame, pin.LOCAL_WORLD_ALIGNED)
+    tool = data.oMf[frame]
+    lever = tool.rotation @ truth.tool_points[0]
+    linear = jacobian[:3] + np.cross(jacobian[3:].T, lever).T
+    return truth.base.act(tool.translation + lever), truth.base.rotation @ linear
