@@ -282,3 +282,16 @@ def test_import_ur_command(tmp_path, capsys, robot, calibration, expected):
         assert code == EXIT_USER_ERROR and err.startswith("error: ") and expected in err
         assert not list(tmp_path.iterdir())
     assert source.read_bytes() == before
+
+
+def test_holdout_cv_and_known_noise(campaign, tmp_path, capsys):
+    common = ["calibrate", "ur10", "--data", str(campaign / "data.csv"), "--tool", "tool0", "--noise", "2e-5",
+              "--out", str(tmp_path / "a.urdf"), "--report", str(tmp_path / "r.json")]
+    code, out, _ = run(capsys, *common, "--holdout", "0.25", "--noise-known")
+    assert code == EXIT_OK and "15 rows held out" in out
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert report["validation"]["held_out_rows"] == 15
+    assert report["validation"]["rms_calibrated"] < 0.1 * report["validation"]["rms_nominal"]
+    assert all(len(s["costs"]) == s["iterations"] + 1 or s["message"].startswith("no step") for s in report["stages"])
+    code, _, err = run(capsys, *common, "--holdout", "0.25", "--cv", "3")
+    assert code == EXIT_USER_ERROR and "not both" in err

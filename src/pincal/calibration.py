@@ -64,6 +64,7 @@ def calibrate(
     rank_tolerance: float = RANK_TOLERANCE,
     prior: Prior | None = DEFAULT_PRIOR,
     robust: RobustLoss | None = None,
+    noise_known: bool = False,
 ) -> CalibrationResult:
     """Estimate the robot's geometry, base placement and marker points.
 
@@ -80,6 +81,8 @@ def calibrate(
             well, and keeps weakly identified directions at realistic values.
         robust: A robust loss (None: least squares). Rows beyond its
             threshold at the solution are reported as outliers.
+        noise_known: Take the measurements' stated noise as true for the
+            covariance (default: estimate it from the residuals).
 
     Raises:
         DataError: Too few measurements for the parameters.
@@ -105,7 +108,7 @@ def calibrate(
         raise IdentifiabilityError("the data identifies no joint parameter: the configurations are too few or too alike")
     if robust:
         target, phi, results[-1] = _settle_outliers(target, phi, results[-1], options)
-    result = CalibrationResult.from_solution(target, phi, identifiability, tuple(results))
+    result = CalibrationResult.from_solution(target, phi, identifiability, tuple(results), noise_known)
     return replace(result, scale_observable=scale_seen)
 
 

@@ -72,6 +72,10 @@ def _parser() -> argparse.ArgumentParser:
     cal.add_argument("--robust-factor", type=float, default=3.0, metavar="K",
                      help="outlier threshold: K times the median residual norm (default 3)")
     cal.add_argument("--cv", type=int, default=0, metavar="K", help="also report K-fold cross-validated errors")
+    cal.add_argument("--holdout", type=float, default=0.0, metavar="F",
+                     help="also report the error on a random fraction F of the rows, fitted without them")
+    cal.add_argument("--noise-known", action="store_true",
+                     help="take --noise as the true noise for the uncertainty (default: estimate it from the residuals)")
     cal.add_argument(
         "--offsets", choices=("folded", "separate"), default="folded",
         help="folded (default): encoder offsets go into the joint origins; separate: the URDF keeps its "
@@ -150,7 +154,6 @@ def _run_calibrate(args) -> int:
     from pincal.solver import SolverOptions
     from pincal.robust import RobustLoss
     from pincal.ur_calibration import check_ur_layout, ur_kinematics_of, write_ur_yaml
-    from pincal.validation import cross_validate
 
     robot = load_robot(args.robot, args.tool)
     extra = [p for p in (args.offsets_file, args.parameters, args.ur_yaml) if p]
@@ -169,9 +172,10 @@ def _run_calibrate(args) -> int:
         "options": SolverOptions(max_iterations=args.max_iterations),
         "prior": _prior(args.prior),
         "robust": RobustLoss(args.robust, args.robust_factor) if args.robust else None,
+        "noise_known": args.noise_known,
     }
     result = calibrate(robot, measurements, **options)
-    validation = cross_validate(robot, measurements, args.cv, **options) if args.cv else None
+    validation = _validation(robot, measurements, args, options)
     origins = result.joint_origins(fold_offsets=args.offsets == "folded")
     urdf = corrected_urdf_bytes(robot.urdf_path, origins)
     inputs = {"robot": args.robot, "data": args.data, "tool": args.tool, "offsets": args.offsets}
@@ -189,6 +193,26 @@ def _run_calibrate(args) -> int:
         print("error: the fit did not converge (see the report's stages)", file=sys.stderr)
         return EXIT_NOT_CONVERGED
     return EXIT_OK
+
+
+def _validation(robot, measurements, args, options):
+    """Cross-validation (--cv K) or a held-out fraction (--holdout F), if asked for."""
+    import numpy as np
+
+    from pincal.errors import PincalError
+    from pincal.validation import cross_validate, held_out
+
+    if args.cv and args.holdout:
+        raise PincalError("give --cv or --holdout, not both")
+    if args.cv:
+        return cross_validate(robot, measurements, args.cv, **options)
+    if not args.holdout:
+        return None
+    if isinstance(measurements, list) or not 0.0 < args.holdout < 1.0:
+        raise PincalError("--holdout takes a fraction between 0 and 1, on one kind of rows (use --cv for tables)")
+    count = max(1, int(round(args.holdout * measurements.n_rows)))
+    rows = np.sort(np.random.default_rng(0).choice(measurements.n_rows, count, replace=False))
+    return held_out(robot, measurements, rows, **options)
 
 
 def _prior(text: str):
@@ -228,7 +252,8 @@ def _print_summary(result, report: dict, validation=None) -> None:
         lines.append(f"outliers: {len(outliers)} rows" + (f" (file lines {shown})" if outliers else "")
                      + f"; calibrated RMS without them {result.rms_after_inliers * 1e3:.4f} mm")
     if validation is not None:
-        lines.insert(2, f"held-out RMS ({validation.folds}-fold): nominal {validation.rms_nominal * 1e3:.4f} mm "
+        how = f"{validation.folds}-fold" if validation.folds > 1 else f"{validation.held_out_rows.size} rows held out"
+        lines.insert(2, f"held-out RMS ({how}): nominal {validation.rms_nominal * 1e3:.4f} mm "
                         f"-> calibrated {validation.rms_calibrated * 1e3:.4f} mm")
     print("\n".join(lines))
 

@@ -61,13 +61,18 @@ class CalibrationResult:
     scale_observable: bool = True
 
     @classmethod
-    def from_solution(cls, target, phi, identifiability, stages) -> "CalibrationResult":
-        """The result at ``phi`` of a (plain or robust) problem."""
+    def from_solution(cls, target, phi, identifiability, stages, noise_known: bool = False) -> "CalibrationResult":
+        """The result at ``phi`` of a (plain or robust) problem.
+
+        With ``noise_known`` the covariance takes the stated noise as true;
+        otherwise the noise is estimated from the residuals (``noise`` is then
+        the ratio of the estimate to the stated noise).
+        """
         robust = getattr(target, "loss", None) is not None
         problem = target.problem if robust else target
         residual, jacobian = target.linearize(phi)
         residual = residual[: problem.n_residuals]  # the prior's rows are not measurements
-        covariance, noise = _covariance(residual, jacobian, identifiability.free)
+        covariance, noise = _covariance(residual, jacobian, identifiability.free, noise_known)
         std = np.sqrt(np.diag(covariance))
         base = problem.param.base_placement(phi).rotation
         b = problem.param.base_slice
@@ -230,7 +235,9 @@ def _rms(errors: np.ndarray) -> float:
     return float(np.sqrt(np.nanmean(norms**2)))
 
 
-def _covariance(residual: np.ndarray, jacobian: np.ndarray, free: np.ndarray) -> tuple[np.ndarray, float]:
+def _covariance(
+    residual: np.ndarray, jacobian: np.ndarray, free: np.ndarray, noise_known: bool = False
+) -> tuple[np.ndarray, float]:
     """Parameter covariance from the weighted Jacobian (prior rows included), noise from the measurement residuals."""
     size = jacobian.shape[1]
     covariance = np.zeros((size, size))
@@ -240,5 +247,5 @@ def _covariance(residual: np.ndarray, jacobian: np.ndarray, free: np.ndarray) ->
     norms = np.linalg.norm(j, axis=0)
     _, s, vt = np.linalg.svd(j / norms, full_matrices=False)
     inverse = (vt.T / s**2) @ vt / np.outer(norms, norms)
-    covariance[np.ix_(free, free)] = noise**2 * inverse
+    covariance[np.ix_(free, free)] = (1.0 if noise_known else noise**2) * inverse
     return covariance, noise

@@ -265,9 +265,9 @@ def _fig_correlations(result):
     image = ax.imshow(correlation, cmap="RdBu_r", vmin=-1.0, vmax=1.0, interpolation="nearest")
     ax.grid(False)
     if labelled:
-        ticks = np.arange(len(names))
-        ax.set_xticks(ticks, names, rotation=90, fontsize=6)
-        ax.set_yticks(ticks, names, fontsize=6)
+        ticks, fontsize = np.arange(len(names)), min(8.0, max(5.0, 200.0 / max(len(names), 1)))
+        ax.set_xticks(ticks, names, rotation=90, fontsize=fontsize)
+        ax.set_yticks(ticks, names, fontsize=fontsize)
     else:
         ax.set_xlabel(f"{len(names)} identifiable parameters (names omitted above {MAX_LABELLED_PARAMETERS})")
     ax.set_title("Correlations of the identifiable parameters")

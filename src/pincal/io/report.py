@@ -57,6 +57,7 @@ def report_dict(
                 "cost": s.solver.cost,
                 "converged": s.solver.converged,
                 "message": s.solver.message,
+                "costs": list(s.solver.costs),
             }
             for s in result.stages
         ],
