@@ -19,7 +19,7 @@ demo: $(STAMP)
 	$(BIN)/pincal demo --out-dir out/demo
 
 test: $(STAMP)
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n 2
 
 clean:
 	rm -rf $(VENV) out .pytest_cache

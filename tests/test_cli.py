@@ -295,3 +295,13 @@ def test_holdout_cv_and_known_noise(campaign, tmp_path, capsys):
     assert all(len(s["costs"]) == s["iterations"] + 1 or s["message"].startswith("no step") for s in report["stages"])
     code, _, err = run(capsys, *common, "--holdout", "0.25", "--cv", "3")
     assert code == EXIT_USER_ERROR and "not both" in err
+
+
+def test_html_report_and_figures(campaign, tmp_path, capsys):
+    code, _, err = run(capsys, "calibrate", "ur10", "--data", str(campaign / "data.csv"), "--tool", "tool0",
+                       "--out", str(tmp_path / "a.urdf"), "--report", str(tmp_path / "r.json"),
+                       "--html", str(tmp_path / "r.html"), "--figures", str(tmp_path / "figs"), "--cv", "3")
+    assert code == EXIT_OK, err
+    page = (tmp_path / "r.html").read_text()
+    assert page.count("data:image/png;base64,") >= 6 and "https://" not in page
+    assert len(list((tmp_path / "figs").glob("*.png"))) >= 6

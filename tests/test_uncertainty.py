@@ -116,3 +116,22 @@ def test_table_standard_deviations_are_honest(robots):
             inside, total = inside + counts[0], total + counts[1]
     print(f"table: {inside} of {total} within 3 std")
     assert inside / total >= 0.99
+
+
+def test_distance_standard_deviations_are_honest(robots):
+    from pincal.measurements import DistanceMeasurements
+
+    inside = total = 0
+    for name, tool in HONESTY_ARMS:
+        robot = robots(name, tool)
+        for seed in range(20):
+            rng = np.random.default_rng(seed)
+            truth = perturbed_truth(robot, rng)
+            a, b = (robot.random_joint_positions(80, rng, 0.05) for _ in range(2))
+            exact = np.linalg.norm(truth.measure(a)[:, 0] - truth.measure(b)[:, 0], axis=1)
+            noisy = DistanceMeasurements(a, b, exact + rng.normal(0, 10e-6, 80), 10e-6)
+            reference = calibrate(robot, DistanceMeasurements(a, b, exact, 10e-6), prior=None)
+            counts = _within_three_std(calibrate(robot, noisy, prior=None), reference)
+            inside, total = inside + counts[0], total + counts[1]
+    print(f"distances: {inside} of {total} within 3 std")
+    assert inside / total >= 0.99

@@ -83,6 +83,8 @@ def _parser() -> argparse.ArgumentParser:
     )
     cal.add_argument("--offsets-file", metavar="OFFSETS.yaml", help="write the encoder offsets (YAML or JSON)")
     cal.add_argument("--parameters", metavar="PARAMS.yaml", help="write all parameters with std (YAML or JSON)")
+    cal.add_argument("--html", metavar="REPORT.html", help="also write a self-contained HTML report with figures")
+    cal.add_argument("--figures", metavar="DIR", help="also save the report's figures as PNG files in DIR")
     cal.add_argument(
         "--ur-yaml", metavar="KINEMATICS.yaml",
         help="UR arms in ur_description's layout: also write the calibration as ur_calibration's YAML, "
@@ -145,6 +147,7 @@ def _run_calibrate(args) -> int:
     from pincal.calibration import calibrate
     from pincal.io.files import check_outputs, write_atomically
     from pincal.errors import PincalError
+    from pincal.io.html_report import html_report, save_figures
     from pincal.io.measurements_csv import read_measurements
     from pincal.io.parameters import check_document_path, offsets_document, parameters_document, write_document
     from pincal.io.report import report_dict
@@ -157,7 +160,7 @@ def _run_calibrate(args) -> int:
 
     robot = load_robot(args.robot, args.tool)
     extra = [p for p in (args.offsets_file, args.parameters, args.ur_yaml) if p]
-    check_outputs([args.out, args.report, *extra], [str(robot.urdf_path), args.data])
+    check_outputs([args.out, args.report, *extra, *([args.html] if args.html else [])], [str(robot.urdf_path), args.data])
     if args.offsets == "separate" and not args.offsets_file:
         raise PincalError("--offsets separate needs --offsets-file, where the offsets go")
     for path in extra:
@@ -188,6 +191,10 @@ def _run_calibrate(args) -> int:
         write_document(parameters_document(result), args.parameters)
     if args.ur_yaml:
         write_ur_yaml(ur_kinematics_of(robot, origins), args.ur_yaml)
+    if args.html:
+        write_atomically(args.html, html_report(result, report, validation).encode("utf-8"))
+    if args.figures:
+        save_figures(result, report, validation, args.figures)
     _print_summary(result, report, validation)
     if not result.converged:
         print("error: the fit did not converge (see the report's stages)", file=sys.stderr)

@@ -81,12 +81,18 @@ def html_report(result, report: dict, validation=None, title: str | None = None)
 
 def save_figures(result, report: dict, validation, directory: str | os.PathLike) -> list[Path]:
     """Write the report's figures as PNG files into ``directory`` (created if needed); return their paths."""
+    from pincal.errors import OutputError
+    from pincal.io.files import write_atomically
+
     directory = Path(directory)
-    directory.mkdir(parents=True, exist_ok=True)
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"{directory}: cannot create the figure folder: {exc.strerror or exc}") from None
     paths = []
     for figure in render_figures(result, report, validation):
         path = directory / f"{figure.name}.png"
-        path.write_bytes(figure.png)
+        write_atomically(path, figure.png)
         paths.append(path)
     return paths
 
