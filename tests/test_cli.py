@@ -34,7 +34,7 @@ def test_calibrate_writes_urdf_and_report(campaign, tmp_path, capsys):
     code, stdout, _ = run(capsys, "calibrate", "ur10", "--data", str(campaign / "data.csv"), "--tool", "tool0",
                           "--out", str(out), "--report", str(report), "--noise", "2e-5")
     assert code == EXIT_OK
-    assert "RMS position error" in stdout
+    assert "position error [mm]" in stdout and "calibrated, fitted rows" in stdout
     data = json.loads(report.read_text())
     for key in ("base_placement", "tool_points", "rms_before", "rms_after", "identifiable_parameters", "parameters"):
         assert key in data
@@ -288,7 +288,7 @@ def test_holdout_cv_and_known_noise(campaign, tmp_path, capsys):
     common = ["calibrate", "ur10", "--data", str(campaign / "data.csv"), "--tool", "tool0", "--noise", "2e-5",
               "--out", str(tmp_path / "a.urdf"), "--report", str(tmp_path / "r.json")]
     code, out, _ = run(capsys, *common, "--holdout", "0.25", "--noise-known")
-    assert code == EXIT_OK and "15 rows held out" in out
+    assert code == EXIT_OK and "calibrated, 15 held out" in out
     report = json.loads((tmp_path / "r.json").read_text())
     assert report["validation"]["held_out_rows"] == 15
     assert report["validation"]["rms_calibrated"] < 0.1 * report["validation"]["rms_nominal"]
@@ -305,3 +305,21 @@ def test_html_report_and_figures(campaign, tmp_path, capsys):
     page = (tmp_path / "r.html").read_text()
     assert page.count("data:image/png;base64,") >= 6 and "https://" not in page
     assert len(list((tmp_path / "figs").glob("*.png"))) >= 6
+
+
+def test_summary_quiet_verbose_and_warnings(tmp_path, capsys):
+    data = Path(__file__).resolve().parents[2] / "shared" / "data" / "talos.csv"
+    if not data.is_file():
+        pytest.skip("shared data not found")
+    common = ["calibrate", "talos", "--data", str(data), "--tool", "gripper_left_base_link", "--noise", "1e-3",
+              "--out", str(tmp_path / "a.urdf"), "--report", str(tmp_path / "r.json")]
+    code, out, err = run(capsys, *common, "--verbose", "--cv", "3")
+    assert code == EXIT_OK
+    assert "fold 3 of 3 done" in err and "stage 'full geometry'" in out and "not identifiable:" in out
+    assert "warning: badly conditioned problem" in out
+    assert json.loads((tmp_path / "r.json").read_text())["warnings"]
+    code, out, _ = run(capsys, *common, "--quiet")
+    assert code == EXIT_OK and out == ""
+    code, out, err = run(capsys, *common, "--max-iterations", "1")
+    assert code == 1 and "did not converge" in err and "NOT converged" in out
+    assert run(capsys, *common, "--max-iterations", "1", "--allow-unconverged")[0] == EXIT_OK

@@ -129,4 +129,4 @@ def test_plane_csv_through_the_cli(table, tmp_path, capsys):
     report = json.loads((tmp_path / "r.json").read_text())
     assert report["scale_identifiable"] is True
     assert [p["name"] for p in report["planes"]] == ["A", "B", "C"]
-    assert "planes 3" in capsys.readouterr().out
+    assert "3 planes" in capsys.readouterr().out

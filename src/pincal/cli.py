@@ -43,6 +43,7 @@ def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="pincal",
         description="Kinematic calibration of robot arms: measured tool positions in, corrected URDF out.",
+        epilog="start with: pincal demo; then pincal COMMAND --help. Exit status: 0 ok, 1 not converged, 2 bad input.",
     )
     parser.add_argument("--version", action="version", version=f"pincal {__version__}")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -60,6 +61,10 @@ def _parser() -> argparse.ArgumentParser:
         "--lever", type=float, default=0.1, help="pose rows: metres that one radian of orientation error weighs (0.1)"
     )
     cal.add_argument("--max-iterations", type=int, default=50, help="iteration cap per stage (default 50)")
+    cal.add_argument("--allow-unconverged", action="store_true", help="exit 0 even if the fit did not converge")
+    talk = cal.add_mutually_exclusive_group()
+    talk.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    talk.add_argument("--verbose", action="store_true", help="also print progress, stages and unidentifiable parameters")
     cal.add_argument(
         "--prior", default="default", metavar="default|none|L,A,O",
         help="prior on the joint parameters around nominal: lengths [m], angles [rad], encoder offsets [rad] "
@@ -103,7 +108,12 @@ def _parser() -> argparse.ArgumentParser:
     imp.add_argument("--out", required=True, help="calibrated URDF to write")
     imp.set_defaults(run=_run_import_ur)
 
-    ide = commands.add_parser("identify", help="list the parameters that measurements can identify")
+    ide = commands.add_parser(
+        "identify", help="list the parameters that measurements can identify",
+        epilog="examples:\n  pincal identify ur10 --tool tool0\n  pincal identify panda --measure pose\n"
+        "  pincal identify robot.urdf --tool flange --markers 3\n",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     _robot_arguments(ide)
     ide.add_argument("--measure", choices=("position", "pose"), default="position")
     ide.add_argument("--markers", type=int, default=1, help="markers on the tool (position)")
@@ -111,7 +121,12 @@ def _parser() -> argparse.ArgumentParser:
     ide.add_argument("--seed", type=int, default=0)
     ide.set_defaults(run=_run_identify)
 
-    sim = commands.add_parser("simulate", help="simulate a perturbed robot and a measurement campaign")
+    sim = commands.add_parser(
+        "simulate", help="simulate a perturbed robot and a measurement campaign",
+        epilog="examples:\n  pincal simulate ur10 --n 60 --out ur10.csv --truth ur10_true.urdf\n"
+        "  pincal simulate panda --n 100 --instrument camera --out fr3_like.csv --seed 3\n",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     _robot_arguments(sim)
     sim.add_argument("--n", type=int, required=True, help="number of rows (configurations)")
     sim.add_argument("--out", required=True, help="measurements CSV to write")
@@ -127,7 +142,10 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--package-dir", action="append", default=[], help="folder holding package:// meshes")
     sim.set_defaults(run=_run_simulate)
 
-    demo = commands.add_parser("demo", help="end-to-end run on a simulated UR10 with a laser tracker")
+    demo = commands.add_parser(
+        "demo", help="end-to-end run on a simulated UR10 with a laser tracker",
+        epilog="example:\n  pincal demo --out-dir pincal-demo\n", formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     demo.add_argument("--out-dir", default="pincal-demo", help="where to write the results (default pincal-demo)")
     demo.add_argument("--seed", type=int, default=0)
     demo.set_defaults(run=_run_demo)
@@ -151,6 +169,7 @@ def _run_calibrate(args) -> int:
     from pincal.io.measurements_csv import read_measurements
     from pincal.io.parameters import check_document_path, offsets_document, parameters_document, write_document
     from pincal.io.report import report_dict
+    from pincal.io.summary import summary_text
     from pincal.io.urdf_export import corrected_urdf_bytes
     from pincal.measurements.from_table import model_from_table
     from pincal.robot import load_robot
@@ -177,6 +196,8 @@ def _run_calibrate(args) -> int:
         "robust": RobustLoss(args.robust, args.robust_factor) if args.robust else None,
         "noise_known": args.noise_known,
     }
+    if args.verbose:
+        print(f"calibrating {robot.source} from {table.n_rows} rows of {args.data}", file=sys.stderr, flush=True)
     result = calibrate(robot, measurements, **options)
     validation = _validation(robot, measurements, args, options)
     origins = result.joint_origins(fold_offsets=args.offsets == "folded")
@@ -195,9 +216,10 @@ def _run_calibrate(args) -> int:
         write_atomically(args.html, html_report(result, report, validation).encode("utf-8"))
     if args.figures:
         save_figures(result, report, validation, args.figures)
-    _print_summary(result, report, validation)
-    if not result.converged:
-        print("error: the fit did not converge (see the report's stages)", file=sys.stderr)
+    if not args.quiet:
+        print(summary_text(result, report, validation, verbose=args.verbose))
+    if not result.converged and not args.allow_unconverged:
+        print("error: the fit did not converge (outputs written; see the report's stages)", file=sys.stderr)
         return EXIT_NOT_CONVERGED
     return EXIT_OK
 
@@ -212,7 +234,10 @@ def _validation(robot, measurements, args, options):
     if args.cv and args.holdout:
         raise PincalError("give --cv or --holdout, not both")
     if args.cv:
-        return cross_validate(robot, measurements, args.cv, **options)
+        def progress(done: int, total: int) -> None:
+            print(f"cross-validation: fold {done} of {total} done", file=sys.stderr, flush=True)
+
+        return cross_validate(robot, measurements, args.cv, progress=progress if args.verbose else None, **options)
     if not args.holdout:
         return None
     if isinstance(measurements, list) or not 0.0 < args.holdout < 1.0:
@@ -237,32 +262,6 @@ def _prior(text: str):
     if len(values) != 3 or not all(v > 0 for v in values):
         raise PincalError(f"--prior takes default, none or three positive numbers L,A,O, not '{text}'")
     return Prior(*values)
-
-
-def _print_summary(result, report: dict, validation=None) -> None:
-    ident = result.identifiability
-    lines = [
-        f"rows {result.n_rows}, {'pose rows' if result.param.tool_kind == 'pose' else f'markers {result.param.n_markers}'}, "
-        + (f"planes {len(result.param.planes)}, " if result.param.planes else "")
-        + 
-        f"identifiable parameters {ident.n_identifiable} of {result.param.size}",
-        f"RMS position error: nominal {result.rms_before * 1e3:.4f} mm -> calibrated {result.rms_after * 1e3:.4f} mm",
-        f"iterations {result.iterations}, {'converged' if result.converged else 'NOT converged'}, "
-        f"condition number {ident.condition_number:.1f}",
-        f"predicted accuracy over the workspace: {report['uncertainty']['predicted_accuracy']['rms'] * 1e3:.4f} mm RMS",
-    ]
-    if not result.scale_observable:
-        lines.append("warning: these measurements cannot tell the overall scale; lengths keep the nominal scale")
-    if result.robust_threshold is not None:
-        outliers = report["outliers"]
-        shown = ", ".join(str(o["line"]) for o in outliers[:10]) + (" ..." if len(outliers) > 10 else "")
-        lines.append(f"outliers: {len(outliers)} rows" + (f" (file lines {shown})" if outliers else "")
-                     + f"; calibrated RMS without them {result.rms_after_inliers * 1e3:.4f} mm")
-    if validation is not None:
-        how = f"{validation.folds}-fold" if validation.folds > 1 else f"{validation.held_out_rows.size} rows held out"
-        lines.insert(2, f"held-out RMS ({how}): nominal {validation.rms_nominal * 1e3:.4f} mm "
-                        f"-> calibrated {validation.rms_calibrated * 1e3:.4f} mm")
-    print("\n".join(lines))
 
 
 def _run_import_ur(args) -> int:

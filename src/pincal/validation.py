@@ -51,7 +51,9 @@ class Validation:
         }
 
 
-def cross_validate(robot, measurements, folds: int = 5, seed: int = 0, **calibrate_options) -> Validation:
+def cross_validate(
+    robot, measurements, folds: int = 5, seed: int = 0, progress=None, **calibrate_options
+) -> Validation:
     """K-fold cross-validation of :func:`pincal.calibrate`.
 
     Args:
@@ -60,6 +62,7 @@ def cross_validate(robot, measurements, folds: int = 5, seed: int = 0, **calibra
             folds on its own, so every fold holds rows of every kind).
         folds: Number of folds (at least 2).
         seed: Seed of the random assignment of rows to folds.
+        progress: Optional ``progress(done, total)`` called after each fold.
         **calibrate_options: Passed to :func:`pincal.calibrate` (prior, stages...).
     """
     models = _models(measurements)
@@ -69,7 +72,7 @@ def cross_validate(robot, measurements, folds: int = 5, seed: int = 0, **calibra
     rng = np.random.default_rng(seed)
     orders = [rng.permutation(m.n_rows) for m in models]
     parts = [[np.sort(order[i::folds]) for order in orders] for i in range(folds)]
-    return _evaluate(robot, models, parts, calibrate_options)
+    return _evaluate(robot, models, parts, calibrate_options, progress)
 
 
 def held_out(robot, measurements, rows: np.ndarray, **calibrate_options) -> Validation:
@@ -81,7 +84,7 @@ def _models(measurements) -> tuple:
     return tuple(measurements) if isinstance(measurements, (list, tuple)) else (measurements,)
 
 
-def _evaluate(robot, models, parts, calibrate_options) -> Validation:
+def _evaluate(robot, models, parts, calibrate_options, progress=None) -> Validation:
     from pincal.calibration import calibrate
 
     nominal, calibrated, rows = [], [], []
@@ -93,6 +96,8 @@ def _evaluate(robot, models, parts, calibrate_options) -> Validation:
             nominal.append(judged.position_errors(result.param, result.stages[0].solver.phi))
             calibrated.append(judged.position_errors(result.param, result.phi))
         rows.append(np.concatenate(tests))
+        if progress is not None:
+            progress(len(rows), len(parts))
     return Validation(len(parts), np.concatenate(nominal), np.concatenate(calibrated), np.concatenate(rows))
 
 

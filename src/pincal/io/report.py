@@ -7,6 +7,7 @@ import json
 import numpy as np
 
 from pincal.result import CalibrationResult
+from pincal.io.summary import warnings_for
 from pincal.uncertainty import uncertainty
 
 
@@ -66,6 +67,7 @@ def report_dict(
         "not_identifiable": [{"name": u.name, "merges_with": list(u.merges_with)} for u in ident.unidentifiable],
     }
     report["uncertainty"] = uncertainty(result).as_dict()
+    report["warnings"] = warnings_for(result)
     report["scale_identifiable"] = result.scale_observable
     if not result.scale_observable:
         report["scale_note"] = (
