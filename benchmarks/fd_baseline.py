@@ -41,7 +41,7 @@ def fit_baseline(robot, measurements, lever: float = 0.1) -> BaselineFit:
     param = parametrise(robot, n_markers, measurements.tool_kind)
     _, start = initial_parameters(param, (measurements,))
     n = robot.n_joints
-    x0 = np.concatenate([np.zeros(6 * n), start[param.base_slice], start[param.tool_slice]])
+    x0 = np.concatenate([np.zeros(6 * n), start[param.base_slice], start[param.tool_slice], start[param.frame_slice]])
     fit = BaselineFit(robot, x0, measurements.tool_kind, n_markers, 0)
     solution = least_squares(lambda x: _residual(fit, x, measurements, lever), x0, method="lm", x_scale="jac")
     return BaselineFit(robot, solution.x, measurements.tool_kind, n_markers, solution.nfev)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from pincal.calibration import calibrate
@@ -112,14 +113,22 @@ def test_damped_steps_converge_from_a_bad_start(robots):
     assert np.sqrt(np.mean(np.sum((result.predict(new) - truth.measure(new)) ** 2, axis=-1))) < 20e-6
 
 
-def test_mixed_kinds_refused(robots):
+def test_poses_and_markers_in_one_problem(robots):
+    """A camera's poses and a tracker's marker positions, one fit: both tools and the base recovered."""
     robot = robots("ur10", "tool0")
     rng = np.random.default_rng(0)
     truth = perturbed_truth(robot, rng)
-    points = simulate_campaign(truth, 30, 1e-5, rng)
-    poses = simulate_pose_campaign(truth, 30, 1e-5, 1e-4, rng)
-    with pytest.raises(DataError, match="cannot be mixed"):
-        calibrate(robot, [points, poses])
+    points = simulate_campaign(truth, 30, 10e-6, rng)
+    poses = simulate_pose_campaign(truth, 30, 10e-6, 0.1e-3, rng)
+    result = calibrate(robot, [points, poses])
+    assert result.param.tool_kind == "mixed" and result.converged
+    assert result.identifiability.n_identifiable == 24 + 6 + 3 + 6 - 6  # Everett: a point and a frame share the base
+    assert 0.7 < result.noise < 1.3
+    new = robot.random_joint_positions(200, rng, 0.05)
+    marker_error = np.linalg.norm(result.predict(new) - truth.measure(new), axis=-1)
+    assert np.sqrt(np.mean(marker_error**2)) < 20e-6
+    frame_error = truth.tool_placement.inverse() * result.tool_placement
+    assert np.linalg.norm(frame_error.translation) < 1e-3 and np.linalg.norm(pin.log3(frame_error.rotation)) < 5e-3
 
 
 def test_two_instruments_of_one_kind(robots):

@@ -90,7 +90,8 @@ def calibrate(
     """
     models = _as_models(measurements)
     planes = sorted({name for m in models for name in getattr(m, "plane_names", ())})
-    param = parametrise(robot, max(getattr(m, "n_markers", 1) for m in models), models[0].tool_kind, planes)
+    n_markers = max([m.n_markers for m in models if m.tool_kind == "points"], default=0)
+    param = parametrise(robot, n_markers, "points", planes, frame=any(m.tool_kind == "pose" for m in models))
     param, phi = initial_parameters(param, models)
     problem = CalibrationProblem(param, models, prior)
     results, identifiability, target, scale_seen = [], None, problem, True
@@ -142,8 +143,6 @@ def _as_models(measurements) -> tuple[MeasurementModel, ...]:
     models = tuple(measurements) if isinstance(measurements, (list, tuple)) else (measurements,)
     if not models:
         raise DataError("no measurements given")
-    if len({m.tool_kind for m in models}) > 1:
-        raise DataError("pose rows and marker rows (positions, contacts, distances) cannot be mixed yet")
     return models
 
 

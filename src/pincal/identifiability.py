@@ -76,6 +76,7 @@ def preference_order(param: Parametrisation) -> list[int]:
     planes = list(range(param.plane_slice.start, param.plane_slice.stop))
     base = list(range(param.base_slice.start, param.base_slice.stop))
     tool = list(range(param.tool_slice.start, param.tool_slice.stop))
+    tool += list(range(param.frame_slice.start, param.frame_slice.stop))
     joints = [i for s in param.joint_slices for i in range(s.start, s.stop)]
     return planes + base + tool + joints
 

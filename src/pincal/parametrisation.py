@@ -117,14 +117,14 @@ class Parametrisation:
     """All calibration parameters of a robot, its markers and its base.
 
     The parameter vector ``phi`` stacks the joint blocks (chain order), then
-    the base block (6), then the tool block (3 per marker, or 6 for a pose),
-    then 3 per plane.
+    the base block (6), then the marker points (3 each), then the measured
+    frame (6) if pose rows are measured, then 3 per plane.
     """
 
     robot: Robot
     links: tuple[JointLink, ...]
     n_markers: int
-    tool_kind: str
+    has_frame: bool
     parameters: tuple[Parameter, ...]
     nominal: np.ndarray
     joint_slices: tuple[slice, ...]
@@ -134,11 +134,19 @@ class Parametrisation:
     planes: tuple[str, ...] = ()
     plane_frames: tuple[np.ndarray, ...] = ()
     plane_slice: slice = field(default_factory=lambda: slice(0, 0))
+    frame_slice: slice = field(default_factory=lambda: slice(0, 0))
     first_axis_frame: pin.SE3 = field(default_factory=pin.SE3.Identity, repr=False, compare=False)
 
     @property
     def names(self) -> tuple[str, ...]:
         return tuple(p.name for p in self.parameters)
+
+    @property
+    def tool_kind(self) -> str:
+        """``"points"`` (marker points only), ``"pose"`` (a measured frame only) or ``"mixed"``."""
+        if self.has_frame:
+            return "mixed" if self.n_markers else "pose"
+        return "points"
 
     @property
     def size(self) -> int:
@@ -175,14 +183,14 @@ class Parametrisation:
         return se3(pin.exp3(v[3:]), v[:3])
 
     def tool_points(self, phi: np.ndarray) -> np.ndarray:
-        """(K, 3) marker points in the tool frame [m] (pose: the measured frame's origin)."""
-        if self.tool_kind == "pose":
+        """(K, 3) marker points in the tool frame [m] (without markers: the measured frame's origin)."""
+        if not self.n_markers:
             return self.tool_placement(phi).translation[None, :]
         return phi[self.tool_slice].reshape(self.n_markers, 3)
 
     def tool_placement(self, phi: np.ndarray) -> pin.SE3:
         """The measured frame in the tool frame (pose measurements)."""
-        v = phi[self.tool_slice]
+        v = phi[self.frame_slice]
         return se3(pin.exp3(v[3:]), v[:3])
 
     def plane(self, phi: np.ndarray, k: int) -> tuple[np.ndarray, float]:
@@ -221,10 +229,10 @@ class Parametrisation:
         )
         tool_in_axis = self.links[-1].axis_frame.inverse() * self.robot.tool_in_last_joint
         lever = tool_in_axis.rotation.T @ tool_in_axis.translation
-        if self.tool_kind == "pose":
+        if self.has_frame:
             placement = self.tool_placement(phi)
-            out[self.tool_slice.start : self.tool_slice.start + 3] = placement.rotation.T @ (placement.translation + lever)
-        else:
+            out[self.frame_slice.start : self.frame_slice.start + 3] = placement.rotation.T @ (placement.translation + lever)
+        if self.n_markers:
             out[self.tool_slice] = (self.tool_points(phi) + lever).reshape(-1)
         out[self.plane_slice.start + 2 : self.plane_slice.stop : 3] = phi[self.plane_slice.start + 2 : self.plane_slice.stop : 3]
         return out
@@ -249,12 +257,11 @@ class Parametrisation:
         base_translation = factor * (base.translation + base.rotation @ first) - base.rotation @ first
         tool_in_axis = self.links[-1].axis_frame.inverse() * self.robot.tool_in_last_joint
         r, t = tool_in_axis.rotation, tool_in_axis.translation
-        if self.tool_kind == "pose":
+        points = (factor * (phi[self.tool_slice].reshape(-1, 3) @ r.T + t) - t) @ r
+        out = self.with_base_and_tool(out, se3(base.rotation, base_translation), points)
+        if self.has_frame:
             x = self.tool_placement(phi)
-            tool = se3(x.rotation, r.T @ (factor * (r @ x.translation + t) - t))
-        else:
-            tool = (factor * (self.tool_points(phi) @ r.T + t) - t) @ r
-        out = self.with_base_and_tool(out, se3(base.rotation, base_translation), tool)
+            out = self.with_frame(out, se3(x.rotation, r.T @ (factor * (r @ x.translation + t) - t)))
         out[self.plane_slice.start + 2 : self.plane_slice.stop : 3] *= factor
         return out
 
@@ -265,11 +272,19 @@ class Parametrisation:
     def with_base_and_tool(self, phi: np.ndarray, base: pin.SE3, tool: np.ndarray | pin.SE3) -> np.ndarray:
         """A copy of ``phi`` with the base and tool blocks replaced.
 
-        ``tool`` is the (K, 3) marker points, or the measured frame's SE3 for poses.
+        ``tool`` is the (K, 3) marker points, or the measured frame's SE3.
         """
         out = phi.copy()
         out[self.base_slice] = _se3_vector(base)
-        out[self.tool_slice] = _se3_vector(tool) if isinstance(tool, pin.SE3) else np.asarray(tool, float).reshape(-1)
+        if isinstance(tool, pin.SE3):
+            return self.with_frame(out, tool)
+        out[self.tool_slice] = np.asarray(tool, float).reshape(-1)
+        return out
+
+    def with_frame(self, phi: np.ndarray, frame: pin.SE3) -> np.ndarray:
+        """A copy of ``phi`` with the measured frame's placement replaced."""
+        out = phi.copy()
+        out[self.frame_slice] = _se3_vector(frame)
         return out
 
     def retract(self, phi: np.ndarray, delta: np.ndarray) -> np.ndarray:
@@ -281,10 +296,10 @@ class Parametrisation:
         """
         out = phi + delta
         base = self.base_placement(phi) * pin.exp6(pin.Motion(delta[self.base_slice]))
-        if self.tool_kind == "pose":
-            tool = self.tool_placement(phi) * pin.exp6(pin.Motion(delta[self.tool_slice]))
-            return self.with_base_and_tool(out, base, tool)
-        return self.with_base_and_tool(out, base, out[self.tool_slice])
+        out = self.with_base_and_tool(out, base, out[self.tool_slice])
+        if self.has_frame:
+            out = self.with_frame(out, self.tool_placement(phi) * pin.exp6(pin.Motion(delta[self.frame_slice])))
+        return out
 
 
 def _se3_vector(placement: pin.SE3) -> np.ndarray:
@@ -293,19 +308,22 @@ def _se3_vector(placement: pin.SE3) -> np.ndarray:
 
 
 def parametrise(
-    robot: Robot, n_markers: int = 1, tool: str = "points", planes: Sequence[str] = ()
+    robot: Robot, n_markers: int = 1, tool: str = "points", planes: Sequence[str] = (), frame: bool = False
 ) -> Parametrisation:
     """The DH-plus-offset parametrisation of ``robot``, exact at nominal.
 
     Args:
         robot: The robot and its chain.
-        n_markers: Number of marker points measured on the tool (K).
-        tool: ``"points"`` (K marker points) or ``"pose"`` (one measured frame).
+        n_markers: Number of marker points measured on the tool (K, may be 0 with a frame).
+        tool: ``"points"`` (K marker points, and a measured frame if ``frame``)
+            or ``"pose"`` (a measured frame only).
         planes: Names of the planes touched (calibration table), if any.
+        frame: Also a measured frame on the tool (pose rows beside marker rows).
     """
     if tool not in ("points", "pose"):
         raise ValueError(f"tool must be 'points' or 'pose', not {tool!r}")
-    n_markers = 1 if tool == "pose" else n_markers
+    if tool == "pose":
+        n_markers, frame = 0, True
     links = _joint_links(robot)
     parameters, slices, nominal = [], [], []
     for link in links:
@@ -319,14 +337,15 @@ def parametrise(
     for kind in ("x", "y", "z", "rx", "ry", "rz"):
         parameters.append(Parameter(f"base.{kind}", "m" if kind in "xyz" else "rad", "base", kind))
     start = len(parameters)
-    if tool == "pose":
+    for marker in range(1, n_markers + 1):
+        for kind in "xyz":
+            parameters.append(Parameter(f"marker{marker}.{kind}", "m", "tool", kind))
+    tool_slice = slice(start, len(parameters))
+    start = len(parameters)
+    if frame:
         for kind in ("x", "y", "z", "rx", "ry", "rz"):
             parameters.append(Parameter(f"tool.{kind}", "m" if kind in "xyz" else "rad", "tool", kind))
-    else:
-        for marker in range(1, n_markers + 1):
-            for kind in "xyz":
-                parameters.append(Parameter(f"marker{marker}.{kind}", "m", "tool", kind))
-    tool_slice = slice(start, len(parameters))
+    frame_slice = slice(start, len(parameters))
     plane_slice = slice(len(parameters), len(parameters) + 3 * len(planes))
     for name in planes:
         for kind in "abc":
@@ -336,8 +355,8 @@ def parametrise(
     if len(index) != len(parameters):
         raise ValueError("duplicate parameter names: joint and plane names must be unique")
     return Parametrisation(
-        robot, tuple(links), n_markers, tool, tuple(parameters), nominal, tuple(slices), base_slice, tool_slice, index,
-        planes=tuple(planes), plane_frames=tuple(np.eye(3) for _ in planes), plane_slice=plane_slice,
+        robot, tuple(links), n_markers, frame, tuple(parameters), nominal, tuple(slices), base_slice, tool_slice, index,
+        planes=tuple(planes), plane_frames=tuple(np.eye(3) for _ in planes), plane_slice=plane_slice, frame_slice=frame_slice,
         first_axis_frame=_first_axis_frame(robot, links[0]),
     )
 

@@ -85,15 +85,18 @@ def initial_parameters(param: Parametrisation, models: Sequence) -> tuple[Parame
     located = [m for m in models if hasattr(m, "registration_targets")]
     phi = param.nominal.copy()
     if located:
+        # Marker points are targets 0..K-1; a measured frame's origin is target K.
         rotations, translations = _tool_frames(param, np.vstack([m.joint_positions for m in located]))
-        targets = np.concatenate([_pad(m.registration_targets(), param.n_markers) for m in located])
+        width = param.n_markers + int(param.has_frame)
+        targets = np.concatenate([_place(m, param.n_markers, width) for m in located])
         base, points = register_base_and_tool(rotations, translations, targets)
-        if param.tool_kind == "pose":
-            measured = np.concatenate([m.rotations for m in located])
-            relative = np.einsum("nji,njk->nik", base.rotation @ rotations, measured)
-            phi = param.with_base_and_tool(phi, base, se3(_mean_rotation(relative), points[0]))
-        else:
-            phi = param.with_base_and_tool(phi, base, points)
+        phi = param.with_base_and_tool(phi, base, points[: param.n_markers])
+        if param.has_frame:
+            poses = [i for i, m in enumerate(located) if m.tool_kind == "pose"]
+            rows = np.concatenate([np.full(m.n_rows, i in poses) for i, m in enumerate(located)])
+            measured = np.concatenate([located[i].rotations for i in poses])
+            relative = np.einsum("nji,njk->nik", base.rotation @ rotations[rows], measured)
+            phi = param.with_frame(phi, se3(_mean_rotation(relative), points[-1]))
     return _initial_planes(param, phi, [m for m in models if hasattr(m, "plane_names")])
 
 
@@ -103,10 +106,14 @@ def _tool_frames(param: Parametrisation, joint_positions: np.ndarray) -> tuple[n
     return state.rotations[:, -1] @ tool.rotation, state.rotations[:, -1] @ tool.translation + state.translations[:, -1]
 
 
-def _pad(targets: np.ndarray, n_markers: int) -> np.ndarray:
-    """(N, n_markers, 3) targets, NaN for markers a model does not measure."""
-    out = np.full((targets.shape[0], n_markers, 3), np.nan)
-    out[:, : targets.shape[1]] = targets
+def _place(model, n_markers: int, width: int) -> np.ndarray:
+    """(N, width, 3) registration targets of a model in its columns, NaN elsewhere."""
+    targets = model.registration_targets()
+    out = np.full((targets.shape[0], width, 3), np.nan)
+    if model.tool_kind == "pose":
+        out[:, n_markers] = targets[:, 0]
+    else:
+        out[:, : targets.shape[1]] = targets
     return out
 
 

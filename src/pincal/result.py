@@ -144,7 +144,7 @@ class CalibrationResult:
     @property
     def tool_placement(self) -> pin.SE3 | None:
         """The measured frame in the tool frame (pose rows), else None."""
-        return self.param.tool_placement(self.phi) if self.param.tool_kind == "pose" else None
+        return self.param.tool_placement(self.phi) if self.param.has_frame else None
 
     @property
     def offsets(self) -> dict[str, float]:

@@ -372,10 +372,12 @@ def _section(anchor: str, heading: str, content: str) -> str:
 
 def _header(result, report: dict, title: str) -> str:
     """Title and what was calibrated (no date: the page is deterministic)."""
-    if report["measurement"] == "pose":
-        tool = "a measured frame (position and orientation)"
-    else:
-        tool = f"{report['markers']} marker point{'s' if report['markers'] != 1 else ''}"
+    parts = []
+    if report["markers"]:
+        parts.append(f"{report['markers']} marker point{'s' if report['markers'] != 1 else ''}")
+    if report["measurement"] in ("pose", "mixed"):
+        parts.append("a measured frame (position and orientation)")
+    tool = " and ".join(parts)
     if report.get("planes"):
         tool += f"; planes {', '.join(p['name'] for p in report['planes'])}"
     facts = [

@@ -38,7 +38,7 @@ def report_dict(
         "measurement": result.param.tool_kind,
         "markers": result.param.n_markers,
         "base_placement": result.base_placement.homogeneous.tolist(),
-        "tool_points": result.tool_points.tolist(),
+        "tool_points": result.tool_points.tolist() if result.param.n_markers else [],
         **({"tool_placement": tool.homogeneous.tolist()} if tool is not None else {}),
         "rms_before": result.rms_before,
         "rms_after": result.rms_after,

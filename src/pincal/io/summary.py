@@ -34,7 +34,8 @@ def warnings_for(result: CalibrationResult) -> list[str]:
 def summary_text(result: CalibrationResult, report: dict, validation=None, verbose: bool = False) -> str:
     """A screenful: errors before/after (fitted and held-out rows), the fit, and warnings."""
     ident = result.identifiability
-    kind = "pose rows" if result.param.tool_kind == "pose" else f"{result.param.n_markers} marker(s)"
+    kind = {"pose": "pose rows", "points": f"{result.param.n_markers} marker(s)",
+            "mixed": f"{result.param.n_markers} marker(s) and pose rows"}[result.param.tool_kind]
     planes = f", {len(result.param.planes)} planes" if result.param.planes else ""
     lines = [
         f"{result.param.robot.source} to {result.param.robot.tool_frame}: {result.n_rows} rows, {kind}{planes}; "
@@ -47,7 +48,7 @@ def summary_text(result: CalibrationResult, report: dict, validation=None, verbo
         how = f"{validation.folds}-fold" if validation.folds > 1 else f"{validation.held_out_rows.size} held out"
         lines += [_error_line(f"nominal, {how}", validation.errors_nominal),
                   _error_line(f"calibrated, {how}", validation.errors_calibrated)]
-    if result.param.tool_kind == "pose":
+    if result.param.has_frame:
         lines.append(f"orientation RMS: nominal {result.orientation_rms(result.stages[0].solver.phi) * 1e3:.3f} mrad "
                      f"-> calibrated {result.orientation_rms() * 1e3:.3f} mrad")
     accuracy = report["uncertainty"]["predicted_accuracy"]["rms"]

@@ -91,7 +91,7 @@ class PoseMeasurements:
         linear = joint_columns(param, phi, state, origin_in_root[:, None, :])[:, 0]  # (N, 3, P) root frame
         angular = joint_angular_columns(param, phi, state)
         tool_rotation = state.rotations[:, -1] @ tool.rotation @ param.tool_placement(phi).rotation  # root frame
-        t = param.tool_slice
+        t = param.frame_slice
         linear[:, :, t.start : t.start + 3] = tool_rotation
         angular[:, :, t.start + 3 : t.stop] = tool_rotation
         linear[:, :, param.base_slice] = np.concatenate(
