@@ -142,6 +142,33 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--package-dir", action="append", default=[], help="folder holding package:// meshes")
     sim.set_defaults(run=_run_simulate)
 
+    pln = commands.add_parser(
+        "plan", help="choose the configurations that identify the parameters best",
+        epilog="examples:\n  pincal plan ur5 --tool tool0 --n 20 --out poses.csv\n"
+        "  pincal plan panda --n 30 --out poses.csv --measure pose --floor 0.05 --candidates 5000\n",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    _robot_arguments(pln)
+    pln.add_argument("--n", type=int, required=True, help="number of configurations to choose")
+    pln.add_argument("--out", required=True, help="CSV of the chosen configurations (measurement columns empty)")
+    pln.add_argument("--candidates", type=int, default=5000, help="candidates to choose from (default 5000)")
+    pln.add_argument("--criterion", choices=("O1", "O2", "O3", "O4", "O5"), default="O1",
+                     help="observability index to maximise (default O1, D-optimality)")
+    pln.add_argument("--measure", choices=("position", "pose"), default="position")
+    pln.add_argument("--markers", type=int, default=1)
+    pln.add_argument("--noise", type=float, default=20e-6, help="instrument noise [m], for the predicted accuracy")
+    pln.add_argument("--margin", type=float, default=0.05, help="fraction of each joint range left out at both ends")
+    pln.add_argument("--floor", type=float, help="lowest height of the marker in the root frame [m]")
+    pln.add_argument("--box", metavar="X0,Y0,Z0,X1,Y1,Z1", help="box the marker must stay in (root frame) [m]")
+    pln.add_argument("--cone", metavar="AX,AY,AZ,DX,DY,DZ,ANGLE",
+                     help="instrument's cone of view: apex, direction, half angle [m, rad] (root frame)")
+    pln.add_argument("--seed", type=int, default=0)
+    pln.add_argument("--no-collision-check", action="store_true", help="allow self-colliding configurations")
+    pln.add_argument("--srdf", help="collision pairs to ignore (default: an SRDF found next to the URDF)")
+    pln.add_argument("--package-dir", action="append", default=[], help="folder holding package:// meshes")
+    pln.add_argument("--report", metavar="PLAN.json", help="also write the plan's figures as JSON")
+    pln.set_defaults(run=_run_plan)
+
     demo = commands.add_parser(
         "demo", help="end-to-end run on a simulated UR10 with a laser tracker",
         epilog="example:\n  pincal demo --out-dir pincal-demo\n", formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -324,6 +351,72 @@ def _quaternion(rotation):
 
     q = pin.Quaternion(rotation).coeffs()  # x, y, z, w
     return np.asarray(q) * (1.0 if q[3] >= 0 else -1.0)
+
+
+def _run_plan(args) -> int:
+    import json
+
+    import numpy as np
+
+    from pincal.collision import self_collision
+    from pincal.io.files import check_outputs, write_atomically
+    from pincal.io.measurements_csv import write_measurements
+    from pincal.planning import plan
+    from pincal.robot import load_robot
+
+    robot = load_robot(args.robot, args.tool)
+    check_outputs([args.out, *([args.report] if args.report else [])], [str(robot.urdf_path)])
+    _check_positive("--n", args.n)
+    collision = None if args.no_collision_check else self_collision(robot, args.srdf, args.package_dir)
+    result = plan(robot, args.n, args.candidates, args.criterion, args.measure, args.markers, args.noise,
+                  args.seed, args.margin, collision, _workspace(args))
+    n, empty = len(result.joint_positions), np.full((len(result.joint_positions), 1, 3), np.nan)
+    markers = np.full((n, args.markers, 3), np.nan) if args.measure == "position" else empty
+    orientations = np.full((n, 1, 4), np.nan) if args.measure == "pose" else None
+    write_measurements(args.out, robot.joint_names, result.joint_positions, markers, orientations)
+    summary = {
+        "configurations": n, "candidates": result.candidates, "criterion": result.criterion,
+        "identifiable_parameters": result.identifiable, "observability": result.indices.as_dict(),
+        "predicted_accuracy": result.predicted_accuracy,
+        "accuracy_curve": [{"configurations": k, "predicted_accuracy": a} for k, a in result.curve],
+        "collision_check": collision.pairs_from if collision else "none",
+    }
+    if args.report:
+        write_atomically(args.report, (json.dumps(summary, indent=2) + "\n").encode())
+    print(f"chose {n} of {result.candidates} candidates by {result.criterion} "
+          f"({result.identifiable} identifiable parameters) -> {args.out}")
+    print(f"predicted accuracy after calibration ({args.noise:g} m noise): {result.predicted_accuracy * 1e3:.4f} mm RMS")
+    print("configurations  predicted accuracy [mm]")
+    for k, accuracy in result.curve:
+        print(f"{k:14d}  {accuracy * 1e3:.4f}")
+    return EXIT_OK
+
+
+def _workspace(args):
+    import numpy as np
+
+    from pincal.errors import PincalError
+    from pincal.planning import Workspace
+
+    def numbers(text: str, count: int, flag: str) -> np.ndarray:
+        try:
+            values = np.array([float(v) for v in text.split(",")])
+        except ValueError:
+            values = np.zeros(0)
+        if values.size != count or not np.all(np.isfinite(values)):
+            raise PincalError(f"{flag} takes {count} comma-separated numbers, not '{text}'")
+        return values
+
+    box = numbers(args.box, 6, "--box") if args.box else None
+    cone = numbers(args.cone, 7, "--cone") if args.cone else None
+    return Workspace(
+        box_min=box[:3] if box is not None else None,
+        box_max=box[3:] if box is not None else None,
+        floor=args.floor,
+        cone_apex=cone[:3] if cone is not None else None,
+        cone_axis=cone[3:6] / np.linalg.norm(cone[3:6]) if cone is not None else None,
+        cone_angle=float(cone[6]) if cone is not None else np.pi / 4,
+    )
 
 
 def _check_positive(flag: str, value: int) -> None:
