@@ -47,11 +47,9 @@ def fit_baseline(robot, measurements, lever: float = 0.1) -> BaselineFit:
     return BaselineFit(robot, solution.x, measurements.tool_kind, n_markers, solution.nfev)
 
 
-def _model(fit: BaselineFit, x: np.ndarray) -> pin.Model:
-    model = pin.Model(fit.robot.chain_model)
-    for k, joint in enumerate(fit.robot.chain):
-        model.jointPlacements[joint.index] = model.jointPlacements[joint.index] * pin.exp6(pin.Motion(x[6 * k : 6 * k + 6]))
-    return model
+def _placements(fit: BaselineFit, x: np.ndarray) -> list[pin.SE3]:
+    nominal = fit.robot.nominal_placements()
+    return [m * pin.exp6(pin.Motion(x[6 * k : 6 * k + 6])) for k, m in enumerate(nominal)]
 
 
 def _split(fit: BaselineFit, x: np.ndarray):
@@ -62,7 +60,7 @@ def _split(fit: BaselineFit, x: np.ndarray):
 
 
 def _frames(fit: BaselineFit, x: np.ndarray, joint_positions: np.ndarray):
-    state = chain_state(_model(fit, x), fit.robot.configuration(joint_positions), jacobian=False)
+    state = chain_state(fit.robot, _placements(fit, x), joint_positions, jacobian=False)
     tool = fit.robot.tool_in_last_joint
     rotations = state.rotations[:, -1] @ tool.rotation
     return rotations, state.rotations[:, -1] @ tool.translation + state.translations[:, -1]

@@ -1,13 +1,15 @@
 """Chain kinematics at many configurations, and the analytic point Jacobian.
 
-Pinocchio computes, per configuration, the joint placements and the joint
-Jacobian (the encoder-offset columns). The columns of the geometric
-parameters (theta, d, a, alpha, beta) are then assembled per joint from the
-joint axis frames, vectorised over all rows.
+The chain's joint frames and joint Jacobian (the encoder-offset columns)
+come from the chain product over Pinocchio's joint placements, evaluated
+for all rows at once. The columns of the geometric parameters (theta, d, a,
+alpha, beta) are then assembled per joint from the joint axis frames,
+vectorised over all rows.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,8 +27,8 @@ class ChainState:
         rotations: (N, n, 3, 3) rotation of each chain joint frame.
         translations: (N, n, 3) origin of each chain joint frame [m].
         joint_jacobian: (N, 6, n) joint Jacobian in Pinocchio's WORLD
-            convention (linear rows: velocity of the point at the root origin),
-            or None when not requested.
+            convention (linear rows: velocity of the point at the root origin,
+            ``o_k x z_k`` for a revolute joint), or None when not requested.
     """
 
     rotations: np.ndarray
@@ -34,31 +36,81 @@ class ChainState:
     joint_jacobian: np.ndarray | None
 
 
-def chain_state(model: pin.Model, configurations: np.ndarray, jacobian: bool = True) -> ChainState:
-    """Joint frames (and joint Jacobians) of every chain joint at each configuration.
+def chain_state(
+    robot,
+    placements: Sequence[pin.SE3],
+    joint_positions: np.ndarray,
+    jacobian: bool = True,
+    base: pin.SE3 | None = None,
+) -> ChainState:
+    """Joint frames (and joint Jacobians) of every chain joint at each configuration, all rows at once.
+
+    The chain product ``T_k = T_{k-1} M_k R_k(q_k)`` is evaluated in numpy
+    over all rows together (Pinocchio offers no batched kinematics from
+    Python, and one call per row costs more than the whole batch): the
+    placements ``M_k`` are Pinocchio's, and the tests hold the result to
+    Pinocchio's forward kinematics to 1e-12.
 
     Args:
-        model: The chain model (joint ``k + 1`` is chain joint ``k``; nv = n).
-        configurations: (N, nq) Pinocchio configurations.
+        robot: The robot (its chain joints' axes and types).
+        placements: Joint placements of the chain (parent joint -> joint), e.g.
+            ``Parametrisation.joint_placements(phi)``.
+        joint_positions: (N, n) joint readings [rad] / [m].
         jacobian: Also compute the joint Jacobians.
+        base: Express everything in this frame instead of the URDF root
+            (the URDF root's placement in it, e.g. the measurement frame).
     """
-    data = model.createData()
-    n_rows, n = configurations.shape[0], model.njoints - 1
-    homogeneous = np.empty((n_rows, n, 4, 4))
-    jac = np.empty((n_rows, 6, model.nv)) if jacobian else None
-    for i, q in enumerate(configurations):
-        if jacobian:
-            pin.computeJointJacobians(model, data, q)
-            jac[i] = data.J
+    q = np.atleast_2d(np.asarray(joint_positions, dtype=float))
+    n_rows, n = q.shape[0], len(robot.chain)
+    rotations = np.empty((n_rows, n, 3, 3))
+    translations = np.empty((n_rows, n, 3))
+    start = pin.SE3.Identity() if base is None else base
+    r = np.broadcast_to(start.rotation, (n_rows, 3, 3))
+    t = np.broadcast_to(start.translation, (n_rows, 3))
+    for k, (joint, placement) in enumerate(zip(robot.chain, placements)):
+        t = t + stack_times(r, placement.translation)
+        r = stack_times(r, placement.rotation)
+        if joint.prismatic:
+            t = t + stack_times(r, joint.axis) * q[:, k : k + 1]
         else:
-            pin.forwardKinematics(model, data, q)
-        for k in range(n):
-            homogeneous[i, k] = data.oMi[k + 1].homogeneous
-    return ChainState(homogeneous[..., :3, :3], homogeneous[..., :3, 3], jac)
+            r = _rotated(r, joint.axis, q[:, k])
+        rotations[:, k], translations[:, k] = r, t
+    jac = None
+    if jacobian:
+        axes = np.einsum("nkij,kj->nki", rotations, np.array([j.axis for j in robot.chain]))  # (N, n, 3)
+        prismatic = np.array([j.prismatic for j in robot.chain])
+        linear = np.where(prismatic[None, :, None], axes, cross(translations, axes))
+        angular = np.where(prismatic[None, :, None], 0.0, axes)
+        jac = np.concatenate([linear, angular], axis=2).transpose(0, 2, 1)
+    return ChainState(rotations, translations, jac)
 
 
-def tool_points_in_root(param: Parametrisation, state: ChainState, points: np.ndarray) -> np.ndarray:
-    """Marker points in the URDF root frame.
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a x b`` over the last axis with broadcasting (numpy's cross costs more than the product here)."""
+    a, b = np.broadcast_arrays(a, b)
+    out = np.empty(a.shape)
+    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return out
+
+
+def stack_times(stack: np.ndarray, matrix: np.ndarray) -> np.ndarray:
+    """``stack[i] @ matrix`` for (N, 3, 3) stacks and one (3, 3) matrix or (3,) vector, as one product."""
+    rows = stack.reshape(-1, 3) @ matrix
+    return rows.reshape(stack.shape[0], 3, *matrix.shape[1:]) if matrix.ndim == 2 else rows.reshape(-1, 3)
+
+
+def _rotated(stack: np.ndarray, axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
+    """``stack[i] @ Rot(axis, angles[i])`` by Rodrigues: ``R + sin q (R K) + (1 - cos q) (R K^2)``."""
+    k = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+    rk = stack_times(stack, k)
+    rkk = stack_times(rk, k)
+    return stack + np.sin(angles)[:, None, None] * rk + (1.0 - np.cos(angles))[:, None, None] * rkk
+
+
+def tool_points_in_frame(param: Parametrisation, state: ChainState, points: np.ndarray) -> np.ndarray:
+    """Marker points in the frame the chain state is expressed in (the root, or the measurement frame).
 
     Args:
         param: The parametrisation (gives the tool frame in the last joint).
@@ -66,12 +118,12 @@ def tool_points_in_root(param: Parametrisation, state: ChainState, points: np.nd
         points: (K, 3) marker points in the tool frame [m].
 
     Returns:
-        (N, K, 3) points in the root frame [m].
+        (N, K, 3) points [m].
     """
     tool = param.robot.tool_in_last_joint
     in_last_joint = apply(tool.rotation, tool.translation, points)  # (K, 3)
     r, t = state.rotations[:, -1], state.translations[:, -1]
-    return np.einsum("nij,kj->nki", r, in_last_joint) + t[:, None, :]
+    return (r.reshape(-1, 3) @ in_last_joint.T).reshape(r.shape[0], 3, -1).transpose(0, 2, 1) + t[:, None, :]
 
 
 def joint_columns(param: Parametrisation, phi: np.ndarray, state: ChainState, points: np.ndarray) -> np.ndarray:
@@ -94,7 +146,7 @@ def joint_columns(param: Parametrisation, phi: np.ndarray, state: ChainState, po
         if link.joint.prismatic:
             columns["offset"] = np.broadcast_to(linear, points.shape)
         else:
-            columns["offset"] = linear + np.cross(angular, points)
+            columns["offset"] = linear + cross(angular, points)
         for kind, i in zip(link.kinds, range(block.start, block.stop)):
             out[..., i] = columns[kind]
     return out
@@ -114,15 +166,15 @@ class _LinkFrames:
 def _link_frames(link, values, state: ChainState, k: int) -> _LinkFrames:
     p = dict(zip(link.kinds, values))
     prev = link.previous_axis_frame
-    r0 = state.rotations[:, k - 1] @ prev.rotation
+    r0 = stack_times(state.rotations[:, k - 1], prev.rotation)
     theta, alpha = p.get("theta", 0.0), p.get("alpha", 0.0)
     y_tilted = np.array([-np.sin(theta) * np.cos(alpha), np.cos(theta) * np.cos(alpha), np.sin(alpha)])
     x1 = np.array([np.cos(theta), np.sin(theta), 0.0])
-    o0 = apply(state.rotations[:, k - 1], state.translations[:, k - 1], prev.translation)
+    o0 = stack_times(state.rotations[:, k - 1], prev.translation) + state.translations[:, k - 1]
     # The axis frame origin from the link transform itself, not from joint k's frame,
     # which a prismatic joint k has already slid along its axis.
     step = p["a"] * x1 + p.get("d", 0.0) * np.array([0.0, 0.0, 1.0])
-    return _LinkFrames(z0=r0[:, :, 2], x1=r0 @ x1, y2=r0 @ y_tilted, o0=o0, ok=o0 + r0 @ step)
+    return _LinkFrames(z0=r0[:, :, 2], x1=stack_times(r0, x1), y2=stack_times(r0, y_tilted), o0=o0, ok=o0 + stack_times(r0, step))
 
 
 def _link_columns(link, values, state: ChainState, k: int, points: np.ndarray) -> dict[str, np.ndarray]:
@@ -132,13 +184,13 @@ def _link_columns(link, values, state: ChainState, k: int, points: np.ndarray) -
     f = _link_frames(link, values, state, k)
     lever = points - f.ok[:, None, :]
     x1 = f.x1[:, None, :]
-    columns = {"a": np.broadcast_to(x1, points.shape), "alpha": np.cross(x1, lever)}
+    columns = {"a": np.broadcast_to(x1, points.shape), "alpha": cross(x1, lever)}
     if "theta" in link.kinds:
-        columns["theta"] = np.cross(f.z0[:, None, :], points - f.o0[:, None, :])
+        columns["theta"] = cross(f.z0[:, None, :], points - f.o0[:, None, :])
     if link.form == "dh":
         columns["d"] = np.broadcast_to(f.z0[:, None, :], points.shape)
     else:
-        columns["beta"] = np.cross(f.y2[:, None, :], lever)
+        columns["beta"] = cross(f.y2[:, None, :], lever)
     return columns
 
 

@@ -89,6 +89,10 @@ class Robot:
     def n_joints(self) -> int:
         return len(self.chain)
 
+    def nominal_placements(self) -> list[pin.SE3]:
+        """The chain's joint placements (parent joint -> joint) of the URDF."""
+        return [self.chain_model.jointPlacements[j.index] for j in self.chain]
+
     @property
     def tool_in_last_joint(self) -> pin.SE3:
         """Placement of the tool frame in the last chain joint's frame."""

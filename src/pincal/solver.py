@@ -150,8 +150,7 @@ def _scale_columns(jacobian: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def _accepted_step(problem, phi, free, residual, scaled, scale, cost, damping: _Damping, gauge=None):
     """A cost-lowering step: Gauss-Newton while it works, damped when it does not."""
-    u, s, vt = np.linalg.svd(scaled, full_matrices=False)
-    projected = u.T @ residual
+    s, vt, projected = _decompose(scaled, residual)
     for _ in range(60):
         step = _damped_step(s, vt, projected, damping.value)
         delta = np.zeros(phi.size)
@@ -166,6 +165,23 @@ def _accepted_step(problem, phi, free, residual, scaled, scale, cost, damping: _
             return step, new_phi, new_cost
         damping.reject(s[0] if s.size else 1.0)
     return None, phi, cost
+
+
+def _decompose(jacobian: np.ndarray, residual: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Singular values ``s``, right vectors ``V^T`` and ``U^T r`` of the (unit-column) Jacobian.
+
+    From the small normal matrix when it is well conditioned (its
+    eigen-decomposition costs a fraction of an SVD of the tall Jacobian and
+    loses nothing there), else from the Jacobian itself.
+    """
+    if jacobian.shape[0] > 4 * jacobian.shape[1]:
+        values, vectors = np.linalg.eigh(jacobian.T @ jacobian)
+        values, vectors = values[::-1], vectors[:, ::-1]
+        if values[-1] > 1e-10 * values[0]:
+            s = np.sqrt(values)
+            return s, vectors.T, (vectors.T @ (jacobian.T @ residual)) / s
+    u, s, vt = np.linalg.svd(jacobian, full_matrices=False)
+    return s, vt, u.T @ residual
 
 
 def _damped_step(s: np.ndarray, vt: np.ndarray, projected: np.ndarray, damping: float) -> np.ndarray:

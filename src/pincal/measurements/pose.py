@@ -61,7 +61,7 @@ class PoseMeasurements:
 
     def predict(self, param: Parametrisation, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Predicted (N, 3) positions [m] and (N, 3, 3) orientations in the measurement frame."""
-        state = chain_state(param.model(phi), param.robot.configuration(self.joint_positions), jacobian=False)
+        state = chain_state(param.robot, param.joint_placements(phi), self.joint_positions, jacobian=False)
         return self._pose(param, phi, state)
 
     def position_errors(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:
@@ -84,7 +84,7 @@ class PoseMeasurements:
 
     def linearize(self, param: Parametrisation, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Weighted residual and Jacobian of the prediction (orientation in the predicted frame)."""
-        state = chain_state(param.model(phi), param.robot.configuration(self.joint_positions))
+        state = chain_state(param.robot, param.joint_placements(phi), self.joint_positions)
         positions, rotations = self._pose(param, phi, state)
         base, tool = param.base_placement(phi), param.robot.tool_in_last_joint
         origin_in_root = (positions - base.translation) @ base.rotation

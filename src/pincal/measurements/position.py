@@ -16,7 +16,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from pincal.kinematics import chain_state, joint_columns, tool_points_in_root
+from pincal.kinematics import stack_times, chain_state, joint_columns, tool_points_in_frame
 from pincal.parametrisation import Parametrisation
 from pincal.transforms import skew
 
@@ -68,10 +68,9 @@ class PositionMeasurements:
 
     def predict(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:
         """(N, K, 3) predicted marker positions in the measurement frame [m]."""
-        state = chain_state(param.model(phi), param.robot.configuration(self.joint_positions), jacobian=False)
         base = param.base_placement(phi)
-        in_root = tool_points_in_root(param, state, param.tool_points(phi))
-        return in_root @ base.rotation.T + base.translation
+        state = chain_state(param.robot, param.joint_placements(phi), self.joint_positions, False, base)
+        return tool_points_in_frame(param, state, param.tool_points(phi))
 
     def errors(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:
         """(N, K, 3) measured minus predicted positions [m] (NaN where unseen)."""
@@ -98,20 +97,18 @@ class PositionMeasurements:
         Returns:
             (M,) residuals and (M, P) Jacobian, M = 3 x seen markers.
         """
-        state = chain_state(param.model(phi), param.robot.configuration(self.joint_positions))
+        # The chain is evaluated in the measurement frame: every column comes out in it.
         base = param.base_placement(phi)
-        points = param.tool_points(phi)
-        in_root = tool_points_in_root(param, state, points)  # (N, K, 3)
-        jac = joint_columns(param, phi, state, in_root)  # (N, K, 3, P) in the root frame
-        tool_rotation = state.rotations[:, -1] @ param.robot.tool_in_last_joint.rotation
+        state = chain_state(param.robot, param.joint_placements(phi), self.joint_positions, True, base)
+        predicted = tool_points_in_frame(param, state, param.tool_points(phi))  # (N, K, 3)
+        jac = joint_columns(param, phi, state, predicted)  # (N, K, 3, P)
+        tool_rotation = stack_times(state.rotations[:, -1], param.robot.tool_in_last_joint.rotation)
         for k in range(self.n_markers):
             cols = slice(param.tool_slice.start + 3 * k, param.tool_slice.start + 3 * k + 3)
             jac[:, k, :, cols] = tool_rotation
-        jac = np.einsum("ij,nkjp->nkip", base.rotation, jac)
-        jac[..., param.base_slice] = np.concatenate(
-            [np.broadcast_to(base.rotation, in_root.shape + (3,)), -base.rotation @ skew(in_root)], axis=-1
-        )
-        predicted = in_root @ base.rotation.T + base.translation
+        # B exp6(delta): d m / d(v, w) = [R_B, -[m - t_B]x R_B]
+        jac[..., param.base_slice.start : param.base_slice.start + 3] = base.rotation
+        jac[..., param.base_slice.start + 3 : param.base_slice.stop] = -skew(predicted - base.translation) @ base.rotation
         seen = self.seen
         residual = (self.points - predicted)[seen].reshape(-1) / self.sigma
         return residual, jac[seen].reshape(-1, param.size) / self.sigma
