@@ -3,7 +3,7 @@
 Six error parameters per joint (a rigid correction of every joint placement,
 ``M_k exp6(delta_k)``), plus the base (6) and the tool (3 per marker, or 6
 for poses), fitted by scipy's ``least_squares`` with numeric Jacobians and no
-prior. It is the reference pincal is compared with in the benchmarks; it is
+prior; the model is evaluated by Pinocchio one configuration at a time. It is the reference pincal is compared with in the benchmarks; it is
 not part of the package.
 """
 
@@ -15,7 +15,6 @@ import numpy as np
 import pinocchio as pin
 from scipy.optimize import least_squares
 
-from pincal.kinematics import chain_state
 from pincal.parametrisation import parametrise
 from pincal.registration import initial_parameters
 
@@ -60,10 +59,16 @@ def _split(fit: BaselineFit, x: np.ndarray):
 
 
 def _frames(fit: BaselineFit, x: np.ndarray, joint_positions: np.ndarray):
-    state = chain_state(fit.robot, _placements(fit, x), joint_positions, jacobian=False)
-    tool = fit.robot.tool_in_last_joint
-    rotations = state.rotations[:, -1] @ tool.rotation
-    return rotations, state.rotations[:, -1] @ tool.translation + state.translations[:, -1]
+    """Tool frames by Pinocchio, one configuration at a time (as FIGAROH evaluates its model)."""
+    model = pin.Model(fit.robot.chain_model)
+    for joint, placement in zip(fit.robot.chain, _placements(fit, x)):
+        model.jointPlacements[joint.index] = placement
+    data, frame = model.createData(), fit.robot.tool_frame_id
+    rotations, origins = np.empty((len(joint_positions), 3, 3)), np.empty((len(joint_positions), 3))
+    for i, q in enumerate(fit.robot.configuration(joint_positions)):
+        pin.framesForwardKinematics(model, data, q)
+        rotations[i], origins[i] = data.oMf[frame].rotation, data.oMf[frame].translation
+    return rotations, origins
 
 
 def _predicted_points(fit: BaselineFit, x: np.ndarray, joint_positions: np.ndarray) -> np.ndarray:

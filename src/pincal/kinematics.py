@@ -102,11 +102,19 @@ def stack_times(stack: np.ndarray, matrix: np.ndarray) -> np.ndarray:
 
 
 def _rotated(stack: np.ndarray, axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
-    """``stack[i] @ Rot(axis, angles[i])`` by Rodrigues: ``R + sin q (R K) + (1 - cos q) (R K^2)``."""
+    """``stack[i] @ Rot(axis, angles[i])``: two columns turned for a coordinate axis, Rodrigues otherwise."""
+    c, s = np.cos(angles)[:, None], np.sin(angles)[:, None]
+    main = int(np.argmax(np.abs(axis)))
+    if abs(axis[main]) == 1.0 and np.count_nonzero(axis) == 1:
+        i, j = (main + 1) % 3, (main + 2) % 3
+        s = s * axis[main]  # a negative axis turns the other way
+        out = stack.copy()
+        out[:, :, i] = c * stack[:, :, i] + s * stack[:, :, j]
+        out[:, :, j] = c * stack[:, :, j] - s * stack[:, :, i]
+        return out
     k = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
     rk = stack_times(stack, k)
-    rkk = stack_times(rk, k)
-    return stack + np.sin(angles)[:, None, None] * rk + (1.0 - np.cos(angles))[:, None, None] * rkk
+    return stack + s[:, :, None] * rk + (1.0 - c)[:, :, None] * stack_times(rk, k)
 
 
 def tool_points_in_frame(param: Parametrisation, state: ChainState, points: np.ndarray) -> np.ndarray:

@@ -1,0 +1,61 @@
+"""Cost of one Gauss-Newton iteration against the kinematics floor (run by hand).
+
+The floor is Pinocchio computing the tool frame's Jacobian at every row
+(computeJointJacobians + updateFramePlacements + getFrameJacobian, one call
+per row). One iteration is a linearisation, the step, and the cost of the
+new point, on a UR5 with one marker:
+
+    .venv/bin/python benchmarks/iteration.py [--rows 1000 10000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import time
+
+import numpy as np
+import pinocchio as pin
+
+import pincal
+from pincal.solver import SolverOptions, solve
+
+
+def floor_seconds(robot, joint_positions) -> float:
+    model, data, frame = robot.chain_model, robot.chain_model.createData(), robot.tool_frame_id
+    start = time.perf_counter()
+    for q in robot.configuration(joint_positions):
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        pin.getFrameJacobian(model, data, frame, pin.LOCAL_WORLD_ALIGNED)
+    return time.perf_counter() - start
+
+
+def iteration_seconds(robot, data) -> float:
+    result = pincal.calibrate(robot, data)
+    start_point = result.stages[1].solver.phi  # the full stage's start: real steps, not a converged point
+    best = np.inf
+    for _ in range(3):
+        start = time.perf_counter()
+        solved = solve(result.problem, start_point, result.identifiability.free, SolverOptions(max_iterations=3))
+        best = min(best, (time.perf_counter() - start) / solved.iterations)
+    return best
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--rows", type=int, nargs="+", default=[1000, 10000])
+    args = parser.parse_args()
+    robot = pincal.load_robot("ur5")
+    print(f"{platform.processor() or platform.machine()}, {platform.python_version()}, pin {pin.__version__}")
+    print(f"{'rows':>7s} {'floor ms':>9s} {'us/row':>7s} {'iteration ms':>13s} {'ratio':>6s}")
+    for rows in args.rows:
+        rng = np.random.default_rng(0)
+        data = pincal.simulate_campaign(pincal.perturbed_truth(robot, rng), rows, 20e-6, rng)
+        floor = min(floor_seconds(robot, data.joint_positions) for _ in range(3))
+        iteration = iteration_seconds(robot, data)
+        print(f"{rows:7d} {floor * 1e3:9.2f} {floor / rows * 1e6:7.2f} {iteration * 1e3:13.2f} {iteration / floor:6.1f}")
+
+
+if __name__ == "__main__":
+    main()
