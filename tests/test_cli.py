@@ -323,3 +323,31 @@ def test_summary_quiet_verbose_and_warnings(tmp_path, capsys):
     code, out, err = run(capsys, *common, "--max-iterations", "1")
     assert code == 1 and "did not converge" in err and "NOT converged" in out
     assert run(capsys, *common, "--max-iterations", "1", "--allow-unconverged")[0] == EXIT_OK
+
+
+@pytest.mark.parametrize("transform, message", [
+    (lambda h, cells: [repr(float(c) * 1000) if h[i] in "xyz" else c for i, c in enumerate(cells)], "look like millimetres"),
+    (lambda h, cells: [repr(float(c) * 57.29578) if h[i] == "elbow_joint" else c for i, c in enumerate(cells)], "look like degrees"),
+])
+def test_suspicious_data_warnings(campaign, tmp_path, capsys, transform, message):
+    lines = (campaign / "data.csv").read_text().splitlines()
+    header = lines[0].split(",")
+    data = tmp_path / "odd.csv"
+    data.write_text("\n".join([lines[0]] + [",".join(transform(header, row.split(","))) for row in lines[1:]]) + "\n")
+    code, _, err = run(capsys, "calibrate", "ur10", "--data", str(data), "--tool", "tool0", "--allow-unconverged",
+                       "--out", str(tmp_path / "a.urdf"), "--report", str(tmp_path / "r.json"), "--quiet")
+    assert message in err and err.count("warning:") >= 1
+    if code == EXIT_OK:
+        assert any(message in w for w in json.loads((tmp_path / "r.json").read_text())["warnings"])
+
+
+def test_rows_outside_limits_warned(tmp_path, capsys):
+    assert main(["simulate", "panda", "--n", "40", "--out", str(tmp_path / "p.csv"), "--no-collision-check"]) == 0
+    lines = (tmp_path / "p.csv").read_text().splitlines()
+    cells = lines[3].split(",")
+    cells[1] = "3.0"  # panda_joint2 is limited to +-1.76 rad
+    lines[3] = ",".join(cells)
+    (tmp_path / "p.csv").write_text("\n".join(lines) + "\n")
+    _, _, err = run(capsys, "calibrate", "panda", "--data", str(tmp_path / "p.csv"), "--out", str(tmp_path / "a.urdf"),
+                    "--report", str(tmp_path / "r.json"), "--quiet", "--allow-unconverged")
+    assert "column 'panda_joint2': 1 rows outside the joint limits" in err and "(lines 4)" in err

@@ -192,6 +192,7 @@ def _run_calibrate(args) -> int:
     from pincal.calibration import calibrate
     from pincal.io.files import check_outputs, write_atomically
     from pincal.errors import PincalError
+    from pincal.io.checks import data_warnings
     from pincal.io.html_report import html_report, save_figures
     from pincal.io.measurements_csv import read_measurements
     from pincal.io.parameters import check_document_path, offsets_document, parameters_document, write_document
@@ -216,6 +217,9 @@ def _run_calibrate(args) -> int:
     table = read_measurements(args.data, robot.joint_names)
     if table.ignored_columns:
         print(f"note: ignoring columns {', '.join(table.ignored_columns)} of {args.data}", file=sys.stderr)
+    suspicious = data_warnings(robot, table)
+    for warning in suspicious:
+        print(f"warning: {warning}", file=sys.stderr)
     measurements = model_from_table(table, args.noise, args.lever)
     options = {
         "options": SolverOptions(max_iterations=args.max_iterations),
@@ -232,6 +236,7 @@ def _run_calibrate(args) -> int:
     inputs = {"robot": args.robot, "data": args.data, "tool": args.tool, "offsets": args.offsets}
     write_atomically(args.out, urdf)
     report = report_dict(result, inputs, validation, table.lines)
+    report["warnings"] = suspicious + report["warnings"]
     write_atomically(args.report, (json.dumps(report, indent=2) + "\n").encode())
     if args.offsets_file:
         write_document(offsets_document(result), args.offsets_file)
