@@ -166,6 +166,7 @@ class _LinkFrames:
 
     z0: np.ndarray  # (N, 3) previous joint axis
     x1: np.ndarray  # (N, 3) common normal (after theta)
+    y1: np.ndarray  # (N, 3) its normal in the plane (coaxial form's b)
     y2: np.ndarray  # (N, 3) Hayati beta axis (after theta, alpha)
     o0: np.ndarray  # (N, 3) previous axis frame origin
     ok: np.ndarray  # (N, 3) this axis frame origin
@@ -181,8 +182,10 @@ def _link_frames(link, values, state: ChainState, k: int) -> _LinkFrames:
     o0 = stack_times(state.rotations[:, k - 1], prev.translation) + state.translations[:, k - 1]
     # The axis frame origin from the link transform itself, not from joint k's frame,
     # which a prismatic joint k has already slid along its axis.
-    step = p["a"] * x1 + p.get("d", 0.0) * np.array([0.0, 0.0, 1.0])
-    return _LinkFrames(z0=r0[:, :, 2], x1=stack_times(r0, x1), y2=stack_times(r0, y_tilted), o0=o0, ok=o0 + stack_times(r0, step))
+    y1 = np.array([-np.sin(theta), np.cos(theta), 0.0])
+    step = p["a"] * x1 + p.get("b", 0.0) * y1 + p.get("d", 0.0) * np.array([0.0, 0.0, 1.0])
+    return _LinkFrames(z0=r0[:, :, 2], x1=stack_times(r0, x1), y1=stack_times(r0, y1), y2=stack_times(r0, y_tilted),
+                       o0=o0, ok=o0 + stack_times(r0, step))
 
 
 def _link_columns(link, values, state: ChainState, k: int, points: np.ndarray) -> dict[str, np.ndarray]:
@@ -199,6 +202,8 @@ def _link_columns(link, values, state: ChainState, k: int, points: np.ndarray) -
         columns["d"] = np.broadcast_to(f.z0[:, None, :], points.shape)
     else:
         columns["beta"] = cross(f.y2[:, None, :], lever)
+    if link.form == "coaxial":
+        columns["b"] = np.broadcast_to(f.y1[:, None, :], points.shape)
     return columns
 
 

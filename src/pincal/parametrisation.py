@@ -46,6 +46,8 @@ from pincal.transforms import joint_motion, rot_x, rot_y, rot_z, se3
 
 #: Consecutive axes closer to parallel than this [rad] use Hayati's parameters.
 PARALLEL_AXES_THRESHOLD = 0.2
+#: Parallel axes closer than this [m] use the coaxial (Cartesian) form.
+COAXIAL_DISTANCE = 1e-3
 _COINCIDENT = 1e-9  # [m] below this, the axes meet and the normal is defined by the cross product
 
 
@@ -74,7 +76,10 @@ class JointLink:
 
     Attributes:
         joint: The chain joint.
-        form: ``"root"`` (first joint, placement fixed), ``"dh"`` or ``"hayati"``.
+        form: ``"root"`` (first joint, placement fixed), ``"dh"``, ``"hayati"``, or
+            ``"coaxial"`` (parallel axes within 1 mm of each other: Hayati with the
+            offset between the axes in Cartesian ``a``, ``b`` rather than polar form,
+            which is singular when the axes meet).
         kinds: The geometric parameter kinds, in vector order (``offset`` last).
         nominal_values: Nominal value of each kind.
         previous_axis_frame: Axis frame of the previous joint, in that joint's frame.
@@ -107,7 +112,7 @@ class JointLink:
             translation = rotation @ np.array([p["a"], 0.0, p["d"]])
             rotation = rotation @ rot_x(p["alpha"])
         else:
-            translation = rotation @ np.array([p["a"], 0.0, 0.0])
+            translation = rotation @ np.array([p["a"], p.get("b", 0.0), 0.0])
             rotation = rotation @ rot_x(p["alpha"]) @ rot_y(p["beta"])
         return se3(rotation @ rot_z(self.gamma), translation)
 
@@ -329,7 +334,7 @@ def parametrise(
     for link in links:
         start = len(parameters)
         for kind in link.kinds:
-            unit = link.joint.unit if kind == "offset" else ("m" if kind in ("d", "a") else "rad")
+            unit = link.joint.unit if kind == "offset" else ("m" if kind in ("d", "a", "b") else "rad")
             parameters.append(Parameter(f"{link.joint.name}.{kind}", unit, "joint", kind, link.joint.name))
         slices.append(slice(start, len(parameters)))
         nominal.extend(link.nominal_values)
@@ -378,6 +383,8 @@ def _joint_links(robot: Robot) -> list[JointLink]:
         forms.append("hayati" if parallel else "dh")
         locate = _hayati_origin if parallel else _dh_origin
         origin, x_prev = locate(origins[k - 1], axes[k - 1], frames[k].translation, axes[k])
+        if parallel and np.linalg.norm(origin - origins[k - 1]) < COAXIAL_DISTANCE:
+            forms[-1] = "coaxial"
         origins.append(origin)
         x_axes.append(x_prev if x_prev is not None else _default_x(frames[k - 1], axes[k - 1]))
     x_axes.append(_default_x(frames[-1], axes[-1]))
@@ -405,18 +412,19 @@ def _angle(u: np.ndarray, v: np.ndarray) -> float:
 
 
 def _dh_origin(o_prev, z_prev, o_next, z_next):
-    """Foot of the common normal on the next axis, and the normal's direction."""
+    """Foot of the common normal on the next axis, and the normal's direction (from the previous axis).
+
+    The direction is the cross product of the axes (exact even when the
+    axes nearly meet), pointed from the previous axis to the next.
+    """
     w = o_prev - o_next
     b = z_prev @ z_next
     s = (b * (z_next @ w) - z_prev @ w) / (1.0 - b * b)
     t = (z_next @ w - b * (z_prev @ w)) / (1.0 - b * b)
     foot_prev, foot_next = o_prev + s * z_prev, o_next + t * z_next
-    normal = foot_next - foot_prev
-    length = np.linalg.norm(normal)
-    if length < _COINCIDENT:
-        cross = np.cross(z_prev, z_next)
-        return foot_next, cross / np.linalg.norm(cross)
-    return foot_next, normal / length
+    normal = np.cross(z_prev, z_next)
+    normal /= np.linalg.norm(normal)
+    return foot_next, (normal if (foot_next - foot_prev) @ normal >= 0.0 else -normal)
 
 
 def _hayati_origin(o_prev, z_prev, o_next, z_next):
@@ -445,6 +453,8 @@ def _decompose(form: str, transform: pin.SE3) -> tuple[tuple[str, ...], np.ndarr
     if form == "dh":
         return ("d", "a", "alpha"), np.array([t[2], t[0], alpha]), gamma
     beta = np.arctan2(r[0, 2], np.hypot(r[1, 2], r[2, 2]))
+    if form == "coaxial":
+        return ("a", "b", "alpha", "beta"), np.array([t[0], t[1], alpha, beta]), gamma
     return ("a", "alpha", "beta"), np.array([t[0], alpha, beta]), gamma
 
 

@@ -39,16 +39,16 @@ def register_base_and_tool(
         the tool frame [m].
 
     Raises:
-        IdentifiabilityError: The tool origins do not span a plane, so no
+        IdentifiabilityError: The measured points do not span a plane, so no
             rotation can be registered.
     """
     seen = np.all(np.isfinite(measured), axis=2)
-    origins = np.broadcast_to(tool_translations[:, None, :], measured.shape)[seen]
-    if origins.shape[0] < 3:
+    located = measured[seen]
+    if located.shape[0] < 3:
         raise DataError(
-            f"too few measurements: {origins.shape[0]} measured points cannot place the measurement frame (3 at least)"
+            f"too few measurements: {located.shape[0]} measured points cannot place the measurement frame (3 at least)"
         )
-    spread = np.linalg.svd(origins - origins.mean(axis=0), compute_uv=False)
+    spread = np.linalg.svd(located - located.mean(axis=0), compute_uv=False)
     if spread[1] < 1e-3 * max(spread[0], 1e-12):
         raise IdentifiabilityError(
             "the measured tool positions lie on a line: move more than one joint between rows"
