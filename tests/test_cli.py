@@ -351,3 +351,12 @@ def test_rows_outside_limits_warned(tmp_path, capsys):
     _, _, err = run(capsys, "calibrate", "panda", "--data", str(tmp_path / "p.csv"), "--out", str(tmp_path / "a.urdf"),
                     "--report", str(tmp_path / "r.json"), "--quiet", "--allow-unconverged")
     assert "column 'panda_joint2': 1 rows outside the joint limits" in err and "(lines 4)" in err
+
+
+def test_noise_above_stated_warned(campaign, tmp_path, capsys):
+    code, out, _ = run(capsys, "calibrate", "ur10", "--data", str(campaign / "data.csv"), "--tool", "tool0",
+                       "--noise", "1e-6", "--out", str(tmp_path / "a.urdf"), "--report", str(tmp_path / "r.json"))
+    assert code == EXIT_OK and "warning: residuals are" in out and "x the stated noise (1e-06 m)" in out
+    code, out, _ = run(capsys, "calibrate", "ur10", "--data", str(campaign / "data.csv"), "--tool", "tool0",
+                       "--noise", "2e-5", "--out", str(tmp_path / "a.urdf"), "--report", str(tmp_path / "r.json"))
+    assert code == EXIT_OK and "warning" not in out
