@@ -35,7 +35,7 @@ def iteration_seconds(robot, data) -> float:
     result = pincal.calibrate(robot, data)
     start_point = result.stages[1].solver.phi  # the full stage's start: real steps, not a converged point
     best = np.inf
-    for _ in range(3):
+    for _ in range(9):
         start = time.perf_counter()
         solved = solve(result.problem, start_point, result.identifiability.free, SolverOptions(max_iterations=3))
         best = min(best, (time.perf_counter() - start) / solved.iterations)
@@ -52,7 +52,7 @@ def main() -> None:
     for rows in args.rows:
         rng = np.random.default_rng(0)
         data = pincal.simulate_campaign(pincal.perturbed_truth(robot, rng), rows, 20e-6, rng)
-        floor = min(floor_seconds(robot, data.joint_positions) for _ in range(3))
+        floor = min(floor_seconds(robot, data.joint_positions) for _ in range(9))
         iteration = iteration_seconds(robot, data)
         print(f"{rows:7d} {floor * 1e3:9.2f} {floor / rows * 1e6:7.2f} {iteration * 1e3:13.2f} {iteration / floor:6.1f}")
 

@@ -12,7 +12,7 @@ can be stacked.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -35,6 +35,7 @@ class PositionMeasurements:
     joint_positions: np.ndarray
     points: np.ndarray
     sigma: float = 1e-5
+    _last: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     #: The tool block this model needs: marker points.
     tool_kind = "points"
@@ -47,7 +48,7 @@ class PositionMeasurements:
 
     def subset(self, rows: np.ndarray):
         """The same instrument restricted to ``rows`` (indices or mask)."""
-        return replace(self, joint_positions=self.joint_positions[rows], points=self.points[rows])
+        return PositionMeasurements(self.joint_positions[rows], self.points[rows], self.sigma)
 
     @property
     def n_rows(self) -> int:
@@ -68,9 +69,22 @@ class PositionMeasurements:
 
     def predict(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:
         """(N, K, 3) predicted marker positions in the measurement frame [m]."""
-        base = param.base_placement(phi)
-        state = chain_state(param.robot, param.joint_placements(phi), self.joint_positions, False, base)
-        return tool_points_in_frame(param, state, param.tool_points(phi))
+        return tool_points_in_frame(param, self._state(param, phi), param.tool_points(phi))
+
+    def _state(self, param: Parametrisation, phi: np.ndarray):
+        """Chain kinematics in the measurement frame, kept for the last ``phi``.
+
+        A solver evaluates the cost at a new point and then linearises at the
+        same point: the kinematics (with the joint Jacobian, which costs
+        little more) are computed once for both.
+        """
+        key = (id(self), id(param), phi.tobytes())
+        if self._last.get("key") != key:
+            base = param.base_placement(phi)
+            state = chain_state(param.robot, param.joint_placements(phi), self.joint_positions, True, base)
+            self._last.clear()
+            self._last.update(key=key, state=state)
+        return self._last["state"]
 
     def errors(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:
         """(N, K, 3) measured minus predicted positions [m] (NaN where unseen)."""
@@ -99,7 +113,7 @@ class PositionMeasurements:
         """
         # The chain is evaluated in the measurement frame: every column comes out in it.
         base = param.base_placement(phi)
-        state = chain_state(param.robot, param.joint_placements(phi), self.joint_positions, True, base)
+        state = self._state(param, phi)
         predicted = tool_points_in_frame(param, state, param.tool_points(phi))  # (N, K, 3)
         jac = joint_columns(param, phi, state, predicted)  # (N, K, 3, P)
         tool_rotation = stack_times(state.rotations[:, -1], param.robot.tool_in_last_joint.rotation)
