@@ -7,7 +7,7 @@ import pinocchio as pin
 
 from pincal.errors import PincalError
 from pincal.identifiability import Identifiability, identify
-from pincal.measurements import PoseMeasurements, PositionMeasurements
+from pincal.measurements import unmeasured
 from pincal.parametrisation import parametrise
 from pincal.robot import Robot, load_robot
 
@@ -40,12 +40,10 @@ def generic_identifiability(
         param = parametrise(robot, tool="pose")
         tool = pin.SE3(pin.exp3(rng.uniform(-np.pi, np.pi, 3)), rng.uniform(-0.1, 0.1, 3))
         phi = param.with_base_and_tool(param.nominal, base, tool)
-        model = PoseMeasurements(joint_positions, np.zeros((n_rows, 3)), np.tile(np.eye(3), (n_rows, 1, 1)), 1.0)
     else:
         param = parametrise(robot, n_markers)
         phi = param.with_base_and_tool(param.nominal, base, rng.uniform(-0.1, 0.1, (n_markers, 3)))
-        model = PositionMeasurements(joint_positions, np.zeros((n_rows, n_markers, 3)), sigma=1.0)
-    _, jacobian = model.linearize(param, phi)
+    _, jacobian = unmeasured(measure, joint_positions, n_markers).linearize(param, phi)
     return identify(jacobian, param)
 
 

@@ -137,9 +137,7 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--markers", type=int, default=1)
     sim.add_argument("--seed", type=int, default=0)
     sim.add_argument("--truth", help="write the simulated true robot as a URDF here")
-    sim.add_argument("--no-collision-check", action="store_true", help="allow self-colliding configurations")
-    sim.add_argument("--srdf", help="collision pairs to ignore (default: an SRDF found next to the URDF)")
-    sim.add_argument("--package-dir", action="append", default=[], help="folder holding package:// meshes")
+    _collision_arguments(sim)
     sim.set_defaults(run=_run_simulate)
 
     pln = commands.add_parser(
@@ -163,9 +161,7 @@ def _parser() -> argparse.ArgumentParser:
     pln.add_argument("--cone", metavar="AX,AY,AZ,DX,DY,DZ,ANGLE",
                      help="instrument's cone of view: apex, direction, half angle [m, rad] (root frame)")
     pln.add_argument("--seed", type=int, default=0)
-    pln.add_argument("--no-collision-check", action="store_true", help="allow self-colliding configurations")
-    pln.add_argument("--srdf", help="collision pairs to ignore (default: an SRDF found next to the URDF)")
-    pln.add_argument("--package-dir", action="append", default=[], help="folder holding package:// meshes")
+    _collision_arguments(pln)
     pln.add_argument("--report", metavar="PLAN.json", help="also write the plan's figures as JSON")
     pln.set_defaults(run=_run_plan)
 
@@ -177,6 +173,12 @@ def _parser() -> argparse.ArgumentParser:
     demo.add_argument("--seed", type=int, default=0)
     demo.set_defaults(run=_run_demo)
     return parser
+
+
+def _collision_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--no-collision-check", action="store_true", help="allow self-colliding configurations")
+    parser.add_argument("--srdf", help="collision pairs to ignore (default: an SRDF found next to the URDF)")
+    parser.add_argument("--package-dir", action="append", default=[], help="folder holding package:// meshes")
 
 
 def _robot_arguments(parser: argparse.ArgumentParser) -> None:

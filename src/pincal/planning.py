@@ -25,7 +25,7 @@ import pinocchio as pin
 
 from pincal.errors import PincalError
 from pincal.identifiability import identify
-from pincal.measurements import PoseMeasurements, PositionMeasurements
+from pincal.measurements import unmeasured
 from pincal.parametrisation import Parametrisation, parametrise
 from pincal.robot import Robot
 from pincal.uncertainty import ObservabilityIndices
@@ -184,11 +184,7 @@ def _candidates(robot, param, phi, n, rng, margin, collision, workspace) -> np.n
 def _scaled_blocks(param, phi, candidates, measure):
     """(N, rows per configuration, free) unit-column-scaled Jacobian blocks, the free mask and the scale."""
     n = len(candidates)
-    if measure == "pose":
-        model = PoseMeasurements(candidates, np.zeros((n, 3)), np.tile(np.eye(3), (n, 1, 1)), 1.0)
-    else:
-        model = PositionMeasurements(candidates, np.zeros((n, param.n_markers, 3)), 1.0)
-    _, jacobian = model.linearize(param, phi)
+    _, jacobian = unmeasured(measure, candidates, param.n_markers).linearize(param, phi)
     free = identify(jacobian, param).free
     jacobian = jacobian[:, free]
     scale = 1.0 / np.linalg.norm(jacobian, axis=0) * np.sqrt(n)  # unit columns for the candidate mean
@@ -253,11 +249,7 @@ class _Predictor:
 
     def __init__(self, param, phi, free, scale, test, noise, measure):
         n = len(test)
-        if measure == "pose":
-            model = PoseMeasurements(test, np.zeros((n, 3)), np.tile(np.eye(3), (n, 1, 1)), 1.0)
-        else:
-            model = PositionMeasurements(test, np.zeros((n, param.n_markers, 3)), 1.0)
-        _, jacobian = model.linearize(param, phi)
+        _, jacobian = unmeasured(measure, test, param.n_markers).linearize(param, phi)
         self.rows = (jacobian[:, free] * scale).reshape(n, -1, int(free.sum()))[:, :3]
         self.noise = noise
 

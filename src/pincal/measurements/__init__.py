@@ -12,4 +12,16 @@ from pincal.measurements.position import PositionMeasurements
 #: What :func:`pincal.calibrate` accepts.
 MeasurementModel = Union[PositionMeasurements, PoseMeasurements, PlaneContacts, DistanceMeasurements]
 
-__all__ = ["DistanceMeasurements", "MeasurementModel", "PlaneContacts", "PoseMeasurements", "PositionMeasurements"]
+
+def unmeasured(measure: str, joint_positions, n_markers: int = 1) -> PositionMeasurements | PoseMeasurements:
+    """A model of ``measure`` (``"position"`` or ``"pose"``) at these configurations with zero
+    measurements and unit noise: its Jacobian is the design's, its residual minus the prediction."""
+    import numpy as np
+
+    n = len(joint_positions)
+    if measure == "pose":
+        return PoseMeasurements(joint_positions, np.zeros((n, 3)), np.tile(np.eye(3), (n, 1, 1)), 1.0)
+    return PositionMeasurements(joint_positions, np.zeros((n, n_markers, 3)), 1.0)
+
+__all__ = ["DistanceMeasurements", "MeasurementModel", "PlaneContacts", "PoseMeasurements", "PositionMeasurements",
+           "unmeasured"]
