@@ -5,11 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-EX = np.array([1.0, 0.0, 0.0])
-EY = np.array([0.0, 1.0, 0.0])
-EZ = np.array([0.0, 0.0, 1.0])
-
-
 def rot_x(angle: float) -> np.ndarray:
     c, s = np.cos(angle), np.sin(angle)
     return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
@@ -52,12 +47,6 @@ def skew(v: np.ndarray) -> np.ndarray:
 def apply(rotation: np.ndarray, translation: np.ndarray, points: np.ndarray) -> np.ndarray:
     """Batched ``R @ p + t`` with broadcasting over leading axes."""
     return np.einsum("...ij,...j->...i", rotation, points) + translation
-
-
-def random_rotation_vector(rng: np.random.Generator, magnitude: float, size: int | None = None) -> np.ndarray:
-    """Rotation vectors with Gaussian components of standard deviation ``magnitude`` [rad]."""
-    shape = (3,) if size is None else (size, 3)
-    return rng.normal(0.0, magnitude, size=shape)
 
 
 def kabsch(source: np.ndarray, target: np.ndarray) -> pin.SE3:
