@@ -26,14 +26,22 @@ class ChainState:
     Attributes:
         rotations: (N, n, 3, 3) rotation of each chain joint frame.
         translations: (N, n, 3) origin of each chain joint frame [m].
-        joint_jacobian: (N, 6, n) joint Jacobian in Pinocchio's WORLD
-            convention (linear rows: velocity of the point at the root origin,
-            ``o_k x z_k`` for a revolute joint), or None when not requested.
+        axes: (N, n, 3) each joint's axis direction, or None when not requested.
+        prismatic: (n,) True for prismatic joints.
     """
 
     rotations: np.ndarray
     translations: np.ndarray
-    joint_jacobian: np.ndarray | None
+    axes: np.ndarray | None
+    prismatic: np.ndarray
+
+    @property
+    def joint_jacobian(self) -> np.ndarray:
+        """(N, 6, n) joint Jacobian in Pinocchio's WORLD convention (linear rows: velocity of
+        the point at the origin, ``o_k x z_k`` for a revolute joint; angular rows: ``z_k``)."""
+        p = self.prismatic[None, :, None]
+        linear = np.where(p, self.axes, cross(self.translations, self.axes))
+        return np.concatenate([linear, np.where(p, 0.0, self.axes)], axis=2).transpose(0, 2, 1)
 
 
 def chain_state(
@@ -67,22 +75,19 @@ def chain_state(
     start = pin.SE3.Identity() if base is None else base
     r = np.broadcast_to(start.rotation, (n_rows, 3, 3))
     t = np.broadcast_to(start.translation, (n_rows, 3))
+    axes = np.empty((n_rows, n, 3)) if jacobian else None
     for k, (joint, placement) in enumerate(zip(robot.chain, placements)):
         t = t + stack_times(r, placement.translation)
         r = stack_times(r, placement.rotation)
+        axis = stack_times(r, joint.axis) if joint.prismatic or jacobian else None  # the joint turns about it
         if joint.prismatic:
-            t = t + stack_times(r, joint.axis) * q[:, k : k + 1]
+            t = t + axis * q[:, k : k + 1]
         else:
             r = _rotated(r, joint.axis, q[:, k])
         rotations[:, k], translations[:, k] = r, t
-    jac = None
-    if jacobian:
-        axes = np.einsum("nkij,kj->nki", rotations, np.array([j.axis for j in robot.chain]))  # (N, n, 3)
-        prismatic = np.array([j.prismatic for j in robot.chain])
-        linear = np.where(prismatic[None, :, None], axes, cross(translations, axes))
-        angular = np.where(prismatic[None, :, None], 0.0, axes)
-        jac = np.concatenate([linear, angular], axis=2).transpose(0, 2, 1)
-    return ChainState(rotations, translations, jac)
+        if jacobian:
+            axes[:, k] = axis
+    return ChainState(rotations, translations, axes, np.array([j.prismatic for j in robot.chain]))
 
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -140,21 +145,20 @@ def joint_columns(param: Parametrisation, phi: np.ndarray, state: ChainState, po
     Args:
         param: The parametrisation.
         phi: Current parameter vector (the state must be computed with it).
-        state: Chain kinematics with joint Jacobians.
+        state: Chain kinematics with joint axes.
         points: (N, K, 3) marker points in the root frame [m].
 
     Returns:
         (N, K, 3, P) with non-zero columns for the joint blocks only.
     """
     out = np.zeros(points.shape + (param.size,))
-    jac = state.joint_jacobian
     for k, (link, block) in enumerate(zip(param.links, param.joint_slices)):
         columns = _link_columns(link, phi[block], state, k, points)
-        linear, angular = jac[:, None, :3, k], jac[:, None, 3:, k]
+        axis = state.axes[:, None, k]
         if link.joint.prismatic:
-            columns["offset"] = np.broadcast_to(linear, points.shape)
+            columns["offset"] = np.broadcast_to(axis, points.shape)
         else:
-            columns["offset"] = linear + cross(angular, points)
+            columns["offset"] = cross(axis, points - state.translations[:, None, k])
         for kind, i in zip(link.kinds, range(block.start, block.stop)):
             out[..., i] = columns[kind]
     return out
@@ -217,7 +221,7 @@ def joint_angular_columns(param: Parametrisation, phi: np.ndarray, state: ChainS
     for k, (link, block) in enumerate(zip(param.links, param.joint_slices)):
         index = dict(zip(link.kinds, range(block.start, block.stop)))
         if not link.joint.prismatic:
-            out[:, :, index["offset"]] = state.joint_jacobian[:, 3:, k]
+            out[:, :, index["offset"]] = state.axes[:, k]
         if link.form == "root":
             continue
         f = _link_frames(link, phi[block], state, k)
