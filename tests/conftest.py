@@ -98,17 +98,7 @@ def random_se3(rng: np.random.Generator, translation: float = 1.0) -> pin.SE3:
 
 def full_configuration(robot: Robot, joint_positions: np.ndarray) -> np.ndarray:
     """(N, model.nq) configurations of the FULL model: chain readings, other joints neutral."""
-    readings = np.atleast_2d(joint_positions)
-    model = robot.model
-    q = np.tile(pin.neutral(model), (readings.shape[0], 1))
-    for k, joint in enumerate(robot.chain):
-        iq = model.idx_qs[model.getJointId(joint.name)]
-        if joint.continuous:
-            q[:, iq] = np.cos(readings[:, k])
-            q[:, iq + 1] = np.sin(readings[:, k])
-        else:
-            q[:, iq] = readings[:, k]
-    return q
+    return robot.full_configuration(joint_positions)
 
 
 def frame_positions(model: pin.Model, frame_id: int, configurations: np.ndarray, points: np.ndarray) -> np.ndarray:

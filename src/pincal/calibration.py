@@ -125,8 +125,8 @@ def _scale_gauge(param: Parametrisation, residual, jacobian, candidates, phi, to
 
 
 def _settle_outliers(target: RobustProblem, phi, last: StageResult, options: SolverOptions, rounds: int = 4):
-    # The scale gauge is not needed here: robust losses go with measured points, which fix the scale.
     """Re-solve the last stage with the threshold of its own solution until the outliers settle."""
+    # No scale gauge here: robust losses go with measured points, which fix the scale.
     outliers = target.outliers(phi)
     for _ in range(rounds):
         target = RobustProblem.at(target.problem, target.loss, phi)

@@ -21,7 +21,7 @@ from pincal.transforms import apply
 
 @dataclass(frozen=True)
 class ChainState:
-    """Kinematics of the chain at N configurations, in the URDF root frame.
+    """Kinematics of the chain at N configurations, in the URDF root frame (or the base given).
 
     Attributes:
         rotations: (N, n, 3, 3) rotation of each chain joint frame.

@@ -218,12 +218,10 @@ class CalibrationResult:
 
 def predict_points(param: Parametrisation, phi: np.ndarray, joint_positions: np.ndarray) -> np.ndarray:
     """(N, K, 3) tool points of ``param`` at ``phi`` in the measurement frame [m]."""
-    from pincal.measurements import PositionMeasurements
+    from pincal.measurements.scalar import unmeasured_points
 
     rows = np.atleast_2d(joint_positions)
-    points = param.tool_points(phi)
-    blank = PositionMeasurements(rows, np.zeros((rows.shape[0], points.shape[0], 3)))
-    return blank.predict(param, phi)
+    return unmeasured_points(rows, param.tool_points(phi).shape[0]).predict(param, phi)
 
 
 def _position_errors(problem: CalibrationProblem, phi: np.ndarray) -> np.ndarray:

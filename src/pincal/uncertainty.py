@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pincal.measurements import PositionMeasurements
+from pincal.measurements.scalar import unmeasured_points
 from pincal.result import CalibrationResult
 
 #: Pairs of parameters whose estimates correlate more than this are named.
@@ -103,8 +103,7 @@ def _predicted_std(result: CalibrationResult, n: int, seed: int) -> np.ndarray:
     robot = result.param.robot
     joint_positions = robot.random_joint_positions(n, np.random.default_rng(seed), margin=0.05)
     points = result.param.tool_points(result.phi)
-    probe = PositionMeasurements(joint_positions, np.zeros((n, points.shape[0], 3)), sigma=1.0)
-    _, jacobian = probe.linearize(result.param, result.phi)
+    _, jacobian = unmeasured_points(joint_positions, points.shape[0]).linearize(result.param, result.phi)
     jacobian = jacobian.reshape(n, points.shape[0], 3, -1)[:, 0]  # first point, (n, 3, P)
     variance = np.einsum("nip,pq,niq->n", jacobian, result.covariance, jacobian)
     return np.sqrt(np.maximum(variance, 0.0))

@@ -8,6 +8,7 @@ from pincal.measurements.distance import DistanceMeasurements
 from pincal.measurements.plane import PlaneContacts
 from pincal.measurements.pose import PoseMeasurements
 from pincal.measurements.position import PositionMeasurements
+from pincal.measurements.scalar import unmeasured_points
 
 #: What :func:`pincal.calibrate` accepts.
 MeasurementModel = Union[PositionMeasurements, PoseMeasurements, PlaneContacts, DistanceMeasurements]
@@ -18,10 +19,10 @@ def unmeasured(measure: str, joint_positions, n_markers: int = 1) -> PositionMea
     measurements and unit noise: its Jacobian is the design's, its residual minus the prediction."""
     import numpy as np
 
-    n = len(joint_positions)
     if measure == "pose":
+        n = len(joint_positions)
         return PoseMeasurements(joint_positions, np.zeros((n, 3)), np.tile(np.eye(3), (n, 1, 1)), 1.0)
-    return PositionMeasurements(joint_positions, np.zeros((n, n_markers, 3)), 1.0)
+    return unmeasured_points(joint_positions, n_markers)
 
 __all__ = ["DistanceMeasurements", "MeasurementModel", "PlaneContacts", "PoseMeasurements", "PositionMeasurements",
            "unmeasured"]

@@ -13,11 +13,12 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from pincal.measurements.position import PositionMeasurements
+from pincal.measurements.scalar import OneResidualPerRow, unmeasured_points
 from pincal.parametrisation import Parametrisation
 
 
 @dataclass(frozen=True)
-class DistanceMeasurements:
+class DistanceMeasurements(OneResidualPerRow):
     """Measured distances between pairs of tool points.
 
     Attributes:
@@ -34,9 +35,6 @@ class DistanceMeasurements:
     sigma: float = 1e-5
     marker: int = 0
 
-    tool_kind = "points"
-    group_size = 1
-
     @property
     def joint_positions(self) -> np.ndarray:
         """Both ends' configurations, stacked (for the closed-form start)."""
@@ -46,22 +44,11 @@ class DistanceMeasurements:
     def n_rows(self) -> int:
         return self.lengths.shape[0]
 
-    @property
-    def n_markers(self) -> int:
-        return self.marker + 1
-
-    @property
-    def n_residuals(self) -> int:
-        return self.n_rows
-
     def subset(self, rows: np.ndarray) -> "DistanceMeasurements":
         return replace(
             self, joint_positions_a=self.joint_positions_a[rows], joint_positions_b=self.joint_positions_b[rows],
             lengths=self.lengths[rows],
         )
-
-    def group_rows(self) -> np.ndarray:
-        return np.arange(self.n_rows)
 
     def position_errors(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:
         """(N, 3) the length error along the measured direction [m]."""
@@ -88,7 +75,7 @@ class DistanceMeasurements:
         return self.joint_positions_a, self.joint_positions_b
 
     def _probe(self, param: Parametrisation, joint_positions: np.ndarray) -> PositionMeasurements:
-        return PositionMeasurements(joint_positions, np.zeros((len(joint_positions), param.n_markers, 3)), 1.0)
+        return unmeasured_points(joint_positions, param.n_markers)
 
     def _ends(self, param: Parametrisation, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         a, b = (self._probe(param, q).predict(param, phi)[:, self.marker] for q in self._configurations())

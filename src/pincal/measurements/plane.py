@@ -14,11 +14,12 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from pincal.measurements.position import PositionMeasurements
+from pincal.measurements.scalar import OneResidualPerRow, unmeasured_points
 from pincal.parametrisation import Parametrisation
 
 
 @dataclass(frozen=True)
-class PlaneContacts:
+class PlaneContacts(OneResidualPerRow):
     """Contacts of a marker point with named planes at N configurations.
 
     Attributes:
@@ -33,20 +34,9 @@ class PlaneContacts:
     sigma: float = 1e-5
     marker: int = 0
 
-    tool_kind = "points"
-    group_size = 1
-
     @property
     def n_rows(self) -> int:
         return len(self.planes)
-
-    @property
-    def n_markers(self) -> int:
-        return self.marker + 1
-
-    @property
-    def n_residuals(self) -> int:
-        return self.n_rows
 
     @property
     def plane_names(self) -> tuple[str, ...]:
@@ -55,9 +45,6 @@ class PlaneContacts:
     def subset(self, rows: np.ndarray) -> "PlaneContacts":
         rows = np.arange(self.n_rows)[rows]
         return replace(self, joint_positions=self.joint_positions[rows], planes=tuple(self.planes[i] for i in rows))
-
-    def group_rows(self) -> np.ndarray:
-        return np.arange(self.n_rows)
 
     def distances(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:
         """(N,) signed distance of the touching point to its plane, as predicted [m]."""
@@ -93,7 +80,7 @@ class PlaneContacts:
         return -distances / self.sigma, jacobian / self.sigma
 
     def _probe(self, param: Parametrisation) -> PositionMeasurements:
-        return PositionMeasurements(self.joint_positions, np.zeros((self.n_rows, param.n_markers, 3)), 1.0)
+        return unmeasured_points(self.joint_positions, param.n_markers)
 
     def _plane_index(self, param: Parametrisation) -> np.ndarray:
         return np.array([param.planes.index(name) for name in self.planes])
