@@ -39,13 +39,22 @@ class CalibrationProblem:
 
     def linearize(self, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Stacked weighted residuals and Jacobian of the prediction."""
-        blocks = [b.linearize(self.param, phi) for b in self.blocks]
-        return np.concatenate([b[0] for b in blocks]), np.vstack([b[1] for b in blocks])
+        return stack_blocks([b.linearize(self.param, phi) for b in self.blocks])
 
     def measurement_jacobian(self, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Residuals and Jacobian of the measurements alone (for identifiability)."""
-        blocks = [m.linearize(self.param, phi) for m in self.measurements]
-        return np.concatenate([b[0] for b in blocks]), np.vstack([b[1] for b in blocks])
+        return stack_blocks([m.linearize(self.param, phi) for m in self.measurements])
 
     def retract(self, phi: np.ndarray, delta: np.ndarray) -> np.ndarray:
         return self.param.retract(phi, delta)
+
+
+def stack_blocks(blocks: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
+    """Stacked residuals and Jacobians of residual blocks.
+
+    The Jacobian is stacked through its transpose (one row per parameter),
+    which is how the measurement models build theirs: the result is
+    F-ordered, and ``jacobian.T`` is contiguous.
+    """
+    residual = np.concatenate([r for r, _ in blocks])
+    return residual, np.concatenate([j.T for _, j in blocks], axis=1).T

@@ -101,7 +101,7 @@ def initial_parameters(param: Parametrisation, models: Sequence) -> tuple[Parame
 
 
 def _tool_frames(param: Parametrisation, joint_positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    state = chain_state(param.robot, param.robot.nominal_placements(), joint_positions, jacobian=False)
+    state = chain_state(param.robot, param.robot.nominal_placements(), joint_positions)
     tool = param.robot.tool_in_last_joint
     return state.rotations[:, -1] @ tool.rotation, state.rotations[:, -1] @ tool.translation + state.translations[:, -1]
 

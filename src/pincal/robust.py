@@ -18,6 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pincal.problem import stack_blocks
+
 
 @dataclass(frozen=True)
 class RobustLoss:
@@ -107,7 +109,7 @@ class RobustProblem:
             r, j = self.prior.linearize(self.param, phi)
             residuals.append(r)
             jacobians.append(j)
-        return np.concatenate(residuals), np.vstack(jacobians)
+        return stack_blocks(list(zip(residuals, jacobians)))
 
     def measurement_jacobian(self, phi: np.ndarray):
         return self.problem.measurement_jacobian(phi)

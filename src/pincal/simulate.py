@@ -105,7 +105,7 @@ class Truth:
 
     def _tool_frames(self, joint_positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Tool frame rotations (N, 3, 3) and origins (N, 3) in the root frame, true geometry."""
-        state = chain_state(self.robot, self.joint_placements(), joint_positions, jacobian=False)
+        state = chain_state(self.robot, self.joint_placements(), joint_positions)
         tool = self.robot.tool_in_last_joint
         r = state.rotations[:, -1]
         return r @ tool.rotation, r @ tool.translation + state.translations[:, -1]

@@ -93,10 +93,8 @@ def solve(
     costs, damping = [cost], _Damping(options.damping)
     for iteration in range(1, options.max_iterations + 1):
         residual, jacobian = problem.linearize(phi)
-        scaled, scale = _scale_columns(jacobian[:, free])
-        if gauge is not None:
-            scaled = _without_direction(scaled, gauge.direction(phi)[free] / scale)
-        step, new_phi, new_cost = _accepted_step(problem, phi, free, residual, scaled, scale, cost, damping, gauge)
+        system = _ScaledSystem.of(jacobian, residual, free, None if gauge is None else gauge.direction(phi))
+        step, new_phi, new_cost = _accepted_step(problem, phi, free, system, cost, damping, gauge)
         if step is None:
             return SolverResult(phi, cost, tuple(costs), iteration, True, "no step lowers the cost: at a minimum")
         decrease = cost - new_cost
@@ -135,26 +133,56 @@ def _cost(residual: np.ndarray) -> float:
     return 0.5 * float(residual @ residual)
 
 
-def _without_direction(jacobian: np.ndarray, direction: np.ndarray) -> np.ndarray:
-    """``J (I - d d^T)``: the Jacobian blind to ``direction``, so no step moves along it."""
-    d = direction / np.linalg.norm(direction)
-    return jacobian - np.outer(jacobian @ d, d)
+@dataclass(frozen=True)
+class _ScaledSystem:
+    """The linearised problem on the free, unit-norm columns, by its decomposition.
+
+    ``J_s = J[:, free] diag(scale)`` (unit-norm columns, so that metres and
+    radians weigh alike) has singular values ``s``, right vectors ``V^T``
+    and ``U^T r = projected``.
+    """
+
+    s: np.ndarray
+    vt: np.ndarray
+    projected: np.ndarray
+    scale: np.ndarray
+
+    @classmethod
+    def of(cls, jacobian: np.ndarray, residual: np.ndarray, free: np.ndarray, blind: np.ndarray | None = None):
+        """Decompose ``J[:, free]``; with ``blind`` (a direction of phi), ``J_s (I - d d^T)`` instead.
+
+        From the small normal matrix when it is well conditioned (its
+        eigen-decomposition costs a fraction of an SVD of the tall Jacobian and
+        loses nothing there), else from the Jacobian itself. Rows of the
+        transposed Jacobian are gathered, which is contiguous for the
+        measurement models' F-ordered Jacobians.
+        """
+        rows = jacobian.T[free]  # (F, M)
+        normal = rows @ rows.T
+        norms = np.sqrt(np.diag(normal))
+        scale = 1.0 / np.where(norms > 0, norms, 1.0)
+        if blind is None and rows.shape[1] > 4 * rows.shape[0]:
+            values, vectors = np.linalg.eigh(normal * np.outer(scale, scale))
+            values, vectors = values[::-1], vectors[:, ::-1]
+            if values[-1] > 1e-10 * values[0]:
+                s = np.sqrt(values)
+                return cls(s, vectors.T, (vectors.T @ (scale * (rows @ residual))) / s, scale)
+        scaled = rows.T * scale
+        if blind is not None:
+            d = blind[free] / scale
+            d = d / np.linalg.norm(d)
+            scaled = scaled - np.outer(scaled @ d, d)
+        u, s, vt = np.linalg.svd(scaled, full_matrices=False)
+        return cls(s, vt, u.T @ residual, scale)
 
 
-def _scale_columns(jacobian: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Unit-norm columns, so that metres and radians weigh alike."""
-    norms = np.linalg.norm(jacobian, axis=0)
-    scale = 1.0 / np.where(norms > 0, norms, 1.0)
-    return jacobian * scale, scale
-
-
-def _accepted_step(problem, phi, free, residual, scaled, scale, cost, damping: _Damping, gauge=None):
+def _accepted_step(problem, phi, free, system: _ScaledSystem, cost, damping: _Damping, gauge=None):
     """A cost-lowering step: Gauss-Newton while it works, damped when it does not."""
-    s, vt, projected = _decompose(scaled, residual)
+    s, vt, projected = system.s, system.vt, system.projected
     for _ in range(60):
         step = _damped_step(s, vt, projected, damping.value)
         delta = np.zeros(phi.size)
-        delta[free] = scale * step
+        delta[free] = system.scale * step
         new_phi = problem.retract(phi, delta)
         if gauge is not None:
             new_phi = gauge.fix(new_phi)
@@ -165,23 +193,6 @@ def _accepted_step(problem, phi, free, residual, scaled, scale, cost, damping: _
             return step, new_phi, new_cost
         damping.reject(s[0] if s.size else 1.0)
     return None, phi, cost
-
-
-def _decompose(jacobian: np.ndarray, residual: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Singular values ``s``, right vectors ``V^T`` and ``U^T r`` of the (unit-column) Jacobian.
-
-    From the small normal matrix when it is well conditioned (its
-    eigen-decomposition costs a fraction of an SVD of the tall Jacobian and
-    loses nothing there), else from the Jacobian itself.
-    """
-    if jacobian.shape[0] > 4 * jacobian.shape[1]:
-        values, vectors = np.linalg.eigh(jacobian.T @ jacobian)
-        values, vectors = values[::-1], vectors[:, ::-1]
-        if values[-1] > 1e-10 * values[0]:
-            s = np.sqrt(values)
-            return s, vectors.T, (vectors.T @ (jacobian.T @ residual)) / s
-    u, s, vt = np.linalg.svd(jacobian, full_matrices=False)
-    return s, vt, u.T @ residual
 
 
 def _damped_step(s: np.ndarray, vt: np.ndarray, projected: np.ndarray, damping: float) -> np.ndarray:

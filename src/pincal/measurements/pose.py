@@ -15,9 +15,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pinocchio as pin
 
-from pincal.kinematics import chain_state, joint_angular_columns, joint_columns
+from pincal.kinematics import chain_state, parameter_twists
 from pincal.parametrisation import Parametrisation
-from pincal.transforms import skew
 
 
 @dataclass(frozen=True)
@@ -61,8 +60,10 @@ class PoseMeasurements:
 
     def predict(self, param: Parametrisation, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Predicted (N, 3) positions [m] and (N, 3, 3) orientations in the measurement frame."""
-        state = chain_state(param.robot, param.joint_placements(phi), self.joint_positions, jacobian=False)
-        return self._pose(param, phi, state)
+        return self._pose(param, phi, self._state(param, phi))
+
+    def _state(self, param: Parametrisation, phi: np.ndarray):
+        return chain_state(param.robot, param.joint_placements(phi), self.joint_positions, param.base_placement(phi))
 
     def position_errors(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:
         """(N, 3) measured minus predicted origin of the measured frame [m]."""
@@ -83,32 +84,31 @@ class PoseMeasurements:
         return self._residual(positions, rotations)
 
     def linearize(self, param: Parametrisation, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Weighted residual and Jacobian of the prediction (orientation in the predicted frame)."""
-        state = chain_state(param.robot, param.joint_placements(phi), self.joint_positions)
+        """Weighted residual and Jacobian of the prediction (orientation in the predicted frame).
+
+        The measured-frame columns are for the local step ``X exp6(delta)``.
+        Built transposed, one contiguous row per parameter (see the position model).
+        """
+        state = self._state(param, phi)
         positions, rotations = self._pose(param, phi, state)
-        base, tool = param.base_placement(phi), param.robot.tool_in_last_joint
-        origin_in_root = (positions - base.translation) @ base.rotation
-        linear = joint_columns(param, phi, state, origin_in_root[:, None, :])[:, 0]  # (N, 3, P) root frame
-        angular = joint_angular_columns(param, phi, state)
-        tool_rotation = state.rotations[:, -1] @ tool.rotation @ param.tool_placement(phi).rotation  # root frame
-        t = param.frame_slice
-        linear[:, :, t.start : t.start + 3] = tool_rotation
-        angular[:, :, t.start + 3 : t.stop] = tool_rotation
-        linear[:, :, param.base_slice] = np.concatenate(
-            [np.broadcast_to(np.eye(3), origin_in_root.shape + (3,)), -skew(origin_in_root)], axis=-1
-        )
-        angular[:, :, param.base_slice.start + 3 : param.base_slice.stop] = np.eye(3)
-        linear = np.einsum("ij,njp->nip", base.rotation, linear)
-        # Orientation errors are expressed in the predicted frame: rotate root-frame rates into it.
-        angular = np.einsum("nji,njp->nip", np.einsum("ij,njk->nik", base.rotation.T, rotations), angular)
-        jac = np.concatenate([linear, self.lever * angular], axis=1) / self.sigma
-        return self._residual(positions, rotations), jac.reshape(-1, param.size)
+        weight = 1.0 / self.sigma
+        transposed = np.zeros((param.size, self.n_rows, 6))  # (P, N, 6)
+        twists = parameter_twists(param, phi, state, weight)
+        joints = slice(0, param.base_slice.stop)
+        transposed[joints, :, :3] = twists.point_velocities(positions[:, None, :])[:, :, 0]
+        # Orientation errors are in the predicted frame: carry the rates into it.
+        transposed[joints, :, 3:] = self.lever * np.einsum("nji,qnj->qni", rotations, twists.angular)
+        frame = param.frame_slice
+        transposed[frame.start : frame.start + 3, :, :3] = weight * rotations.transpose(2, 0, 1)
+        transposed[frame.start + 3 : frame.stop, :, 3:] = weight * self.lever * np.eye(3)[:, None, :]
+        return self._residual(positions, rotations), transposed.reshape(param.size, -1).T
 
     def _pose(self, param, phi, state):
-        base, tool = param.base_placement(phi), param.robot.tool_in_last_joint * param.tool_placement(phi)
-        r = state.rotations[:, -1] @ tool.rotation
-        p = state.rotations[:, -1] @ tool.translation + state.translations[:, -1]
-        return p @ base.rotation.T + base.translation, np.einsum("ij,njk->nik", base.rotation, r)
+        """Position and orientation of the measured frame, from a chain state in the measurement frame."""
+        tool = param.robot.tool_in_last_joint * param.tool_placement(phi)
+        last = len(param.links) - 1
+        position = state.transform(last, tool.translation[None])[0]
+        return position, state.rotate(last, tool.rotation.T).transpose(1, 2, 0)
 
     def _residual(self, positions: np.ndarray, rotations: np.ndarray) -> np.ndarray:
         position_error = self.positions - positions

@@ -16,9 +16,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pincal.kinematics import stack_times, chain_state, joint_columns, tool_points_in_frame
+from pincal.kinematics import JointReadings, chain_state, parameter_twists, tool_points_in_frame
 from pincal.parametrisation import Parametrisation
-from pincal.transforms import skew
 
 
 @dataclass(frozen=True)
@@ -75,14 +74,15 @@ class PositionMeasurements:
         """Chain kinematics in the measurement frame, kept for the last ``phi``.
 
         A solver evaluates the cost at a new point and then linearises at the
-        same point: the kinematics (with the joint Jacobian, which costs
-        little more) are computed once for both.
+        same point: the kinematics are computed once for both (and the sines
+        and cosines of the readings once for all).
         """
-        key = (id(self), id(param), phi.tobytes())
+        if "readings" not in self._last:
+            self._last["readings"] = JointReadings.of(self.joint_positions)
+        key = (id(param), phi.tobytes())
         if self._last.get("key") != key:
-            base = param.base_placement(phi)
-            state = chain_state(param.robot, param.joint_placements(phi), self.joint_positions, True, base)
-            self._last.clear()
+            placements = param.joint_placements(phi)
+            state = chain_state(param.robot, placements, self._last["readings"], param.base_placement(phi))
             self._last.update(key=key, state=state)
         return self._last["state"]
 
@@ -106,23 +106,24 @@ class PositionMeasurements:
         """Weighted residual and its Jacobian d(predicted)/d(phi) / sigma.
 
         The base columns are for the local step ``B exp6(delta)`` (see
-        :meth:`Parametrisation.retract`).
+        :meth:`Parametrisation.retract`). The Jacobian is built transposed, one
+        contiguous row per parameter, and returned as its (F-ordered) transpose.
 
         Returns:
             (M,) residuals and (M, P) Jacobian, M = 3 x seen markers.
         """
         # The chain is evaluated in the measurement frame: every column comes out in it.
-        base = param.base_placement(phi)
         state = self._state(param, phi)
         predicted = tool_points_in_frame(param, state, param.tool_points(phi))  # (N, K, 3)
-        jac = joint_columns(param, phi, state, predicted)  # (N, K, 3, P)
-        tool_rotation = stack_times(state.rotations[:, -1], param.robot.tool_in_last_joint.rotation)
+        weight = 1.0 / self.sigma
+        transposed = np.zeros((param.size,) + predicted.shape)  # (P, N, K, 3)
+        twists = parameter_twists(param, phi, state, weight)
+        twists.point_velocities(predicted, out=transposed[: param.base_slice.stop])
+        tool_axes = state.rotate(len(param.links) - 1, weight * param.robot.tool_in_last_joint.rotation.T)
         for k in range(self.n_markers):
-            cols = slice(param.tool_slice.start + 3 * k, param.tool_slice.start + 3 * k + 3)
-            jac[:, k, :, cols] = tool_rotation
-        # B exp6(delta): d m / d(v, w) = [R_B, -[m - t_B]x R_B]
-        jac[..., param.base_slice.start : param.base_slice.start + 3] = base.rotation
-        jac[..., param.base_slice.start + 3 : param.base_slice.stop] = -skew(predicted - base.translation) @ base.rotation
+            transposed[param.tool_slice.start + 3 * k : param.tool_slice.start + 3 * k + 3, :, k] = tool_axes
         seen = self.seen
-        residual = (self.points - predicted)[seen].reshape(-1) / self.sigma
-        return residual, jac[seen].reshape(-1, param.size) / self.sigma
+        residual = (self.points - predicted)[seen].reshape(-1) * weight
+        if not seen.all():
+            transposed = transposed[:, seen]
+        return residual, transposed.reshape(param.size, -1).T
