@@ -195,17 +195,19 @@ def _run_calibrate(args) -> int:
     from pincal.io.files import check_outputs, write_atomically
     from pincal.errors import PincalError
     from pincal.io.checks import data_warnings
-    from pincal.io.html_report import html_report, save_figures
     from pincal.io.measurements_csv import read_measurements
-    from pincal.io.parameters import check_document_path, offsets_document, parameters_document, write_document
     from pincal.io.report import report_dict
-    from pincal.io.summary import summary_text
     from pincal.io.urdf_export import corrected_urdf_bytes
     from pincal.measurements.from_table import model_from_table
     from pincal.robot import load_robot
     from pincal.solver import SolverOptions
     from pincal.robust import RobustLoss
-    from pincal.ur_calibration import check_ur_layout, ur_kinematics_of, write_ur_yaml
+
+    # Optional outputs import their modules (YAML, UR, matplotlib) only when asked for.
+    if args.offsets_file or args.parameters or args.ur_yaml:
+        from pincal.io.parameters import check_document_path, offsets_document, parameters_document, write_document
+    if args.ur_yaml:
+        from pincal.ur_calibration import check_ur_layout, ur_kinematics_of, write_ur_yaml
 
     robot = load_robot(args.robot, args.tool)
     extra = [p for p in (args.offsets_file, args.parameters, args.ur_yaml) if p]
@@ -246,11 +248,15 @@ def _run_calibrate(args) -> int:
         write_document(parameters_document(result), args.parameters)
     if args.ur_yaml:
         write_ur_yaml(ur_kinematics_of(robot, origins), args.ur_yaml)
+    if args.html or args.figures:
+        from pincal.io.html_report import html_report, save_figures
     if args.html:
         write_atomically(args.html, html_report(result, report, validation).encode("utf-8"))
     if args.figures:
         save_figures(result, report, validation, args.figures)
     if not args.quiet:
+        from pincal.io.summary import summary_text
+
         print(summary_text(result, report, validation, verbose=args.verbose))
     if not result.converged and not args.allow_unconverged:
         print("error: the fit did not converge (outputs written; see the report's stages)", file=sys.stderr)

@@ -145,7 +145,8 @@ def identify(
     unidentifiable = tuple(
         _merge(i, small, free, param.names) for i in range(param.size) if allowed[i] and not free[i]
     )
-    kept = np.linalg.svd(scaled[:, free], compute_uv=False) if free.any() else np.zeros(0)
+    # `small` has the Gram matrix of `scaled`, hence the same singular values on any column subset.
+    kept = np.linalg.svd(small[:, free], compute_uv=False) if free.any() else np.zeros(0)
     return Identifiability(free, unidentifiable, kept, param.names)
 
 

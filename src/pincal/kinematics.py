@@ -42,7 +42,7 @@ class JointReadings:
     sin: np.ndarray
 
     @classmethod
-    def of(cls, joint_positions: np.ndarray) -> "JointReadings":
+    def of(cls, joint_positions: np.ndarray) -> JointReadings:
         q = np.atleast_2d(np.asarray(joint_positions, dtype=float))
         by_joint = np.repeat(q.T[:, :, None], 3, axis=2)
         return cls(q, np.cos(by_joint), np.sin(by_joint))

@@ -17,9 +17,9 @@ def data_warnings(robot: Robot, table) -> list[str]:
     out = []
     where = table.source
     coordinates = table.points[np.isfinite(table.points)]
-    if coordinates.size and np.median(np.abs(coordinates)) > MILLIMETRE_HINT:
+    if coordinates.size and _median(np.abs(coordinates)) > MILLIMETRE_HINT:
         out.append(f"{where}: marker coordinates look like millimetres (median |value| "
-                   f"{np.median(np.abs(coordinates)):.0f}); the format wants metres")
+                   f"{_median(np.abs(coordinates)):.0f}); the format wants metres")
     for k, joint in enumerate(robot.chain):
         readings = table.joint_positions[:, k]
         if not joint.prismatic and np.max(np.abs(readings)) > DEGREE_HINT:
@@ -31,3 +31,10 @@ def data_warnings(robot: Robot, table) -> list[str]:
             out.append(f"{where}, column '{joint.name}': {int(outside.sum())} rows outside the joint limits "
                        f"[{joint.lower:g}, {joint.upper:g}] (lines {lines}{' ...' if outside.sum() > 5 else ''})")
     return out
+
+
+def _median(values: np.ndarray) -> float:
+    """Median of the values (``np.median`` imports numpy.ma, a tenth of the command's start-up)."""
+    flat = np.sort(values.reshape(-1))
+    middle = flat.size // 2
+    return float(flat[middle] if flat.size % 2 else 0.5 * (flat[middle - 1] + flat[middle]))
