@@ -15,7 +15,7 @@ with its default cost function (SE3 log-map residuals weighted 1/1 mm and
 (Levenberg-Marquardt, up to three fits with outlier exclusion at 50 mm).
 RESULT.json gets, per fit, the seconds of ``initialize()`` + ``solve()``,
 the number of parameters, the cost-function evaluations, whether the solver
-converged, and the predicted marker positions (N, K, 3) [m] in the
+converged, how many samples it excluded as outliers, and the predicted marker positions (N, K, 3) [m] in the
 measurement frame at the held-out readings (``calc_updated_fkm``); or the
 error that stopped the fit.
 """
@@ -79,7 +79,9 @@ def predict(calibration: BaseCalibration, joint_names: list[str], readings: np.n
     """(N, K, 3) marker positions in the measurement frame predicted by the calibrated model."""
     config = calibration.calib_config
     q = full_configurations(calibration, joint_names, readings)
-    flat = calc_updated_fkm(calibration.model, calibration.data, calibration.LM_result.x, q, dict(config, NbSample=len(q)))
+    flat = calc_updated_fkm(
+        calibration.model, calibration.data, calibration.LM_result.x, q, dict(config, NbSample=len(q))
+    )
     # Marker-major, then measured component, then sample; x, y, z come first.
     return flat.reshape(config["NbMarkers"], config["calibration_index"], len(q))[:, :3].transpose(2, 0, 1)
 
@@ -100,6 +102,7 @@ def run_fit(robot, job: dict, fit: dict, config_path: Path) -> dict:
         "parameters": len(result.x),
         "evaluations": calibration.evaluations,
         "converged": bool(result.success),
+        "excluded": len(calibration.outlier_indices),
         "predictions": predict(calibration, job["joints"], np.array(fit["test_joints"], ndmin=2)).tolist(),
     }
 
@@ -114,7 +117,7 @@ def main() -> None:
     for i, fit in enumerate(job["fits"]):
         try:
             fits.append(run_fit(robot, job, fit, job_path.with_name(f"config_{i}.yaml")))
-        except Exception as error:  # report why FIGAROH could not calibrate, keep going
+        except Exception as error:  # noqa: BLE001 - whatever stops FIGAROH is reported, the next fit runs
             fits.append({"error": f"{type(error).__name__}: {error}"})
     result_path.write_text(json.dumps({"fits": fits}))
 

@@ -41,11 +41,12 @@ import pinocchio as pin
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-import pincal  # noqa: E402
-from pincal.calibration import calibrate  # noqa: E402
-from pincal.measurements import PoseMeasurements  # noqa: E402
-from pincal.measurements.from_table import model_from_table  # noqa: E402
-from real_data import SETS as REAL_SETS  # noqa: E402
+from real_data import SETS as REAL_SETS
+
+import pincal
+from pincal.calibration import calibrate
+from pincal.measurements import PoseMeasurements
+from pincal.measurements.from_table import model_from_table
 
 DRIVER = Path(__file__).resolve().with_name("figaroh_driver.py")
 INSTALL = "python3 -m venv /tmp/fvenv && /tmp/fvenv/bin/pip install figaroh"
@@ -81,12 +82,15 @@ class Outcome:
 
 
 def figaroh_version(python: str) -> str | None:
-    """FIGAROH's version in the venv of ``python``, or None if it cannot be imported there."""
+    """FIGAROH's version and Python in the venv of ``python``, or None if figaroh cannot be imported there."""
     if not Path(python).is_file():
         return None
     probe = "import figaroh, importlib.metadata as m, platform; print(m.version('figaroh'), platform.python_version())"
-    run = subprocess.run([python, "-c", probe], capture_output=True, text=True)
-    return run.stdout.split()[0] + " (Python " + run.stdout.split()[1] + ")" if run.returncode == 0 else None
+    run = subprocess.run([python, "-c", probe], check=False, capture_output=True, text=True)
+    if run.returncode != 0:
+        return None
+    version, python_version = run.stdout.split()
+    return f"{version} (Python {python_version})"
 
 
 def simulated_splits(seed: int) -> tuple[pincal.Robot, list[Split]]:
@@ -167,23 +171,28 @@ def run_figaroh(python: str, robot, splits: list[Split]) -> Outcome:
         job_path, result_path = Path(tmp) / "job.json", Path(tmp) / "result.json"
         job_path.write_text(json.dumps(job))
         start = time.perf_counter()
-        run = subprocess.run([python, str(DRIVER), str(job_path), str(result_path)], capture_output=True, text=True)
+        command = [python, str(DRIVER), str(job_path), str(result_path)]
+        run = subprocess.run(command, check=False, capture_output=True, text=True)
         process = time.perf_counter() - start
         if run.returncode != 0:
-            return Outcome(process_seconds=process, note=_short(run.stderr.strip().splitlines()[-1]))
+            last = (run.stderr.strip().splitlines() or [f"driver exited with code {run.returncode}"])[-1]
+            return Outcome(process_seconds=process, note=_short(last))
         results = json.loads(result_path.read_text())["fits"]
     failure = next((r["error"] for r in results if "error" in r), None)
     if failure is not None:
         return Outcome(process_seconds=process, note=_short(failure))
     errors = [held_out_errors(s, np.array(r["predictions"])) for s, r in zip(splits, results)]
     unconverged = sum(not r["converged"] for r in results)
+    excluded = sum(r["excluded"] for r in results)
+    notes = [f"solver did not converge in {unconverged} of {len(results)} fits"] if unconverged else []
+    notes += [f"{excluded} training rows excluded as outliers"] if excluded else []
     return Outcome(
         seconds=sum(r["seconds"] for r in results),
         errors=np.concatenate(errors),
         parameters=_span({r["parameters"] for r in results}),
         evaluations=str(sum(r["evaluations"] for r in results)),
         process_seconds=process,
-        note=f"solver did not converge in {unconverged} of {len(results)} fits" if unconverged else "",
+        note="; ".join(notes),
     )
 
 
@@ -199,6 +208,7 @@ def print_table(title: str, unit: str, scale: float, outcomes: dict[str, Outcome
 
 
 def compare(python: str, robot, splits: list[Split]) -> dict[str, Outcome]:
+    """Both methods on the same splits."""
     return {"pincal": run_pincal(robot, splits), "FIGAROH": run_figaroh(python, robot, splits)}
 
 
@@ -216,7 +226,8 @@ def main() -> None:
     start = time.perf_counter()
     print(
         f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
-        f"Python {platform.python_version()}; FIGAROH {version} at {args.figaroh_python}"
+        f"Python {platform.python_version()}, load average {os.getloadavg()[0]:.2f}; "
+        f"FIGAROH {version} at {args.figaroh_python}"
     )
     print(
         "fit s: sum over the data set's fits; params: estimated parameters per fit (pincal: identifiable);\n"
@@ -224,8 +235,12 @@ def main() -> None:
         "evaluations (finite-difference Jacobian columns included)"
     )
     robot, splits = simulated_splits(args.seed)
-    print_table("Simulated UR5: 1,000 rows, 20 um noise, 1 marker; RMS error against the truth on 500 new configurations",
-                "um", 1e6, compare(args.figaroh_python, robot, splits))
+    print_table(
+        "Simulated UR5: 1,000 rows, 20 um noise, 1 marker; RMS error against the truth on 500 new configurations",
+        "um",
+        1e6,
+        compare(args.figaroh_python, robot, splits),
+    )
     for name, robot_name, tool, noise in REAL_SETS:
         if name not in FIGAROH_SETS:
             continue
@@ -233,8 +248,12 @@ def main() -> None:
         table = pincal.read_measurements(Path(args.data) / name, robot.joint_names)
         kind = "poses" if table.orientations is not None else f"{table.n_markers} marker(s)"
         splits = cross_validation_splits(table, noise, args.folds, args.seed)
-        print_table(f"{name}: {table.n_rows} rows, {kind}; {args.folds}-fold cross-validated RMS position error on held-out rows",
-                    "mm", 1e3, compare(args.figaroh_python, robot, splits))
+        print_table(
+            f"{name}: {table.n_rows} rows, {kind}; {args.folds}-fold cross-validated RMS position error on held-out rows",
+            "mm",
+            1e3,
+            compare(args.figaroh_python, robot, splits),
+        )
     print(f"\ntotal {time.perf_counter() - start:.0f} s")
 
 
