@@ -3,7 +3,9 @@
 The floor is Pinocchio computing the tool frame's Jacobian at every row
 (computeJointJacobians + updateFramePlacements + getFrameJacobian, one call
 per row). One iteration is a linearisation, the step, and the cost of the
-new point, on a UR5 with one marker:
+new point, on a UR5 with one marker. The two are timed in turns, 25 times
+each, and the best of each is kept (this VM's timings swing by half from
+run to run; the median ratio is printed too):
 
     .venv/bin/python benchmarks/iteration.py [--rows 1000 10000]
 """
@@ -31,15 +33,11 @@ def floor_seconds(robot, joint_positions) -> float:
     return time.perf_counter() - start
 
 
-def iteration_seconds(robot, data) -> float:
-    result = pincal.calibrate(robot, data)
+def iteration_seconds(result) -> float:
     start_point = result.stages[1].solver.phi  # the full stage's start: real steps, not a converged point
-    best = np.inf
-    for _ in range(9):
-        start = time.perf_counter()
-        solved = solve(result.problem, start_point, result.identifiability.free, SolverOptions(max_iterations=3))
-        best = min(best, (time.perf_counter() - start) / solved.iterations)
-    return best
+    start = time.perf_counter()
+    solved = solve(result.problem, start_point, result.identifiability.free, SolverOptions(max_iterations=3))
+    return (time.perf_counter() - start) / solved.iterations
 
 
 def main() -> None:
@@ -48,13 +46,16 @@ def main() -> None:
     args = parser.parse_args()
     robot = pincal.load_robot("ur5")
     print(f"{platform.processor() or platform.machine()}, {platform.python_version()}, pin {pin.__version__}")
-    print(f"{'rows':>7s} {'floor ms':>9s} {'us/row':>7s} {'iteration ms':>13s} {'ratio':>6s}")
+    print(f"{'rows':>7s} {'floor ms':>9s} {'us/row':>7s} {'iteration ms':>13s} {'ratio':>6s} {'median ratio':>13s}")
     for rows in args.rows:
         rng = np.random.default_rng(0)
         data = pincal.simulate_campaign(pincal.perturbed_truth(robot, rng), rows, 20e-6, rng)
-        floor = min(floor_seconds(robot, data.joint_positions) for _ in range(9))
-        iteration = iteration_seconds(robot, data)
-        print(f"{rows:7d} {floor * 1e3:9.2f} {floor / rows * 1e6:7.2f} {iteration * 1e3:13.2f} {iteration / floor:6.1f}")
+        result = pincal.calibrate(robot, data)
+        pairs = np.array([(floor_seconds(robot, data.joint_positions), iteration_seconds(result)) for _ in range(25)])
+        floor, iteration = pairs.min(axis=0)
+        median = float(np.median(pairs[:, 1] / pairs[:, 0]))
+        print(f"{rows:7d} {floor * 1e3:9.2f} {floor / rows * 1e6:7.2f} {iteration * 1e3:13.2f} {iteration / floor:6.1f}"
+              f" {median:13.1f}")
 
 
 if __name__ == "__main__":

@@ -15,8 +15,9 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pinocchio as pin
 
-from pincal.kinematics import chain_state, parameter_twists
+from pincal.kinematics import chain_state
 from pincal.parametrisation import Parametrisation
+from pincal.twists import parameter_twists
 
 
 @dataclass(frozen=True)
@@ -95,9 +96,9 @@ class PoseMeasurements:
         transposed = np.zeros((param.size, self.n_rows, 6))  # (P, N, 6)
         twists = parameter_twists(param, phi, state, weight)
         joints = slice(0, param.base_slice.stop)
-        transposed[joints, :, :3] = twists.point_velocities(positions[:, None, :])[:, :, 0]
+        transposed[joints, :, :3] = twists.point_velocities(positions.T[None])[:, :, 0]
         # Orientation errors are in the predicted frame: carry the rates into it.
-        transposed[joints, :, 3:] = self.lever * np.einsum("nji,qnj->qni", rotations, twists.angular)
+        transposed[joints, :, 3:] = self.lever * np.einsum("nji,qnj->qni", rotations, twists.angular_rows())
         frame = param.frame_slice
         transposed[frame.start : frame.start + 3, :, :3] = weight * rotations.transpose(2, 0, 1)
         transposed[frame.start + 3 : frame.stop, :, 3:] = weight * self.lever * np.eye(3)[:, None, :]
@@ -107,8 +108,8 @@ class PoseMeasurements:
         """Position and orientation of the measured frame, from a chain state in the measurement frame."""
         tool = param.robot.tool_in_last_joint * param.tool_placement(phi)
         last = len(param.links) - 1
-        position = state.transform(last, tool.translation[None])[0]
-        return position, state.rotate(last, tool.rotation.T).transpose(1, 2, 0)
+        position = state.transform(last, tool.translation[None])[0].T
+        return position, state.rotate(last, tool.rotation.T).transpose(2, 1, 0)
 
     def _residual(self, positions: np.ndarray, rotations: np.ndarray) -> np.ndarray:
         position_error = self.positions - positions

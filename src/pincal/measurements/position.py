@@ -16,8 +16,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pincal.kinematics import JointReadings, chain_state, parameter_twists, tool_points_in_frame
+from pincal.kinematics import JointReadings, chain_state, tool_points_in_frame
 from pincal.parametrisation import Parametrisation
+from pincal.twists import parameter_twists
 
 
 @dataclass(frozen=True)
@@ -68,7 +69,7 @@ class PositionMeasurements:
 
     def predict(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:
         """(N, K, 3) predicted marker positions in the measurement frame [m]."""
-        return tool_points_in_frame(param, self._state(param, phi), param.tool_points(phi))
+        return tool_points_in_frame(param, self._state(param, phi), param.tool_points(phi)).transpose(2, 0, 1)
 
     def _state(self, param: Parametrisation, phi: np.ndarray):
         """Chain kinematics in the measurement frame, kept for the last ``phi``.
@@ -114,16 +115,17 @@ class PositionMeasurements:
         """
         # The chain is evaluated in the measurement frame: every column comes out in it.
         state = self._state(param, phi)
-        predicted = tool_points_in_frame(param, state, param.tool_points(phi))  # (N, K, 3)
+        predicted = tool_points_in_frame(param, state, param.tool_points(phi))  # (K, 3, N)
         weight = 1.0 / self.sigma
-        transposed = np.zeros((param.size,) + predicted.shape)  # (P, N, K, 3)
+        transposed = np.zeros((param.size, self.n_rows, self.n_markers, 3))  # (P, N, K, 3)
         twists = parameter_twists(param, phi, state, weight)
         twists.point_velocities(predicted, out=transposed[: param.base_slice.stop])
         tool_axes = state.rotate(len(param.links) - 1, weight * param.robot.tool_in_last_joint.rotation.T)
         for k in range(self.n_markers):
-            transposed[param.tool_slice.start + 3 * k : param.tool_slice.start + 3 * k + 3, :, k] = tool_axes
+            start = param.tool_slice.start + 3 * k
+            transposed[start : start + 3, :, k] = tool_axes.transpose(0, 2, 1)
         seen = self.seen
-        residual = (self.points - predicted)[seen].reshape(-1) * weight
+        residual = (self.points - predicted.transpose(2, 0, 1))[seen].reshape(-1) * weight
         if not seen.all():
             transposed = transposed[:, seen]
         return residual, transposed.reshape(param.size, -1).T
