@@ -173,6 +173,21 @@ def test_lenient_syntax(tmp_path):
     assert table.rows_without_measurement == 1
 
 
+def test_plain_tables_read_at_once_as_row_by_row(tmp_path):
+    """A table of plain numbers is read in one go; one spaced cell sends it row by row: same table."""
+    rng = np.random.default_rng(3)
+    values = rng.normal(size=(20, 9))
+    rows = [",".join(repr(float(v)) for v in row) for row in values]
+    header = "j1,j2,j3,x1,y1,z1,x2,y2,z2\n"
+    plain = read_measurements(write_text(tmp_path, header + "\n".join(rows) + "\n", "plain.csv"), JOINTS)
+    rows[7] = " " + rows[7]
+    spaced = read_measurements(write_text(tmp_path, header + "\n".join(rows) + "\n", "spaced.csv"), JOINTS)
+    for a, b in ((plain.joint_positions, spaced.joint_positions), (plain.points, spaced.points), (plain.lines, spaced.lines)):
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(plain.points[:, 1], values[:, 6:])
+    assert not plain.points.flags.writeable and plain.ignored_columns == spaced.ignored_columns == ()
+
+
 def test_joint_column_order_and_ignored_joints(tmp_path):
     text = "x,z,y,elbow,shoulder,gripper\n1,3,2,0.2,0.1,9\n"
     table = read_measurements(write_text(tmp_path, text), ["shoulder", "elbow"])

@@ -128,7 +128,7 @@ def identify(
     scaled = jacobian / np.where(norms > 0, norms, 1.0)
     if gauge is not None:
         scaled = _with_gauge(scaled, gauge * norms, tolerance)
-    _, s, vt = np.linalg.svd(scaled, full_matrices=False)
+    s, vt = right_singular(scaled)
     small = s[:, None] * vt  # same Gram matrix as `scaled`
     free = np.zeros(param.size, bool)
     basis = np.zeros((small.shape[0], 0))
@@ -165,11 +165,24 @@ def _with_gauge(scaled: np.ndarray, direction: np.ndarray, tolerance: float) -> 
         blind = scaled - np.outer(image, image @ scaled)
     else:
         blind = scaled
-    _, s, vt = np.linalg.svd(scaled, full_matrices=True)
+    s, vt = right_singular(scaled, full=True)
     rank = int(np.sum(s > tolerance * s[0])) if s.size else 0
     null = vt[rank:]
     row = d - null.T @ (null @ d)
     return np.vstack([blind, row[None, :] / np.linalg.norm(row)])
+
+
+def right_singular(matrix: np.ndarray, full: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Singular values and right singular vectors ``V^T`` of an (M, P) matrix (``full``: all P of them).
+
+    A tall matrix goes through the triangular factor of its QR decomposition:
+    the same values and vectors, at half the cost of an SVD that forms the
+    M x P left factor.
+    """
+    if matrix.shape[0] > matrix.shape[1]:
+        matrix = np.linalg.qr(matrix, mode="r")
+    _, s, vt = np.linalg.svd(matrix, full_matrices=full)
+    return s, vt
 
 
 def _merge(i: int, small: np.ndarray, free: np.ndarray, names: tuple[str, ...]) -> Unidentifiable:

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from pincal.identifiability import Identifiability
+from pincal.identifiability import Identifiability, right_singular
 from pincal.parametrisation import Parametrisation
 from pincal.problem import CalibrationProblem
 from pincal.solver import SolverResult
@@ -243,7 +243,7 @@ def _covariance(
     noise = float(np.sqrt(residual @ residual / dof)) if dof > 0 else float("nan")
     j = jacobian[:, free]
     norms = np.linalg.norm(j, axis=0)
-    _, s, vt = np.linalg.svd(j / norms, full_matrices=False)
+    s, vt = right_singular(j / norms)
     inverse = (vt.T / s**2) @ vt / np.outer(norms, norms)
     covariance[np.ix_(free, free)] = (1.0 if noise_known else noise**2) * inverse
     return covariance, noise

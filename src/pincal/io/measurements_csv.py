@@ -52,6 +52,8 @@ _GROUP_COLUMN = re.compile(r"(phi[xyz]|q[xyzw]|[xyz])(\d*)")
 _MAX_MARKER = 999_999
 # Stricter than float(): no 'nan', 'inf', '1_000', hex or non-ASCII digits.
 _NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
+#: Cells made of these only are numbers exactly when Python's float() reads them as one.
+_PLAIN_CELLS = re.compile(r"[0-9.eE+-]*")
 
 
 @dataclass(frozen=True, eq=False)
@@ -277,6 +279,9 @@ def _parse(
     source: str,
     joint_names: tuple[str, ...],
 ) -> MeasurementTable:
+    fast = _parse_plain(records, header, layout, source, joint_names)
+    if fast is not None:
+        return fast
     n_rows, n_markers = len(records), len(layout.markers)
     joints = np.empty((n_rows, len(layout.joints)))
     points = np.full((n_rows, n_markers, 3), np.nan)
@@ -311,6 +316,35 @@ def _parse(
         points=_read_only(points),
         orientations=None if orientations is None else _read_only(orientations),
         planes=tuple(planes) if layout.plane is not None else None,
+        ignored_columns=layout.ignored,
+        lines=_read_only(np.array([line for line, _ in records], dtype=np.int64)),
+    )
+
+
+def _parse_plain(records, header, layout: _Layout, source: str, joint_names) -> MeasurementTable | None:
+    """The table at once when every cell is a finite number and there are only joints and markers.
+
+    None otherwise: the row-by-row parse then reads the table, and says what
+    is wrong and where if anything is.
+    """
+    if layout.orientations or layout.plane is not None or not records:
+        return None
+    if not _PLAIN_CELLS.fullmatch("".join(cell for _, cells in records for cell in cells)):
+        return None  # anything but digits, points, signs and exponents (spaces, "nan", "1_0") is read row by row
+    try:
+        values = np.array([cells for _, cells in records], dtype=float)
+    except ValueError:  # ragged rows, empty or non-numeric cells
+        return None
+    if values.ndim != 2 or values.shape[1] != len(header) or not np.isfinite(values).all():
+        return None
+    markers = np.array(layout.markers, dtype=int).reshape(-1, 3)
+    return MeasurementTable(
+        source=source,
+        joint_names=joint_names,
+        joint_positions=_read_only(values[:, list(layout.joints)]),
+        points=_read_only(values[:, markers]),
+        orientations=None,
+        planes=None,
         ignored_columns=layout.ignored,
         lines=_read_only(np.array([line for line, _ in records], dtype=np.int64)),
     )
