@@ -22,7 +22,7 @@ import pinocchio as pin
 from pincal.parametrisation import Parametrisation
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)  # arrays: neither compared nor printed
 class JointReadings:
     """Joint readings at N rows with their cosines and sines.
 
@@ -52,7 +52,7 @@ class JointReadings:
         return self.positions.shape[0]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)  # arrays: neither compared nor printed
 class ChainState:
     """Kinematics of the chain at N configurations, in the frame where the URDF root is at ``start``.
 

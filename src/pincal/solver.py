@@ -133,7 +133,7 @@ def _cost(residual: np.ndarray) -> float:
     return 0.5 * float(residual @ residual)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)  # arrays: neither compared nor printed
 class _ScaledSystem:
     """The linearised problem on the free, unit-norm columns, by its decomposition.
 

@@ -31,7 +31,7 @@ _KIND_TWIST = {
 _LINK_VALUES = ("theta", "alpha", "beta", "a", "b", "d")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)  # arrays: neither compared nor printed
 class ParameterTwists:
     """The twists of the first ``Q`` parameters (the joint blocks, then the base block) at N rows.
 
@@ -90,7 +90,7 @@ def parameter_twists(param: Parametrisation, phi: np.ndarray, state: ChainState,
     return ParameterTwists(twists[:, 0], twists[:, 1], pivots, layout.groups)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)  # arrays: neither compared nor printed
 class _Layout:
     """Where each parameter's twist comes from: fixed by the parametrisation.
 

@@ -105,5 +105,5 @@ def _predicted_std(result: CalibrationResult, n: int, seed: int) -> np.ndarray:
     points = result.param.tool_points(result.phi)
     _, jacobian = unmeasured_points(joint_positions, points.shape[0]).linearize(result.param, result.phi)
     jacobian = jacobian.reshape(n, points.shape[0], 3, -1)[:, 0]  # first point, (n, 3, P)
-    variance = np.einsum("nip,pq,niq->n", jacobian, result.covariance, jacobian)
+    variance = np.einsum("nip,nip->n", jacobian @ result.covariance, jacobian)
     return np.sqrt(np.maximum(variance, 0.0))
