@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import secrets
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -40,7 +39,7 @@ def write_atomically(path: str | os.PathLike, data: bytes) -> None:
     path = Path(path)
     if not path.resolve().parent.is_dir():
         raise OutputError(f"{path}: cannot write, directory {path.resolve().parent} does not exist")
-    temporary = path.with_name(f".{path.name}.{secrets.token_hex(4)}.tmp")
+    temporary = path.with_name(f".{path.name}.{os.urandom(4).hex()}.tmp")  # (secrets would import hashlib)
     try:
         # O_EXCL never clobbers another file; 0o666 lets the umask decide, as for any new file.
         fd = os.open(temporary, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
