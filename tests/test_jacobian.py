@@ -162,3 +162,37 @@ def test_prismatic_arm_jacobian_matches_finite_differences(prismatic_arm):
     error = np.abs(jacobian - numeric).max(axis=0) / scale
     bad = {n: float(e) for n, e in zip(param.names, error) if not e < TOLERANCE}
     assert not bad, bad
+
+
+@pytest.mark.parametrize("name, tool", [ARMS[0], ARMS[1], ARMS[5]], ids=[ARM_IDS[0], ARM_IDS[1], ARM_IDS[5]])
+def test_pose_jacobian_matches_finite_differences(robots, name, tool):
+    """Pose rows: position and lever-weighted orientation columns, base and measured frame on SE(3).
+
+    The orientation columns take the derivative of log3 as the identity, exact
+    where the orientation error vanishes (Gauss-Newton's first-order model of
+    it elsewhere): the measured orientations are the predicted ones here.
+    """
+    import pinocchio as pin
+
+    from pincal.measurements import PoseMeasurements
+
+    robot = robots(name, tool)
+    rng = np.random.default_rng(5)
+    param = parametrise(robot, 0, "pose")
+    phi = param.nominal.copy()
+    for block in param.joint_slices:
+        phi[block] += rng.normal(0.0, 1e-2, block.stop - block.start)
+    phi = param.with_base_and_tool(phi, random_se3(rng), random_se3(rng))
+    readings = robot.random_joint_positions(N_ROWS, rng)
+    blank = PoseMeasurements(readings, np.zeros((N_ROWS, 3)), np.tile(np.eye(3), (N_ROWS, 1, 1)), 2e-4, 0.2)
+    positions, rotations = blank.predict(param, phi)
+    turned = np.array([r @ pin.exp3(rng.normal(0.0, 1e-8, 3)) for r in rotations])
+    measurements = PoseMeasurements(readings, positions + rng.normal(0.0, 1e-3, positions.shape), turned, 2e-4, 0.2)
+
+    residual, jacobian = measurements.linearize(param, phi)
+    assert jacobian.shape == (6 * N_ROWS, param.size)
+    np.testing.assert_allclose(residual, measurements.compute_error(param, phi), rtol=0, atol=1e-9)
+    numeric = _finite_difference_jacobian(measurements, param, phi)
+    errors = np.abs(jacobian - numeric).max(axis=0) / np.maximum(np.abs(jacobian).max(axis=0), 1e-3)
+    assert errors.max() < 1e-5, dict(zip(param.names, errors.round(8)))
+    assert np.all(np.abs(numeric).max(axis=0) > 1e-6)
