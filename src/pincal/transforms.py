@@ -34,21 +34,6 @@ def joint_motion(axis: np.ndarray, value: float, prismatic: bool) -> pin.SE3:
     return se3(rotation=pin.exp3(np.asarray(axis) * value))
 
 
-def skew(v: np.ndarray) -> np.ndarray:
-    """Cross-product matrices of (..., 3) vectors: (..., 3, 3)."""
-    v = np.asarray(v)
-    out = np.zeros(v.shape[:-1] + (3, 3))
-    out[..., 0, 1], out[..., 0, 2] = -v[..., 2], v[..., 1]
-    out[..., 1, 0], out[..., 1, 2] = v[..., 2], -v[..., 0]
-    out[..., 2, 0], out[..., 2, 1] = -v[..., 1], v[..., 0]
-    return out
-
-
-def apply(rotation: np.ndarray, translation: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """Batched ``R @ p + t`` with broadcasting over leading axes."""
-    return np.einsum("...ij,...j->...i", rotation, points) + translation
-
-
 def kabsch(source: np.ndarray, target: np.ndarray) -> pin.SE3:
     """The rigid transform ``T`` minimising ``sum |T source_i - target_i|^2``.
 
