@@ -8,6 +8,7 @@ import numpy as np
 
 from pincal.parametrisation import Parametrisation
 from pincal.prior import Prior
+from pincal.solver import stack_blocks
 
 
 @dataclass(frozen=True)
@@ -39,7 +40,11 @@ class CalibrationProblem:
 
     def linearize(self, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Stacked weighted residuals and Jacobian of the prediction."""
-        return stack_blocks([b.linearize(self.param, phi) for b in self.blocks])
+        return stack_blocks(self.linearize_blocks(phi))
+
+    def linearize_blocks(self, phi: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Weighted residuals and Jacobian of each residual block (the solver sums their normal equations)."""
+        return [b.linearize(self.param, phi) for b in self.blocks]
 
     def measurement_jacobian(self, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Residuals and Jacobian of the measurements alone (for identifiability)."""
@@ -48,13 +53,3 @@ class CalibrationProblem:
     def retract(self, phi: np.ndarray, delta: np.ndarray) -> np.ndarray:
         return self.param.retract(phi, delta)
 
-
-def stack_blocks(blocks: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
-    """Stacked residuals and Jacobians of residual blocks.
-
-    The Jacobian is stacked through its transpose (one row per parameter),
-    which is how the measurement models build theirs: the result is
-    F-ordered, and ``jacobian.T`` is contiguous.
-    """
-    residual = np.concatenate([r for r, _ in blocks])
-    return residual, np.concatenate([j.T for _, j in blocks], axis=1).T

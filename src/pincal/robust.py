@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pincal.problem import stack_blocks
+from pincal.solver import stack_blocks
 
 
 @dataclass(frozen=True)
@@ -99,17 +99,18 @@ class RobustProblem:
 
     def linearize(self, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Reweighted residuals and Jacobian (IRLS)."""
-        residuals, jacobians = [], []
+        return stack_blocks(self.linearize_blocks(phi))
+
+    def linearize_blocks(self, phi: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Reweighted residuals and Jacobian of each residual block (IRLS)."""
+        blocks = []
         for m in self.measurements:
             r, j = m.linearize(self.param, phi)
             w = np.sqrt(self.loss.weight(_norms(m, r) ** 2 / self.threshold**2))
-            residuals.append(_scale_groups(m, r, w))
-            jacobians.append(_scale_groups(m, j, w))
+            blocks.append((_scale_groups(m, r, w), _scale_groups(m, j, w)))
         if self.prior is not None:
-            r, j = self.prior.linearize(self.param, phi)
-            residuals.append(r)
-            jacobians.append(j)
-        return stack_blocks(list(zip(residuals, jacobians)))
+            blocks.append(self.prior.linearize(self.param, phi))
+        return blocks
 
     def measurement_jacobian(self, phi: np.ndarray):
         return self.problem.measurement_jacobian(phi)

@@ -31,7 +31,7 @@ class Problem(Protocol):
 
     def compute_error(self, phi: np.ndarray) -> np.ndarray: ...
 
-    def linearize(self, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
+    def linearize_blocks(self, phi: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]: ...
 
     def retract(self, phi: np.ndarray, delta: np.ndarray) -> np.ndarray: ...
 
@@ -92,15 +92,15 @@ def solve(
     cost = _cost(problem.compute_error(phi))
     costs, damping = [cost], _Damping(options.damping)
     for iteration in range(1, options.max_iterations + 1):
-        residual, jacobian = problem.linearize(phi)
-        system = _ScaledSystem.of(jacobian, residual, free, None if gauge is None else gauge.direction(phi))
+        blocks = problem.linearize_blocks(phi)
+        system = _ScaledSystem.of(blocks, free, None if gauge is None else gauge.direction(phi))
         step, new_phi, new_cost = _accepted_step(problem, phi, free, system, cost, damping, gauge)
         if step is None:
             return SolverResult(phi, cost, tuple(costs), iteration, True, "no step lowers the cost: at a minimum")
         decrease = cost - new_cost
         phi, cost = new_phi, new_cost
         costs.append(cost)
-        if np.linalg.norm(step) < options.step_tolerance * (1.0 + np.linalg.norm(residual)):
+        if np.linalg.norm(step) < options.step_tolerance * (1.0 + np.sqrt(2.0 * cost)):
             return SolverResult(phi, cost, tuple(costs), iteration, True, "step below tolerance")
         if decrease <= options.cost_tolerance * max(cost, 1e-300):
             return SolverResult(phi, cost, tuple(costs), iteration, True, "cost change below tolerance")
@@ -108,6 +108,17 @@ def solve(
         phi, cost, tuple(costs), options.max_iterations, False,
         f"did not converge in {options.max_iterations} iterations",
     )
+
+
+def stack_blocks(blocks: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
+    """Stacked residuals and Jacobians of residual blocks.
+
+    The Jacobian is stacked through its transpose (one row per parameter),
+    which is how the measurement models build theirs: the result is
+    F-ordered, and ``jacobian.T`` is contiguous.
+    """
+    residual = np.concatenate([r for r, _ in blocks])
+    return residual, np.concatenate([j.T for _, j in blocks], axis=1).T
 
 
 class _Damping:
@@ -148,26 +159,29 @@ class _ScaledSystem:
     scale: np.ndarray
 
     @classmethod
-    def of(cls, jacobian: np.ndarray, residual: np.ndarray, free: np.ndarray, blind: np.ndarray | None = None):
-        """Decompose ``J[:, free]``; with ``blind`` (a direction of phi), ``J_s (I - d d^T)`` instead.
+    def of(cls, blocks: list[tuple[np.ndarray, np.ndarray]], free: np.ndarray, blind: np.ndarray | None = None):
+        """Decompose ``J[:, free]`` of the stacked blocks; with ``blind`` (a direction of phi), ``J_s (I - d d^T)``.
 
-        From the small normal matrix when it is well conditioned (its
-        eigen-decomposition costs a fraction of an SVD of the tall Jacobian and
-        loses nothing there), else from the Jacobian itself. Rows of the
-        transposed Jacobian are gathered, which is contiguous for the
-        measurement models' F-ordered Jacobians.
+        From the small normal matrix, summed block by block, when it is well
+        conditioned (its eigen-decomposition costs a fraction of an SVD of the
+        tall Jacobian and loses nothing there), else from the stacked Jacobian
+        itself. Rows of the transposed Jacobians are gathered, which is
+        contiguous for the measurement models' F-ordered Jacobians.
         """
-        rows = jacobian.T[free]  # (F, M)
-        normal = rows @ rows.T
+        rows = [jacobian.T[free] for _, jacobian in blocks]  # (F, M_b) each
+        normal = sum(r @ r.T for r in rows)
         norms = np.sqrt(np.diag(normal))
         scale = 1.0 / np.where(norms > 0, norms, 1.0)
-        if blind is None and rows.shape[1] > 4 * rows.shape[0]:
+        n_residuals = sum(r.shape[1] for r in rows)
+        if blind is None and n_residuals > 4 * len(norms):
             values, vectors = np.linalg.eigh(normal * np.outer(scale, scale))
             values, vectors = values[::-1], vectors[:, ::-1]
             if values[-1] > 1e-10 * values[0]:
                 s = np.sqrt(values)
-                return cls(s, vectors.T, (vectors.T @ (scale * (rows @ residual))) / s, scale)
-        scaled = rows.T * scale
+                gradient = sum(r @ residual for r, (residual, _) in zip(rows, blocks))
+                return cls(s, vectors.T, (vectors.T @ (scale * gradient)) / s, scale)
+        residual, jacobian = stack_blocks(blocks)
+        scaled = jacobian[:, free] * scale
         if blind is not None:
             d = blind[free] / scale
             d = d / np.linalg.norm(d)
