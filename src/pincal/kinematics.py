@@ -146,8 +146,10 @@ def _turn(axes: np.ndarray, axis: np.ndarray, cos: np.ndarray, sin: np.ndarray, 
         i, j = (main + 1) % 3, (main + 2) % 3
         s = sin if axis[main] > 0 else -sin  # a negative axis turns the other way
         out[main] = axes[main]
-        out[i] = cos * axes[i] + s * axes[j]
-        out[j] = cos * axes[j] - s * axes[i]
+        np.multiply(cos, axes[i], out=out[i])
+        out[i] += s * axes[j]
+        np.multiply(cos, axes[j], out=out[j])
+        out[j] -= s * axes[i]
         return
     k = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
     # Rodrigues: R (I + sin K + (1 - cos) K^2); axis j of R M is sum_m M[m, j] R[:, m].
