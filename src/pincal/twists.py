@@ -28,6 +28,7 @@ _KIND_TWIST = {
     "theta": (_Z0, _O0), "d": (_Z0, None), "a": (_X1, None), "b": (_Y1, None),
     "alpha": (_X1, _OK), "beta": (_Y2, _OK),
 }
+#: The link values the twists depend on, in the layout's column order.
 _LINK_VALUES = ("theta", "alpha", "beta", "a", "b", "d")
 
 
@@ -99,7 +100,8 @@ class _Layout:
             (k = 0: the URDF root: the first joint and the base).
         groups: Contiguous parameter blocks and the frame (k) each is fixed in.
         values: (L, 6) index in phi of each non-root link's theta, alpha, beta, a, b, d (-1: absent).
-        previous: (L, 3, 3) and (L, 3): the previous axis frame of each non-root link.
+        previous_rotation, previous_translation: (L, 3, 3) and (L, 3), the previous
+            axis frame of each non-root link (in the previous joint's frame).
         rows: (Qj,) each non-root joint parameter's index in phi.
         direction, point: (Qj,) its direction and point in the links' tables (point -1: a slide).
         constant_linear, constant_angular: (Q, 3) the twists that do not depend on phi
@@ -155,11 +157,11 @@ def _build_layout(param: Parametrisation) -> _Layout:
     groups = ((first_block, 0), (base, 0), *((block, k) for k, block in enumerate(param.joint_slices[1:], start=1)))
     frame_blocks = (np.r_[np.arange(first_block.start, first_block.stop), np.arange(base.start, base.stop)],
                     *param.joint_slices[1:])
-    as_array = lambda x, shape: np.array(x, dtype=float).reshape(shape)  # noqa: E731
     return _Layout(
-        frame_blocks, groups, np.array(values, dtype=int).reshape(-1, 6), as_array(prev_r, (-1, 3, 3)),
-        as_array(prev_t, (-1, 3)), np.array(rows, dtype=int), np.array(direction, dtype=int),
-        np.array(point, dtype=int), constant_linear, constant_angular,
+        frame_blocks, groups, np.array(values, dtype=int).reshape(-1, 6),
+        np.array(prev_r, dtype=float).reshape(-1, 3, 3), np.array(prev_t, dtype=float).reshape(-1, 3),
+        np.array(rows, dtype=int), np.array(direction, dtype=int), np.array(point, dtype=int),
+        constant_linear, constant_angular,
     )
 
 
