@@ -11,6 +11,7 @@ under a twist is ``v + w x (x - pivot)``.
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -120,13 +121,17 @@ class _Layout:
     constant_angular: np.ndarray
 
 
+#: Layouts of the live parametrisations, by identity (they hold arrays and do not hash).
+_LAYOUTS: dict[int, _Layout] = {}
+
+
 def _layout(param: Parametrisation) -> _Layout:
-    """The parametrisation's layout, built once and kept on it (it is immutable)."""
-    layout = param.__dict__.get("_twist_layout")
-    if layout is None:
-        layout = _build_layout(param)
-        object.__setattr__(param, "_twist_layout", layout)
-    return layout
+    """The parametrisation's layout, built once for as long as the parametrisation lives."""
+    key = id(param)
+    if key not in _LAYOUTS:
+        _LAYOUTS[key] = _build_layout(param)
+        weakref.finalize(param, _LAYOUTS.pop, key, None)  # the id may be reused once it is gone
+    return _LAYOUTS[key]
 
 
 def _build_layout(param: Parametrisation) -> _Layout:
