@@ -5,7 +5,8 @@ The floor is Pinocchio computing the tool frame's Jacobian at every row
 per row). One iteration is a linearisation, the step, and the cost of the
 new point, on a UR5 with one marker. The two are timed in turns, 25 times
 each, and the best of each is kept (this VM's timings swing by half from
-run to run; the median ratio is printed too):
+run to run; the median ratio is printed too). BLAS runs on one thread unless
+OPENBLAS_NUM_THREADS says otherwise:
 
     .venv/bin/python benchmarks/iteration.py [--rows 1000 10000]
 """
@@ -13,14 +14,19 @@ run to run; the median ratio is printed too):
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import time
 
-import numpy as np
-import pinocchio as pin
+# One core for both sides, as the floor runs on one (set before numpy loads
+# OpenBLAS; on these small products two threads only add wake-up jitter).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import pincal
-from pincal.solver import SolverOptions, solve
+import numpy as np  # noqa: E402
+import pinocchio as pin  # noqa: E402
+
+import pincal  # noqa: E402
+from pincal.solver import SolverOptions, solve  # noqa: E402
 
 
 def floor_seconds(robot, joint_positions) -> float:
@@ -45,7 +51,8 @@ def main() -> None:
     parser.add_argument("--rows", type=int, nargs="+", default=[1000, 10000])
     args = parser.parse_args()
     robot = pincal.load_robot("ur5")
-    print(f"{platform.processor() or platform.machine()}, {platform.python_version()}, pin {pin.__version__}")
+    print(f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
+          f"pin {pin.__version__}, numpy {np.__version__}, OPENBLAS_NUM_THREADS={os.environ['OPENBLAS_NUM_THREADS']}")
     print(f"{'rows':>7s} {'floor ms':>9s} {'us/row':>7s} {'iteration ms':>13s} {'ratio':>6s} {'median ratio':>13s}")
     for rows in args.rows:
         rng = np.random.default_rng(0)
