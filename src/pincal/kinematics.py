@@ -30,13 +30,11 @@ class JointReadings:
     not change while the parameters do: a measurement set computes them once.
 
     Attributes:
-        positions: (N, n) readings in chain order [rad] / [m].
-        by_joint: (n, N) the same, one contiguous row per joint.
+        by_joint: (n, N) readings [rad] / [m], one contiguous row per chain joint.
         cos: (n, N) cosine of each reading.
         sin: (n, N) sine of each reading.
     """
 
-    positions: np.ndarray
     by_joint: np.ndarray
     cos: np.ndarray
     sin: np.ndarray
@@ -45,11 +43,11 @@ class JointReadings:
     def of(cls, joint_positions: np.ndarray) -> JointReadings:
         q = np.atleast_2d(np.asarray(joint_positions, dtype=float))
         by_joint = np.ascontiguousarray(q.T)
-        return cls(q, by_joint, np.cos(by_joint), np.sin(by_joint))
+        return cls(by_joint, np.cos(by_joint), np.sin(by_joint))
 
     @property
     def n_rows(self) -> int:
-        return self.positions.shape[0]
+        return self.by_joint.shape[1]
 
 
 @dataclass(frozen=True, eq=False, repr=False)  # arrays: neither compared nor printed
@@ -60,13 +58,11 @@ class ChainState:
         axes: (n, 3, 3, N) axes of each chain joint frame: ``axes[k, j]`` is axis ``j`` (3, N).
         origins: (n, 3, N) origin of each chain joint frame [m].
         start: The URDF root's placement in the frame of expression (identity: the root itself).
-        placements: The joint placements the chain was evaluated with.
     """
 
     axes: np.ndarray
     origins: np.ndarray
     start: pin.SE3
-    placements: tuple[pin.SE3, ...]
 
     @property
     def n_rows(self) -> int:
@@ -131,7 +127,24 @@ def chain_state(
             _turn(axes, joint.axis, readings.cos[k], readings.sin[k], out=axes_out[k])
             origins[k] = origin
         axes, origin = axes_out[k], origins[k]
-    return ChainState(axes_out, origins, start, tuple(placements))
+    return ChainState(axes_out, origins, start)
+
+
+def measurement_frame_state(cache: dict, param: Parametrisation, phi: np.ndarray, joint_positions: np.ndarray) -> ChainState:
+    """The chain state in the measurement frame at ``phi``, kept in ``cache`` for the last ``phi``.
+
+    A solver evaluates the cost at a new point and then linearises at the
+    same point: a measurement model keeps one cache so that the kinematics
+    are computed once for both, and the sines and cosines of its readings
+    once for all.
+    """
+    if "readings" not in cache:
+        cache["readings"] = JointReadings.of(joint_positions)
+    key = (id(param), phi.tobytes())
+    if cache.get("key") != key:
+        state = chain_state(param.robot, param.joint_placements(phi), cache["readings"], param.base_placement(phi))
+        cache.update(key=key, state=state)
+    return cache["state"]
 
 
 def rotate(axes: np.ndarray, vectors: np.ndarray) -> np.ndarray:

@@ -10,12 +10,12 @@ weighs like ``lever`` metres; both are divided by ``sigma``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pinocchio as pin
 
-from pincal.kinematics import chain_state
+from pincal.kinematics import measurement_frame_state
 from pincal.parametrisation import Parametrisation
 from pincal.twists import parameter_twists
 
@@ -37,6 +37,7 @@ class PoseMeasurements:
     rotations: np.ndarray
     sigma: float = 1e-4
     lever: float = 0.1
+    _last: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     #: The tool block this model needs: the measured frame's placement.
     tool_kind = "pose"
@@ -64,7 +65,7 @@ class PoseMeasurements:
         return self._pose(param, phi, self._state(param, phi))
 
     def _state(self, param: Parametrisation, phi: np.ndarray):
-        return chain_state(param.robot, param.joint_placements(phi), self.joint_positions, param.base_placement(phi))
+        return measurement_frame_state(self._last, param, phi, self.joint_positions)
 
     def position_errors(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:
         """(N, 3) measured minus predicted origin of the measured frame [m]."""

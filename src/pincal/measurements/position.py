@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pincal.kinematics import JointReadings, chain_state, tool_points_in_frame
+from pincal.kinematics import measurement_frame_state, tool_points_in_frame
 from pincal.parametrisation import Parametrisation
 from pincal.twists import parameter_twists
 
@@ -72,20 +72,7 @@ class PositionMeasurements:
         return tool_points_in_frame(param, self._state(param, phi), param.tool_points(phi)).transpose(2, 0, 1)
 
     def _state(self, param: Parametrisation, phi: np.ndarray):
-        """Chain kinematics in the measurement frame, kept for the last ``phi``.
-
-        A solver evaluates the cost at a new point and then linearises at the
-        same point: the kinematics are computed once for both (and the sines
-        and cosines of the readings once for all).
-        """
-        if "readings" not in self._last:
-            self._last["readings"] = JointReadings.of(self.joint_positions)
-        key = (id(param), phi.tobytes())
-        if self._last.get("key") != key:
-            placements = param.joint_placements(phi)
-            state = chain_state(param.robot, placements, self._last["readings"], param.base_placement(phi))
-            self._last.update(key=key, state=state)
-        return self._last["state"]
+        return measurement_frame_state(self._last, param, phi, self.joint_positions)
 
     def errors(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:
         """(N, K, 3) measured minus predicted positions [m] (NaN where unseen)."""
