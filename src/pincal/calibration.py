@@ -12,13 +12,14 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from pincal.errors import DataError, IdentifiabilityError
-from pincal.gauge import ScaleGauge
+from pincal.gauge import ScaleGauge, first_axis_turn
 from pincal.identifiability import RANK_TOLERANCE, Identifiability, identify, scale_is_observable
-from pincal.measurements import MeasurementModel
-from pincal.parametrisation import Parametrisation, parametrise
+from pincal.measurements import MeasurementModel, PointDistance
+from pincal.parametrisation import Parametrisation
 from pincal.prior import DEFAULT_PRIOR, Prior
 from pincal.problem import CalibrationProblem
-from pincal.registration import initial_parameters
+from pincal.sessions import bind, campaign_parametrisation, check_campaign
+from pincal.start import initial_campaign
 from pincal.robust import RobustLoss, RobustProblem
 from pincal.result import CalibrationResult, StageResult
 from pincal.robot import Robot
@@ -31,7 +32,7 @@ class Stage:
 
     Attributes:
         name: Shown in reports.
-        blocks: Parameter blocks freed (``"base"``, ``"tool"``, ``"plane"``, ``"joint"``).
+        blocks: Parameter blocks freed (``"base"``, ``"tool"``, ``"plane"``, ``"point"``, ``"joint"``).
         joint_kinds: If given, only these joint parameter kinds are freed.
     """
 
@@ -49,9 +50,9 @@ class Stage:
         )
 
 
-BASE_AND_TOOL = Stage("base and tool", frozenset({"base", "tool", "plane"}))
-OFFSETS = Stage("encoder offsets", frozenset({"base", "tool", "plane", "joint"}), frozenset({"offset"}))
-FULL = Stage("full geometry", frozenset({"base", "tool", "plane", "joint"}))
+BASE_AND_TOOL = Stage("base and tool", frozenset({"base", "tool", "plane", "point"}))
+OFFSETS = Stage("encoder offsets", frozenset({"base", "tool", "plane", "point", "joint"}), frozenset({"offset"}))
+FULL = Stage("full geometry", frozenset({"base", "tool", "plane", "point", "joint"}))
 #: Calibrate the worst-known quantities first, then everything.
 DEFAULT_STAGES = (BASE_AND_TOOL, OFFSETS, FULL)
 
@@ -65,13 +66,17 @@ def calibrate(
     prior: Prior | None = DEFAULT_PRIOR,
     robust: RobustLoss | None = None,
     noise_known: bool = False,
+    remounted: bool = False,
+    known_distances: Sequence[PointDistance] = (),
 ) -> CalibrationResult:
     """Estimate the robot's geometry, base placement and marker points.
 
     Args:
         robot: The robot and its chain (nominal geometry).
-        measurements: One measurement model (marker positions, or poses), or
-            several of one kind (instruments with different noise).
+        measurements: One measurement model, or several (instruments with
+            different noise, other kinds, other sessions: each model names
+            its session; models of several sessions share the joint geometry
+            and each session gets its own measurement frame placement).
         stages: Solves in sequence; the first must free only base and tool
             (its result is the nominal model's best fit, ``rms_before``).
         options: Solver stopping rules.
@@ -83,23 +88,27 @@ def calibrate(
             threshold at the solution are reported as outliers.
         noise_known: Take the measurements' stated noise as true for the
             covariance (default: estimate it from the residuals).
+        remounted: The markers (and measured frames) were re-mounted between
+            sessions: each session gets its own marker points and frames.
+        known_distances: Known distances between fixed points (they fix the scale).
 
     Raises:
         DataError: Too few measurements for the parameters.
         IdentifiabilityError: The data identifies no geometric parameter.
     """
     models = _as_models(measurements)
-    planes = sorted({name for m in models for name in getattr(m, "plane_names", ())})
-    n_markers = max([m.n_markers for m in models if m.tool_kind == "points"], default=0)
-    param = parametrise(robot, n_markers, "points", planes, frame=any(m.tool_kind == "pose" for m in models))
-    param, phi = initial_parameters(param, models)
-    problem = CalibrationProblem(param, models, prior)
+    check_campaign(models, known_distances)
+    param = campaign_parametrisation(robot, models, remounted)
+    param, phi = initial_campaign(param, models)
+    problem = CalibrationProblem(param, bind(param, models), prior, tuple(known_distances))
     results, identifiability, target, scale_seen = [], None, problem, True
     for stage in stages:
         residual, jacobian = problem.measurement_jacobian(phi)
         candidates = stage.candidates(param)
         gauge = _scale_gauge(param, residual, jacobian, candidates, phi, rank_tolerance)
-        identifiability = identify(jacobian, param, candidates, rank_tolerance, gauge.direction(phi) if gauge else None)
+        turn = first_axis_turn(param, candidates)
+        identifiability = identify(jacobian, param, candidates, rank_tolerance, gauge.direction(phi) if gauge else None,
+                                   () if turn is None else (turn,))
         _check_redundancy(problem, identifiability, stage)
         target = RobustProblem.at(problem, robust, phi) if robust else problem
         solved = solve(target, phi, identifiability.free, options, gauge)

@@ -12,6 +12,7 @@ rather than the last joint's offset). Work is done on the small matrix
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -68,17 +69,34 @@ class Identifiability:
 
 
 def preference_order(param: Parametrisation) -> list[int]:
-    """Parameter indices in the order identifiable columns are kept.
+    """Parameter indices in the order identifiable columns are kept (see :func:`preference_groups`)."""
+    return [i for group, _ in preference_groups(param) for i in group]
 
-    Planes come before the base: with contacts only, the measurement frame
-    is then the one left unidentified (it stays the URDF root).
+
+def preference_groups(param: Parametrisation) -> list[tuple[list[int], bool]]:
+    """Groups of parameter indices in the order identifiable columns are kept, and whether to pivot in each.
+
+    Planes and fixed points come before the bases: with contacts or fixed
+    points only, the measurement frame is then the one left unidentified (a
+    gauge: it stays where it started). Of several sessions' bases, the first
+    session's comes last, so that a fixture's frame is fixed by the first
+    placement and the others are placed relative to it. Within a base block
+    the columns are taken most independent first: which component of a
+    partly seen placement is held (a two-socket fixture cannot see its turn
+    about the line through the sockets) is a choice of gauge, and holding the
+    one that direction moves most keeps the rest well conditioned.
     """
-    planes = list(range(param.plane_slice.start, param.plane_slice.stop))
-    base = list(range(param.base_slice.start, param.base_slice.stop))
-    tool = list(range(param.tool_slice.start, param.tool_slice.stop))
-    tool += list(range(param.frame_slice.start, param.frame_slice.stop))
-    joints = [i for s in param.joint_slices for i in range(s.start, s.stop)]
-    return planes + base + tool + joints
+    blocks = [p.block for p in param.parameters]
+    features = [i for i, b in enumerate(blocks) if b == "plane"] + [i for i, b in enumerate(blocks) if b == "point"]
+    sessions: dict[str | None, list[int]] = {}
+    for i, b in enumerate(blocks):
+        if b == "base":
+            sessions.setdefault(param.parameters[i].session, []).append(i)
+    bases = list(sessions.values())
+    bases = bases[1:] + bases[:1]
+    tool = [i for i, b in enumerate(blocks) if b == "tool"]
+    rest = [i for i, b in enumerate(blocks) if b not in ("plane", "point", "base", "tool")]  # joints, in chain order
+    return [(features, False), *((base, True) for base in bases), (tool, False), (rest, False)]
 
 
 def scale_is_observable(
@@ -112,6 +130,7 @@ def identify(
     candidates: np.ndarray | None = None,
     tolerance: float = RANK_TOLERANCE,
     gauge: np.ndarray | None = None,
+    symmetries: Sequence[np.ndarray] = (),
 ) -> Identifiability:
     """The identifiable parameters of ``jacobian`` (M x P).
 
@@ -122,10 +141,17 @@ def identify(
         tolerance: Relative rank tolerance on unit-norm columns.
         gauge: A direction the data cannot see that is held fixed instead
             (the overall scale): its parameters then stay identifiable.
+        symmetries: Directions that leave the cost as it is while turning
+            the residual vectors (the arm turned about its first axis against
+            fixed points, whose residuals are vectors): the Jacobian maps them
+            to residuals times the noise, not to zero, so they are made blind
+            before the rank test and their last parameter stays unidentifiable.
     """
     allowed = np.ones(param.size, bool) if candidates is None else np.asarray(candidates, bool)
     norms = np.linalg.norm(jacobian, axis=0)
     scaled = jacobian / np.where(norms > 0, norms, 1.0)
+    for direction in symmetries:
+        scaled = _blind(scaled, direction * norms)
     if gauge is not None:
         scaled = _with_gauge(scaled, gauge * norms, tolerance)
     s, vt = right_singular(scaled)
@@ -133,21 +159,34 @@ def identify(
     free = np.zeros(param.size, bool)
     basis = np.zeros((small.shape[0], 0))
     zero = norms <= 1e-12 * max(norms.max(), 1e-300)
-    for i in preference_order(param):
-        if not allowed[i] or zero[i]:
-            continue
-        column = small[:, i]
-        for _ in range(2):  # twice, for orthogonality in floating point
-            column = column - basis @ (basis.T @ column)
-        if np.linalg.norm(column) > tolerance:
-            basis = np.column_stack([basis, column / np.linalg.norm(column)])
-            free[i] = True
+    for group, pivot in preference_groups(param):
+        waiting = [i for i in group if allowed[i] and not zero[i]]
+        while waiting:
+            columns = small[:, waiting]
+            for _ in range(2):  # twice, for orthogonality in floating point
+                columns = columns - basis @ (basis.T @ columns)
+            lengths = np.linalg.norm(columns, axis=0)
+            k = int(np.argmax(lengths)) if pivot else 0
+            i = waiting.pop(k)
+            if lengths[k] > tolerance:
+                basis = np.column_stack([basis, columns[:, k] / lengths[k]])
+                free[i] = True
     unidentifiable = tuple(
         _merge(i, small, free, param.names) for i in range(param.size) if allowed[i] and not free[i]
     )
     # `small` has the Gram matrix of `scaled`, hence the same singular values on any column subset.
     kept = np.linalg.svd(small[:, free], compute_uv=False) if free.any() else np.zeros(0)
     return Identifiability(free, unidentifiable, kept, param.names)
+
+
+def _blind(scaled: np.ndarray, direction: np.ndarray) -> np.ndarray:
+    """Unit-column Jacobian with the residual-space image of ``direction`` removed (rounding-level images kept)."""
+    d = direction / np.linalg.norm(direction)
+    image = scaled @ d
+    if np.linalg.norm(image) < 1e-10:  # an exact symmetry already: nothing to remove
+        return scaled
+    image = image / np.linalg.norm(image)
+    return scaled - np.outer(image, image @ scaled)
 
 
 def _with_gauge(scaled: np.ndarray, direction: np.ndarray, tolerance: float) -> np.ndarray:

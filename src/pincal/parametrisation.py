@@ -25,12 +25,21 @@ Blocks:
     base: the URDF root in the measurement frame, ``base.x/y/z`` [m] and the
         rotation vector ``base.rx/ry/rz`` [rad]; updated on SE(3);
     tool: each marker's point in the tool frame, ``markerK.x/y/z`` [m]; or,
-        for pose measurements, the measured frame in the tool frame,
-        ``tool.x/y/z`` [m] and ``tool.rx/ry/rz`` [rad], updated on SE(3);
+        for pose measurements, each measured frame in the tool frame,
+        ``tool.x/y/z`` [m] and ``tool.rx/ry/rz`` [rad] (the second frame
+        ``tool2.*``, ...), updated on SE(3);
     planes (calibration table): each touched plane ``n . m = c`` in the
         measurement frame, ``plane.NAME.a/b`` (its normal is
         ``R0 normalize([a, b, 1])`` with ``R0`` fixed at the start) and
-        ``plane.NAME.c`` [m].
+        ``plane.NAME.c`` [m];
+    points (sockets, cones, holes): each named fixed point in the
+        measurement frame, ``point.NAME.x/y/z`` [m].
+
+Several sessions (the instrument or fixture moved between them) share the
+joint blocks and own a base block each (and their tool blocks when the
+markers were re-mounted): see :mod:`pincal.sessions`. The parametrisation of
+the whole campaign then holds each session's *view*, an ordinary
+single-session parametrisation whose parameters map into the whole vector.
 """
 
 from __future__ import annotations
@@ -58,9 +67,10 @@ class Parameter:
     Attributes:
         name: Exact, stable name (``"elbow_joint.a"``, ``"base.rz"``, ``"marker1.x"``).
         unit: ``"m"`` or ``"rad"``.
-        block: ``"joint"``, ``"base"`` or ``"tool"``.
+        block: ``"joint"``, ``"base"``, ``"tool"``, ``"plane"`` or ``"point"``.
         kind: ``offset``, ``theta``, ``d``, ``a``, ``alpha``, ``beta``, ``x``..``rz``.
         joint: The chain joint's name for joint parameters, else None.
+        session: The session that owns the parameter (several sessions only), else None.
     """
 
     name: str
@@ -68,6 +78,7 @@ class Parameter:
     block: str
     kind: str
     joint: str | None = None
+    session: str | None = None
 
 
 @dataclass(frozen=True)
@@ -117,19 +128,41 @@ class JointLink:
         return se3(rotation @ rot_z(self.gamma), translation)
 
 
+@dataclass(frozen=True, eq=False, repr=False)
+class SessionView:
+    """One session's parameters inside the whole campaign's vector.
+
+    Attributes:
+        name: The session's name.
+        param: The session's own single-session parametrisation.
+        indices: (P_session,) position in the whole vector of each of its parameters.
+    """
+
+    name: str
+    param: "Parametrisation"
+    indices: np.ndarray
+
+    def local(self, phi: np.ndarray) -> np.ndarray:
+        """The session's parameter vector taken from the whole one."""
+        return phi[self.indices]
+
+
 @dataclass(frozen=True)
 class Parametrisation:
     """All calibration parameters of a robot, its markers and its base.
 
     The parameter vector ``phi`` stacks the joint blocks (chain order), then
     the base block (6), then the marker points (3 each), then the measured
-    frame (6) if pose rows are measured, then 3 per plane.
+    frames (6 each) if pose rows are measured, then 3 per plane, then 3 per
+    fixed point. With several sessions (``sessions``), the other sessions'
+    blocks follow, and the base, tool, plane and point accessors are those of
+    the first session's view.
     """
 
     robot: Robot
     links: tuple[JointLink, ...]
     n_markers: int
-    has_frame: bool
+    n_frames: int
     parameters: tuple[Parameter, ...]
     nominal: np.ndarray
     joint_slices: tuple[slice, ...]
@@ -141,10 +174,18 @@ class Parametrisation:
     plane_slice: slice = field(default_factory=lambda: slice(0, 0))
     frame_slice: slice = field(default_factory=lambda: slice(0, 0))
     first_axis_frame: pin.SE3 = field(default_factory=pin.SE3.Identity, repr=False, compare=False)
+    points: tuple[str, ...] = ()
+    point_slice: slice = field(default_factory=lambda: slice(0, 0))
+    sessions: tuple[SessionView, ...] = field(default=(), repr=False, compare=False)
 
     @property
     def names(self) -> tuple[str, ...]:
         return tuple(p.name for p in self.parameters)
+
+    @property
+    def has_frame(self) -> bool:
+        """True if pose rows are measured (at least one measured frame on the tool)."""
+        return self.n_frames > 0
 
     @property
     def tool_kind(self) -> str:
@@ -193,10 +234,14 @@ class Parametrisation:
             return self.tool_placement(phi).translation[None, :]
         return phi[self.tool_slice].reshape(self.n_markers, 3)
 
-    def tool_placement(self, phi: np.ndarray) -> pin.SE3:
-        """The measured frame in the tool frame (pose measurements)."""
-        v = phi[self.frame_slice]
+    def tool_placement(self, phi: np.ndarray, k: int = 0) -> pin.SE3:
+        """Measured frame ``k`` in the tool frame (pose measurements)."""
+        v = phi[self.frame_slice][6 * k : 6 * k + 6]
         return se3(pin.exp3(v[3:]), v[:3])
+
+    def point(self, phi: np.ndarray, k: int) -> np.ndarray:
+        """(3,) fixed point ``k`` in the measurement frame [m]."""
+        return phi[self.point_slice][3 * k : 3 * k + 3]
 
     def plane(self, phi: np.ndarray, k: int) -> tuple[np.ndarray, float]:
         """Unit normal and offset [m] of plane ``k`` in the measurement frame (``n . m = c``)."""
@@ -213,8 +258,13 @@ class Parametrisation:
         return self.plane_frames[k] @ jac[:, 0], self.plane_frames[k] @ jac[:, 1]
 
     def with_plane_frames(self, frames: Sequence[np.ndarray]) -> "Parametrisation":
-        """The same parametrisation with the planes' reference frames ``R0`` set."""
-        return replace(self, plane_frames=tuple(np.asarray(f, dtype=float) for f in frames))
+        """The same parametrisation with the planes' reference frames ``R0`` set (in every session's view too)."""
+        frames = tuple(np.asarray(f, dtype=float) for f in frames)
+        by_name = dict(zip(self.planes, frames))
+        sessions = tuple(
+            replace(s, param=s.param.with_plane_frames([by_name[name] for name in s.param.planes])) for s in self.sessions
+        )
+        return replace(self, plane_frames=frames, sessions=sessions)
 
     def scale_direction(self, phi: np.ndarray) -> np.ndarray:
         """(P,) the step that scales every length of the model about the measurement frame origin.
@@ -224,6 +274,8 @@ class Parametrisation:
         Jacobian maps this direction to nothing, the data cannot tell the
         overall scale (prismatic joint readings, or measured positions, fix it).
         """
+        if self.sessions:
+            return self._over_sessions(phi, lambda session, local: session.param.scale_direction(local))
         out = np.zeros(self.size)
         for i, p in enumerate(self.parameters):
             if p.block == "joint" and p.unit == "m":
@@ -234,12 +286,14 @@ class Parametrisation:
         )
         tool_in_axis = self.links[-1].axis_frame.inverse() * self.robot.tool_in_last_joint
         lever = tool_in_axis.rotation.T @ tool_in_axis.translation
-        if self.has_frame:
-            placement = self.tool_placement(phi)
-            out[self.frame_slice.start : self.frame_slice.start + 3] = placement.rotation.T @ (placement.translation + lever)
+        for k in range(self.n_frames):
+            placement = self.tool_placement(phi, k)
+            start = self.frame_slice.start + 6 * k
+            out[start : start + 3] = placement.rotation.T @ (placement.translation + lever)
         if self.n_markers:
             out[self.tool_slice] = (self.tool_points(phi) + lever).reshape(-1)
         out[self.plane_slice.start + 2 : self.plane_slice.stop : 3] = phi[self.plane_slice.start + 2 : self.plane_slice.stop : 3]
+        out[self.point_slice] = phi[self.point_slice]
         return out
 
     def length_mask(self) -> np.ndarray:
@@ -254,6 +308,8 @@ class Parametrisation:
         axis frame) and plane offsets; angles do not. ``scale_direction`` is
         the derivative of this at ``factor = 1``.
         """
+        if self.sessions:
+            return self._over_sessions(phi, lambda session, local: session.param.scaled(local, factor))
         out = phi.copy()
         lengths = self.length_mask()
         out[lengths] = factor * phi[lengths]
@@ -264,10 +320,11 @@ class Parametrisation:
         r, t = tool_in_axis.rotation, tool_in_axis.translation
         points = (factor * (phi[self.tool_slice].reshape(-1, 3) @ r.T + t) - t) @ r
         out = self.with_base_and_tool(out, se3(base.rotation, base_translation), points)
-        if self.has_frame:
-            x = self.tool_placement(phi)
-            out = self.with_frame(out, se3(x.rotation, r.T @ (factor * (r @ x.translation + t) - t)))
+        for k in range(self.n_frames):
+            x = self.tool_placement(phi, k)
+            out = self.with_frame(out, se3(x.rotation, r.T @ (factor * (r @ x.translation + t) - t)), k)
         out[self.plane_slice.start + 2 : self.plane_slice.stop : 3] *= factor
+        out[self.point_slice] *= factor
         return out
 
     def offsets(self, phi: np.ndarray) -> dict[str, float]:
@@ -286,10 +343,11 @@ class Parametrisation:
         out[self.tool_slice] = np.asarray(tool, float).reshape(-1)
         return out
 
-    def with_frame(self, phi: np.ndarray, frame: pin.SE3) -> np.ndarray:
-        """A copy of ``phi`` with the measured frame's placement replaced."""
+    def with_frame(self, phi: np.ndarray, frame: pin.SE3, k: int = 0) -> np.ndarray:
+        """A copy of ``phi`` with measured frame ``k``'s placement replaced."""
         out = phi.copy()
-        out[self.frame_slice] = _se3_vector(frame)
+        start = self.frame_slice.start + 6 * k
+        out[start : start + 6] = _se3_vector(frame)
         return out
 
     def retract(self, phi: np.ndarray, delta: np.ndarray) -> np.ndarray:
@@ -297,14 +355,37 @@ class Parametrisation:
 
         The base step is the local (right) perturbation: translation and
         rotation expressed in the URDF root frame, matching the base columns
-        of the Jacobian.
+        of the Jacobian; so is each measured frame's (``X exp6(delta)``).
+        With several sessions, each session's blocks are stepped by its view.
         """
+        if self.sessions:
+            return self._over_sessions(phi, lambda session, local: session.param.retract(local, session.local(delta)))
         out = phi + delta
         base = self.base_placement(phi) * pin.exp6(pin.Motion(delta[self.base_slice]))
         out = self.with_base_and_tool(out, base, out[self.tool_slice])
-        if self.has_frame:
-            out = self.with_frame(out, self.tool_placement(phi) * pin.exp6(pin.Motion(delta[self.frame_slice])))
+        for k in range(self.n_frames):
+            step = delta[self.frame_slice][6 * k : 6 * k + 6]
+            out = self.with_frame(out, self.tool_placement(phi, k) * pin.exp6(pin.Motion(step)), k)
         return out
+
+
+    def _over_sessions(self, phi: np.ndarray, function) -> np.ndarray:
+        """The whole vector made of ``function(session, local phi)`` of every session.
+
+        Shared blocks (joints, and the tool unless re-mounted) come out the same from
+        every session, so writing them once per session is consistent.
+        """
+        out = np.zeros(self.size)
+        for session in self.sessions:
+            out[session.indices] = function(session, session.local(phi))
+        return out
+
+    def session(self, name: str) -> SessionView:
+        """The view of the session called ``name``."""
+        for session in self.sessions:
+            if session.name == name:
+                return session
+        raise KeyError(name)
 
 
 def _se3_vector(placement: pin.SE3) -> np.ndarray:
@@ -313,22 +394,30 @@ def _se3_vector(placement: pin.SE3) -> np.ndarray:
 
 
 def parametrise(
-    robot: Robot, n_markers: int = 1, tool: str = "points", planes: Sequence[str] = (), frame: bool = False
+    robot: Robot,
+    n_markers: int = 1,
+    tool: str = "points",
+    planes: Sequence[str] = (),
+    frame: bool | int = False,
+    points: Sequence[str] = (),
 ) -> Parametrisation:
     """The DH-plus-offset parametrisation of ``robot``, exact at nominal.
 
     Args:
         robot: The robot and its chain.
         n_markers: Number of marker points measured on the tool (K, may be 0 with a frame).
-        tool: ``"points"`` (K marker points, and a measured frame if ``frame``)
-            or ``"pose"`` (a measured frame only).
+        tool: ``"points"`` (K marker points, and measured frames if ``frame``)
+            or ``"pose"`` (measured frames only, at least one).
         planes: Names of the planes touched (calibration table), if any.
-        frame: Also a measured frame on the tool (pose rows beside marker rows).
+        frame: Measured frames on the tool (pose rows beside marker rows): a
+            count, or True for one.
+        points: Names of the fixed points (sockets) the tool point visits, if any.
     """
     if tool not in ("points", "pose"):
         raise ValueError(f"tool must be 'points' or 'pose', not {tool!r}")
+    n_frames = int(frame)
     if tool == "pose":
-        n_markers, frame = 0, True
+        n_markers, n_frames = 0, max(n_frames, 1)
     links = _joint_links(robot)
     parameters, slices, nominal = [], [], []
     for link in links:
@@ -347,22 +436,28 @@ def parametrise(
             parameters.append(Parameter(f"marker{marker}.{kind}", "m", "tool", kind))
     tool_slice = slice(start, len(parameters))
     start = len(parameters)
-    if frame:
+    for k in range(n_frames):
+        prefix = "tool" if k == 0 else f"tool{k + 1}"
         for kind in ("x", "y", "z", "rx", "ry", "rz"):
-            parameters.append(Parameter(f"tool.{kind}", "m" if kind in "xyz" else "rad", "tool", kind))
+            parameters.append(Parameter(f"{prefix}.{kind}", "m" if kind in "xyz" else "rad", "tool", kind))
     frame_slice = slice(start, len(parameters))
     plane_slice = slice(len(parameters), len(parameters) + 3 * len(planes))
     for name in planes:
         for kind in "abc":
             parameters.append(Parameter(f"plane.{name}.{kind}", "m" if kind == "c" else "rad", "plane", kind))
+    point_slice = slice(len(parameters), len(parameters) + 3 * len(points))
+    for name in points:
+        for kind in "xyz":
+            parameters.append(Parameter(f"point.{name}.{kind}", "m", "point", kind))
     nominal = np.concatenate([nominal, np.zeros(len(parameters) - len(nominal))])
     index = {p.name: i for i, p in enumerate(parameters)}
     if len(index) != len(parameters):
-        raise ValueError("duplicate parameter names: joint and plane names must be unique")
+        raise ValueError("duplicate parameter names: joint, plane and point names must be unique")
     return Parametrisation(
-        robot, tuple(links), n_markers, frame, tuple(parameters), nominal, tuple(slices), base_slice, tool_slice, index,
-        planes=tuple(planes), plane_frames=tuple(np.eye(3) for _ in planes), plane_slice=plane_slice, frame_slice=frame_slice,
-        first_axis_frame=_first_axis_frame(robot, links[0]),
+        robot, tuple(links), n_markers, n_frames, tuple(parameters), nominal, tuple(slices), base_slice, tool_slice,
+        index, planes=tuple(planes), plane_frames=tuple(np.eye(3) for _ in planes), plane_slice=plane_slice,
+        frame_slice=frame_slice, first_axis_frame=_first_axis_frame(robot, links[0]), points=tuple(points),
+        point_slice=point_slice,
     )
 
 
@@ -458,4 +553,4 @@ def _decompose(form: str, transform: pin.SE3) -> tuple[tuple[str, ...], np.ndarr
     return ("a", "alpha", "beta"), np.array([t[0], alpha, beta]), gamma
 
 
-__all__ = ["Parameter", "JointLink", "Parametrisation", "parametrise", "PARALLEL_AXES_THRESHOLD"]
+__all__ = ["Parameter", "JointLink", "Parametrisation", "SessionView", "parametrise", "PARALLEL_AXES_THRESHOLD"]

@@ -19,15 +19,17 @@ class CalibrationProblem:
         param: The parametrisation (joint, base and tool blocks).
         measurements: The measurement models, each weighted by its own noise.
         prior: Optional prior on the joint parameters (an extra residual block).
+        known: Known facts that are not rows (distances between fixed points).
     """
 
     param: Parametrisation
     measurements: tuple
     prior: Prior | None = None
+    known: tuple = ()
 
     @property
     def blocks(self) -> tuple:
-        return self.measurements + ((self.prior,) if self.prior is not None else ())
+        return self.measurements + self.known + ((self.prior,) if self.prior is not None else ())
 
     @property
     def n_residuals(self) -> int:
@@ -47,8 +49,8 @@ class CalibrationProblem:
         return [b.linearize(self.param, phi) for b in self.blocks]
 
     def measurement_jacobian(self, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Residuals and Jacobian of the measurements alone (for identifiability)."""
-        return stack_blocks([m.linearize(self.param, phi) for m in self.measurements])
+        """Residuals and Jacobian of the measurements and known facts, without the prior (for identifiability)."""
+        return stack_blocks([m.linearize(self.param, phi) for m in self.measurements + self.known])
 
     def retract(self, phi: np.ndarray, delta: np.ndarray) -> np.ndarray:
         return self.param.retract(phi, delta)

@@ -82,22 +82,35 @@ def initial_parameters(param: Parametrisation, models: Sequence) -> tuple[Parame
         The parametrisation with the planes' reference frames set, and the
         starting parameters.
     """
+    phi = register(param, models)
+    return _initial_planes(param, phi, [m for m in models if m.plane_names])
+
+
+def register(param: Parametrisation, models: Sequence) -> np.ndarray:
+    """Nominal geometry with the closed-form base and tool of the models' measured points (nominal without any)."""
     located = [m for m in models if hasattr(m, "registration_targets")]
     phi = param.nominal.copy()
     if located:
-        # Marker points are targets 0..K-1; a measured frame's origin is target K.
+        # Marker points are targets 0..K-1; measured frame k's origin is target K + k.
         rotations, translations = _tool_frames(param, np.vstack([m.joint_positions for m in located]))
-        width = param.n_markers + int(param.has_frame)
+        width = param.n_markers + param.n_frames
         targets = np.concatenate([_place(m, param.n_markers, width) for m in located])
         base, points = register_base_and_tool(rotations, translations, targets)
         phi = param.with_base_and_tool(phi, base, points[: param.n_markers])
-        if param.has_frame:
-            poses = [i for i, m in enumerate(located) if m.tool_kind == "pose"]
-            rows = np.concatenate([np.full(m.n_rows, i in poses) for i, m in enumerate(located)])
-            measured = np.concatenate([located[i].rotations for i in poses])
-            relative = np.einsum("nji,njk->nik", base.rotation @ rotations[rows], measured)
-            phi = param.with_frame(phi, se3(_mean_rotation(relative), points[-1]))
-    return _initial_planes(param, phi, [m for m in models if hasattr(m, "plane_names")])
+        pose_rows = np.concatenate([np.full(m.n_rows, m.tool_kind == "pose") for m in located])
+        tool_frames = base.rotation @ rotations[pose_rows]  # the tool frame in the measurement frame, pose rows
+        for k in range(param.n_frames):
+            seen, measured = _frame_rotations([m for m in located if m.tool_kind == "pose"], k)
+            relative = np.einsum("nji,njk->nik", tool_frames[seen], measured)
+            phi = param.with_frame(phi, se3(_mean_rotation(relative), points[param.n_markers + k]), k)
+    return phi
+
+
+def _frame_rotations(models: Sequence, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """Which pose rows saw measured frame ``k`` (over the models' rows), and its measured orientations there."""
+    seen = [m.seen[:, k] if k < m.n_frames else np.zeros(m.n_rows, bool) for m in models]
+    measured = [m.rotations[s, k] for m, s in zip(models, seen) if s.any()]
+    return np.concatenate(seen), np.concatenate(measured)
 
 
 def _tool_frames(param: Parametrisation, joint_positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -111,7 +124,7 @@ def _place(model, n_markers: int, width: int) -> np.ndarray:
     targets = model.registration_targets()
     out = np.full((targets.shape[0], width, 3), np.nan)
     if model.tool_kind == "pose":
-        out[:, n_markers] = targets[:, 0]
+        out[:, n_markers : n_markers + targets.shape[1]] = targets
     else:
         out[:, : targets.shape[1]] = targets
     return out

@@ -93,6 +93,7 @@ class RobustProblem:
             z = _norms(m, r) ** 2 / self.threshold**2
             factor = np.sqrt(self.loss.rho(z) / np.maximum(z, 1e-300))
             parts.append(_scale_groups(m, r, np.where(z > 0, factor, 1.0)))
+        parts += [k.compute_error(self.param, phi) for k in self.problem.known]
         if self.prior is not None:
             parts.append(self.prior.compute_error(self.param, phi))
         return np.concatenate(parts)
@@ -108,6 +109,7 @@ class RobustProblem:
             r, j = m.linearize(self.param, phi)
             w = np.sqrt(self.loss.weight(_norms(m, r) ** 2 / self.threshold**2))
             blocks.append((_scale_groups(m, r, w), _scale_groups(m, j, w)))
+        blocks += [k.linearize(self.param, phi) for k in self.problem.known]
         if self.prior is not None:
             blocks.append(self.prior.linearize(self.param, phi))
         return blocks

@@ -1,17 +1,16 @@
-"""Measurement models: each gives its residual and its Jacobian."""
+"""Measurement models: each gives its residual and its Jacobian (the surface of :class:`MeasurementModel`)."""
 
 from __future__ import annotations
 
-from typing import Union
-
+from pincal.measurements.ball_bar import BallBar
 from pincal.measurements.distance import DistanceMeasurements
+from pincal.measurements.fixed_point import FixedPoints
+from pincal.measurements.model import MeasurementModel
 from pincal.measurements.plane import PlaneContacts
+from pincal.measurements.point_distance import PointDistance
 from pincal.measurements.pose import PoseMeasurements
 from pincal.measurements.position import PositionMeasurements
 from pincal.measurements.scalar import unmeasured_points
-
-#: What :func:`pincal.calibrate` accepts.
-MeasurementModel = Union[PositionMeasurements, PoseMeasurements, PlaneContacts, DistanceMeasurements]
 
 
 def unmeasured(measure: str, joint_positions, n_markers: int = 1) -> PositionMeasurements | PoseMeasurements:
@@ -24,5 +23,5 @@ def unmeasured(measure: str, joint_positions, n_markers: int = 1) -> PositionMea
         return PoseMeasurements(joint_positions, np.zeros((n, 3)), np.tile(np.eye(3), (n, 1, 1)), 1.0)
     return unmeasured_points(joint_positions, n_markers)
 
-__all__ = ["DistanceMeasurements", "MeasurementModel", "PlaneContacts", "PoseMeasurements", "PositionMeasurements",
-           "unmeasured"]
+__all__ = ["BallBar", "DistanceMeasurements", "FixedPoints", "MeasurementModel", "PlaneContacts", "PointDistance",
+           "PoseMeasurements", "PositionMeasurements", "unmeasured"]

@@ -27,6 +27,7 @@ class DistanceMeasurements(OneResidualPerRow):
         lengths: (N,) measured distances [m].
         sigma: Standard deviation of a distance [m].
         marker: Index of the marker point (0 = marker 1).
+        session: The session the rows belong to (distances see no measurement frame).
     """
 
     joint_positions_a: np.ndarray
@@ -34,6 +35,7 @@ class DistanceMeasurements(OneResidualPerRow):
     lengths: np.ndarray
     sigma: float = 1e-5
     marker: int = 0
+    session: str = ""
 
     @property
     def joint_positions(self) -> np.ndarray:
@@ -49,6 +51,11 @@ class DistanceMeasurements(OneResidualPerRow):
             self, joint_positions_a=self.joint_positions_a[rows], joint_positions_b=self.joint_positions_b[rows],
             lengths=self.lengths[rows],
         )
+
+    def predict(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:
+        """(N,) predicted distances between the two ends [m]."""
+        a, b = self._ends(param, phi)
+        return np.linalg.norm(a - b, axis=1)
 
     def position_errors(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:
         """(N, 3) the length error along the measured direction [m]."""

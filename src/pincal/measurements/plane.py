@@ -27,12 +27,14 @@ class PlaneContacts(OneResidualPerRow):
         planes: (N,) name of the plane touched in each row.
         sigma: Standard deviation of a contact's distance to its plane [m].
         marker: Index of the marker point that touches (0 = marker 1).
+        session: The session (table placement) the rows belong to.
     """
 
     joint_positions: np.ndarray
     planes: tuple[str, ...]
     sigma: float = 1e-5
     marker: int = 0
+    session: str = ""
 
     @property
     def n_rows(self) -> int:
@@ -51,6 +53,10 @@ class PlaneContacts(OneResidualPerRow):
         points = self._probe(param).predict(param, phi)[:, self.marker]
         normals, offsets = self._planes(param, phi)
         return np.einsum("ni,ni->n", normals, points) - offsets
+
+    def predict(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:
+        """(N,) predicted signed distance of the touching point to its plane [m] (measured: 0)."""
+        return self.distances(param, phi)
 
     def position_errors(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:
         """(N, 3) the contact's error as a vector along the plane normal [m]."""

@@ -1,11 +1,12 @@
-r"""Full poses of a frame on the tool (camera on a marker board, marker triads).
+r"""Full poses of frames on the tool (camera on a marker board, marker triads).
 
-For row ``i`` the model predicts the measured frame's pose in the
-measurement frame, :math:`P_i = B \, T_{tool}(q_i; \phi) \, X`, with ``X``
-the measured frame in the tool frame (estimated). The residual stacks the
-position error [m] and the orientation error
+For row ``i`` and measured frame ``k`` the model predicts the frame's pose
+in the measurement frame, :math:`P_{ik} = B \, T_{tool}(q_i; \phi) \, X_k`,
+with ``X_k`` the measured frame in the tool frame (estimated). The residual
+stacks the position error [m] and the orientation error
 :math:`\log_3(R_{pred}^T R_{meas})` [rad] times a lever [m], so one radian
-weighs like ``lever`` metres; both are divided by ``sigma``.
+weighs like ``lever`` metres; both are divided by ``sigma``. A frame not
+seen in a row (NaN) gives no residual there.
 """
 
 from __future__ import annotations
@@ -22,14 +23,17 @@ from pincal.twists import parameter_twists
 
 @dataclass(frozen=True)
 class PoseMeasurements:
-    """Measured poses at N robot configurations.
+    """Measured poses of K frames at N robot configurations.
 
     Attributes:
         joint_positions: (N, n) joint readings in chain order [rad] / [m].
-        positions: (N, 3) measured frame origin in the measurement frame [m].
-        rotations: (N, 3, 3) measured frame orientation in the measurement frame.
+        positions: (N, K, 3) measured frame origins in the measurement frame
+            [m], NaN where a frame was not seen ((N, 3) is taken as K = 1).
+        rotations: (N, K, 3, 3) measured frame orientations in the
+            measurement frame ((N, 3, 3) is taken as K = 1).
         sigma: Standard deviation of one position coordinate [m].
         lever: Length [m] that converts orientation errors into position-like errors.
+        session: The session (instrument placement) the rows belong to.
     """
 
     joint_positions: np.ndarray
@@ -37,16 +41,36 @@ class PoseMeasurements:
     rotations: np.ndarray
     sigma: float = 1e-4
     lever: float = 0.1
+    session: str = ""
     _last: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
-    #: The tool block this model needs: the measured frame's placement.
+    #: The tool block this model needs: measured frames' placements.
     tool_kind = "pose"
     #: Residuals per measured pose (one group for robust losses).
     group_size = 6
+    n_markers = 0
+    plane_names = ()
+    point_names = ()
+
+    def __post_init__(self) -> None:
+        positions, rotations = np.asarray(self.positions, float), np.asarray(self.rotations, float)
+        if positions.ndim == 2:
+            positions, rotations = positions[:, None], rotations[:, None]
+        object.__setattr__(self, "positions", positions)
+        object.__setattr__(self, "rotations", rotations)
+
+    @property
+    def n_frames(self) -> int:
+        return self.positions.shape[1]
+
+    @property
+    def seen(self) -> np.ndarray:
+        """(N, K) True where the frame was measured."""
+        return np.all(np.isfinite(self.positions), axis=2) & np.all(np.isfinite(self.rotations), axis=(2, 3))
 
     def group_rows(self) -> np.ndarray:
-        """Row index of each residual group."""
-        return np.arange(self.n_rows)
+        """Row index of each residual group (seen frames, row-major)."""
+        return np.nonzero(self.seen)[0]
 
     def subset(self, rows: np.ndarray):
         """The same instrument restricted to ``rows`` (indices or mask)."""
@@ -58,32 +82,34 @@ class PoseMeasurements:
 
     @property
     def n_residuals(self) -> int:
-        return 6 * self.n_rows
+        return 6 * int(self.seen.sum())
 
     def predict(self, param: Parametrisation, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Predicted (N, 3) positions [m] and (N, 3, 3) orientations in the measurement frame."""
-        return self._pose(param, phi, self._state(param, phi))
+        """Predicted (N, K, 3) positions [m] and (N, K, 3, 3) orientations in the measurement frame."""
+        poses = [self._pose(param, phi, self._state(param, phi), k) for k in range(self.n_frames)]
+        return np.stack([p for p, _ in poses], axis=1), np.stack([r for _, r in poses], axis=1)
 
     def _state(self, param: Parametrisation, phi: np.ndarray):
         return measurement_frame_state(self._last, param, phi, self.joint_positions)
 
     def position_errors(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:
-        """(N, 3) measured minus predicted origin of the measured frame [m]."""
-        return self.positions - self.predict(param, phi)[0]
+        """(R, 3) measured minus predicted origin of every seen frame [m]."""
+        return (self.positions - self.predict(param, phi)[0])[self.seen]
 
     def orientation_errors(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:
-        """(N, 3) rotation vectors log3(R_pred^T R_meas) [rad], in the predicted frame."""
-        rotations = self.predict(param, phi)[1]
-        return np.array([pin.log3(r.T @ m) for r, m in zip(rotations, self.rotations)])
+        """(R, 3) rotation vectors log3(R_pred^T R_meas) [rad] of every seen frame, in the predicted frame."""
+        rotations = self.predict(param, phi)[1][self.seen]
+        return np.array([pin.log3(r.T @ m) for r, m in zip(rotations, self.rotations[self.seen])]).reshape(-1, 3)
 
     def registration_targets(self) -> np.ndarray:
-        """(N, 1, 3) measured origins for the closed-form start."""
-        return self.positions[:, None, :]
+        """(N, K, 3) measured origins for the closed-form start (NaN where unseen)."""
+        return np.where(self.seen[:, :, None], self.positions, np.nan)
 
     def compute_error(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:
-        """Weighted residual: position error and lever x orientation error, per row."""
-        positions, rotations = self.predict(param, phi)
-        return self._residual(positions, rotations)
+        """Weighted residual: position error and lever x orientation error, per seen frame."""
+        state = self._state(param, phi)
+        poses = [self._pose(param, phi, state, k) for k in range(self.n_frames)]
+        return self._residual(poses)
 
     def linearize(self, param: Parametrisation, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Weighted residual and Jacobian of the prediction (orientation in the predicted frame).
@@ -92,28 +118,38 @@ class PoseMeasurements:
         Built transposed, one contiguous row per parameter (see the position model).
         """
         state = self._state(param, phi)
-        positions, rotations = self._pose(param, phi, state)
         weight = 1.0 / self.sigma
-        transposed = np.zeros((param.size, self.n_rows, 6))  # (P, N, 6)
+        transposed = np.zeros((param.size, self.n_rows, self.n_frames, 6))  # (P, N, K, 6)
         twists = parameter_twists(param, phi, state, weight)
         joints = slice(0, param.base_slice.stop)
-        transposed[joints, :, :3] = twists.point_velocities(positions.T[None])[:, :, 0]
-        # Orientation errors are in the predicted frame: carry the rates into it.
-        transposed[joints, :, 3:] = self.lever * np.einsum("nji,qnj->qni", rotations, twists.angular_rows())
-        frame = param.frame_slice
-        transposed[frame.start : frame.start + 3, :, :3] = weight * rotations.transpose(2, 0, 1)
-        transposed[frame.start + 3 : frame.stop, :, 3:] = weight * self.lever * np.eye(3)[:, None, :]
-        return self._residual(positions, rotations), transposed.reshape(param.size, -1).T
+        poses = []
+        for k in range(self.n_frames):
+            positions, rotations = self._pose(param, phi, state, k)
+            poses.append((positions, rotations))
+            transposed[joints, :, k, :3] = twists.point_velocities(positions.T[None])[:, :, 0]
+            # Orientation errors are in the predicted frame: carry the rates into it.
+            transposed[joints, :, k, 3:] = self.lever * np.einsum("nji,qnj->qni", rotations, twists.angular_rows())
+            start = param.frame_slice.start + 6 * k
+            transposed[start : start + 3, :, k, :3] = weight * rotations.transpose(2, 0, 1)
+            transposed[start + 3 : start + 6, :, k, 3:] = weight * self.lever * np.eye(3)[:, None, :]
+        seen = self.seen
+        if not seen.all():
+            transposed = transposed[:, seen]
+        return self._residual(poses), transposed.reshape(param.size, -1).T
 
-    def _pose(self, param, phi, state):
-        """Position and orientation of the measured frame, from a chain state in the measurement frame."""
-        tool = param.robot.tool_in_last_joint * param.tool_placement(phi)
+    def _pose(self, param, phi, state, k: int):
+        """Position and orientation of measured frame ``k``, from a chain state in the measurement frame."""
+        tool = param.robot.tool_in_last_joint * param.tool_placement(phi, k)
         last = len(param.links) - 1
         position = state.transform(last, tool.translation[None])[0].T
         return position, state.rotate(last, tool.rotation.T).transpose(2, 1, 0)
 
-    def _residual(self, positions: np.ndarray, rotations: np.ndarray) -> np.ndarray:
-        position_error = self.positions - positions
-        relative = np.einsum("nji,njk->nik", rotations, self.rotations)
-        orientation_error = np.array([pin.log3(r) for r in relative])
-        return np.concatenate([position_error, self.lever * orientation_error], axis=1).reshape(-1) / self.sigma
+    def _residual(self, poses: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+        seen = self.seen
+        parts = np.zeros((self.n_rows, self.n_frames, 6))
+        for k, (positions, rotations) in enumerate(poses):
+            rows = seen[:, k] if not seen[:, k].all() else slice(None)  # no copies when every frame is seen
+            parts[rows, k, :3] = self.positions[rows, k] - positions[rows]
+            relative = np.einsum("nji,njk->nik", rotations[rows], self.rotations[rows, k])
+            parts[rows, k, 3:] = self.lever * np.array([pin.log3(r) for r in relative]).reshape(-1, 3)
+        return (parts if seen.all() else parts[seen]).reshape(-1) / self.sigma

@@ -12,7 +12,7 @@ can be stacked.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -30,17 +30,22 @@ class PositionMeasurements:
         points: (N, K, 3) measured marker positions in the measurement frame
             [m]; NaN where a marker was not seen.
         sigma: Standard deviation of one measured coordinate [m].
+        session: The session (instrument placement) the rows belong to.
     """
 
     joint_positions: np.ndarray
     points: np.ndarray
     sigma: float = 1e-5
+    session: str = ""
     _last: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     #: The tool block this model needs: marker points.
     tool_kind = "points"
     #: Residuals per measured point (one group for robust losses).
     group_size = 3
+    n_frames = 0
+    plane_names = ()
+    point_names = ()
 
     def group_rows(self) -> np.ndarray:
         """Row index of each residual group (seen markers, row-major)."""
@@ -48,7 +53,7 @@ class PositionMeasurements:
 
     def subset(self, rows: np.ndarray):
         """The same instrument restricted to ``rows`` (indices or mask)."""
-        return PositionMeasurements(self.joint_positions[rows], self.points[rows], self.sigma)
+        return replace(self, joint_positions=self.joint_positions[rows], points=self.points[rows])
 
     @property
     def n_rows(self) -> int:

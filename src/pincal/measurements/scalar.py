@@ -12,6 +12,9 @@ class OneResidualPerRow:
 
     tool_kind = "points"
     group_size = 1
+    n_frames = 0
+    plane_names = ()
+    point_names = ()
 
     @property
     def n_markers(self) -> int:

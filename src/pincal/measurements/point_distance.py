@@ -1,0 +1,65 @@
+r"""A known distance between two fixed points (a fixture's sockets machined a certified distance apart).
+
+Not a row of data but a fact about the fixture: the residual is
+:math:`(D - |P_a - P_b|) / \sigma`. Fixed points alone cannot tell the
+overall scale (scaling the arm, the tool point and the fixture together
+moves no row); one known distance fixes it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pincal.errors import DataError
+from pincal.parametrisation import Parametrisation
+
+#: Default standard deviation of a known distance [m]: a certified gauge or a machined fixture.
+KNOWN_DISTANCE_SIGMA = 1e-6
+
+
+@dataclass(frozen=True)
+class PointDistance:
+    """The distance between fixed points ``a`` and ``b`` is ``length``.
+
+    Attributes:
+        a: Name of the first point.
+        b: Name of the second point.
+        length: The distance [m].
+        sigma: Its standard deviation [m].
+    """
+
+    a: str
+    b: str
+    length: float
+    sigma: float = KNOWN_DISTANCE_SIGMA
+
+    def __post_init__(self) -> None:
+        if self.a == self.b:
+            raise DataError(f"a known distance needs two different points, not '{self.a}' twice")
+        if not (np.isfinite(self.length) and self.length > 0):
+            raise DataError(f"the distance between '{self.a}' and '{self.b}' must be a positive number of metres, "
+                            f"not {self.length}")
+        if not (np.isfinite(self.sigma) and self.sigma > 0):
+            raise DataError(f"the uncertainty of the distance '{self.a}'-'{self.b}' must be positive, not {self.sigma}")
+
+    n_residuals = 1
+
+    def compute_error(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:
+        return np.array([self.length - np.linalg.norm(self._difference(param, phi))]) / self.sigma
+
+    def linearize(self, param: Parametrisation, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        difference = self._difference(param, phi)
+        distance = np.linalg.norm(difference)
+        jacobian = np.zeros((1, param.size))
+        a, b = (param.point_slice.start + 3 * param.points.index(n) for n in (self.a, self.b))
+        jacobian[0, a : a + 3] = difference / distance / self.sigma
+        jacobian[0, b : b + 3] = -difference / distance / self.sigma
+        return np.array([self.length - distance]) / self.sigma, jacobian
+
+    def _difference(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:
+        for name in (self.a, self.b):
+            if name not in param.points:
+                raise DataError(f"the known distance names point '{name}', which no row visits")
+        return param.point(phi, param.points.index(self.a)) - param.point(phi, param.points.index(self.b))
