@@ -195,3 +195,39 @@ def _tool_point(truth: Truth, q: np.ndarray) -> np.ndarray:
 def _tool_points(truth: Truth, q: np.ndarray) -> np.ndarray:
     """(N, 3) marker 1 of the truth in the URDF root frame [m]."""
     return (truth.measure(q)[:, 0] - truth.base.translation) @ truth.base.rotation
+
+
+def simulated_campaign(
+    truth: Truth, instrument: str, n_rows: int, noise: float, rng: np.random.Generator, sessions: int = 1,
+    remounted: bool = False, frames: int = 1, rotation_noise: float = 1e-3, spacing: float = 0.05,
+    length: float = 0.3, collision=None,
+) -> list:
+    """The measurement models of a simulated campaign with ``instrument`` (see :data:`pincal.simulate.INSTRUMENTS`).
+
+    ``n_rows`` is per session (tracker, mocap, camera, fixture: half per
+    socket), per pivot (ball bar, with 8 more rows seating the tool ball in
+    each pivot's socket) or the number of pairs (gauge).
+    """
+    names = [f"s{k + 1}" for k in range(sessions)] if sessions > 1 else [""]
+    if instrument in ("tracker", "mocap"):
+        return simulate_sessions(session_truths(truth, sessions, rng, remounted), n_rows, noise, rng, names, collision)
+    if instrument == "camera":
+        out = []
+        for session, name in zip(session_truths(truth, sessions, rng, remounted), names):
+            placements = [session.tool_placement] + [
+                se3(pin.exp3(rng.uniform(-np.pi, np.pi, 3)), rng.uniform(-0.08, 0.08, 3)) for _ in range(frames - 1)
+            ]
+            out.append(replace(simulate_frames(session, n_rows, placements, noise, rotation_noise, rng, collision),
+                               session=name))
+        return out
+    if instrument == "fixture":
+        fixture = two_socket_fixture(truth, rng, spacing, max(sessions, 1))
+        names = [f"p{k + 1}" for k in range(len(fixture.placements))]
+        return simulate_fixture(truth, fixture, max(n_rows // 2, 2), noise, rng, names, collision)
+    if instrument == "ballbar":
+        pivots = {f"P{k + 1}": place for k, place in enumerate(reachable_points(truth, 3, rng))}
+        bar = simulate_ball_bar(truth, pivots, n_rows, length, noise, rng, collision=collision)
+        return [bar, simulate_reference_points(truth, pivots, 8, noise, rng, collision=collision)]
+    if instrument == "gauge":
+        return [simulate_pairs(truth, n_rows, noise, rng, collision=collision)]
+    raise ValueError(f"unknown instrument {instrument!r}")

@@ -15,6 +15,12 @@ EXIT_OK, EXIT_NOT_CONVERGED, EXIT_USER_ERROR = 0, 1, 2
 _EPILOG_CALIBRATE = """examples:
   pincal calibrate ur10 --data tracker.csv --tool tool0 --out ur10_cal.urdf --report report.json
   pincal calibrate robot.urdf --data mocap.csv --tool flange --out cal.urdf --report r.json --noise 1e-4
+  pincal calibrate ur10 --data day1.csv --data day2.csv:noise=2e-5 --remounted --out cal.urdf --report r.json
+  pincal calibrate panda --data fixture.csv --point-distance A,B,0.05 --out cal.urdf --report r.json
+
+--data FILE[:KEY=VALUE,...], keys noise=SIGMA, lever=L, session=NAME,
+pose-direction=frame-in-instrument|instrument-in-frame: each file is a session
+(named after the file, or session=NAME; a 'session' column splits a file).
 """
 
 
@@ -53,13 +59,27 @@ def _parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     _robot_arguments(cal)
-    cal.add_argument("--data", required=True, help="measurements CSV (joint columns; x,y,z or x1..zK; qx,qy,qz,qw)")
+    cal.add_argument("--data", required=True, action="append", metavar="FILE[:KEY=VALUE,...]",
+                     help="measurements CSV (joint columns; x,y,z or x1..zK; qx,qy,qz,qw; plane, point, pair, "
+                     "distance, session); repeat for several files / sessions; per-file keys: noise, lever, "
+                     "session, pose-direction")
     cal.add_argument("--out", required=True, help="corrected URDF to write")
     cal.add_argument("--report", required=True, help="report JSON to write")
-    cal.add_argument("--noise", type=float, default=1e-5, help="instrument noise per coordinate [m] (default 1e-5)")
+    cal.add_argument("--noise", type=float, default=1e-5,
+                     help="instrument noise per coordinate [m] (default 1e-5; per file: FILE:noise=SIGMA)")
     cal.add_argument(
         "--lever", type=float, default=0.1, help="pose rows: metres that one radian of orientation error weighs (0.1)"
     )
+    cal.add_argument("--pose-direction", choices=("frame-in-instrument", "instrument-in-frame"),
+                     default="frame-in-instrument",
+                     help="pose rows give the measured frame in the instrument frame (default), or the instrument "
+                     "in the measured frame (a wrist camera's view of a fixed board)")
+    cal.add_argument("--remounted", action="store_true",
+                     help="the markers were re-mounted between sessions: each session gets its own marker points "
+                     "(and measured frames)")
+    cal.add_argument("--point-distance", action="append", default=[], metavar="A,B,D[,SIGMA]",
+                     help="known distance D [m] between fixed points A and B (it fixes the scale), with its "
+                     "uncertainty SIGMA [m] (default 1e-6); repeatable")
     cal.add_argument("--max-iterations", type=int, default=50, help="iteration cap per stage (default 50)")
     cal.add_argument("--allow-unconverged", action="store_true", help="exit 0 even if the fit did not converge")
     talk = cal.add_mutually_exclusive_group()
@@ -124,17 +144,34 @@ def _parser() -> argparse.ArgumentParser:
     sim = commands.add_parser(
         "simulate", help="simulate a perturbed robot and a measurement campaign",
         epilog="examples:\n  pincal simulate ur10 --n 60 --out ur10.csv --truth ur10_true.urdf\n"
-        "  pincal simulate panda --n 100 --instrument camera --out fr3_like.csv --seed 3\n",
+        "  pincal simulate panda --n 100 --instrument camera --out fr3_like.csv --seed 3\n"
+        "  pincal simulate ur10 --n 30 --sessions 3 --remounted --markers 2 --out sessions.csv\n"
+        "  pincal simulate panda --n 40 --instrument fixture --sessions 6 --out fixture.csv\n"
+        "  pincal simulate tiago --n 30 --instrument ballbar --out ballbar.csv\n"
+        "  pincal simulate panda --n 60 --instrument camera --frames 2 --pose-direction instrument-in-frame "
+        "--out two_cameras.csv\n",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     _robot_arguments(sim)
-    sim.add_argument("--n", type=int, required=True, help="number of rows (configurations)")
+    sim.add_argument("--n", type=int, required=True,
+                     help="rows per session (tracker, mocap, camera, fixture), per pivot (ballbar), or pairs (gauge)")
     sim.add_argument("--out", required=True, help="measurements CSV to write")
-    sim.add_argument("--instrument", choices=("tracker", "mocap", "camera"), default="tracker",
-                     help="tracker (10 um), mocap (0.1 mm) or camera (poses: 0.3 mm, 1 mrad); default tracker")
+    sim.add_argument("--instrument", choices=("tracker", "mocap", "camera", "fixture", "ballbar", "gauge"),
+                     default="tracker",
+                     help="tracker (10 um), mocap (0.1 mm), camera (poses: 0.3 mm, 1 mrad), fixture (two sockets "
+                     "--spacing apart, moved to --sessions placements; 10 um seating), ballbar (three pivots, "
+                     "1 um), gauge (distances between pairs of rows, 5 um); default tracker")
     sim.add_argument("--noise", type=float, help="noise per position coordinate [m] (default: the instrument's)")
     sim.add_argument("--rotation-noise", type=float, help="camera: noise per orientation axis [rad]")
     sim.add_argument("--markers", type=int, default=1)
+    sim.add_argument("--sessions", type=int, help="instrument (or fixture) placements (default 1; fixture 6)")
+    sim.add_argument("--remounted", action="store_true", help="markers re-mounted between sessions")
+    sim.add_argument("--frames", type=int, default=1, help="camera: measured frames per row (default 1)")
+    sim.add_argument("--pose-direction", choices=("frame-in-instrument", "instrument-in-frame"),
+                     default="frame-in-instrument", help="camera: write the measured frame in the instrument frame "
+                     "(default) or the instrument in the measured frame")
+    sim.add_argument("--spacing", type=float, default=0.05, help="fixture: distance between its sockets [m] (0.05)")
+    sim.add_argument("--length", type=float, default=0.3, help="ballbar: the bar's length [m] (0.3)")
     sim.add_argument("--seed", type=int, default=0)
     sim.add_argument("--truth", help="write the simulated true robot as a URDF here")
     _collision_arguments(sim)
@@ -194,11 +231,9 @@ def _run_calibrate(args) -> int:
     from pincal.calibration import calibrate
     from pincal.io.files import check_outputs, write_atomically
     from pincal.errors import PincalError
-    from pincal.io.checks import data_warnings
-    from pincal.io.measurements_csv import read_measurements
+    from pincal.io.data_files import load_campaign, parse_data_argument
     from pincal.io.report import report_dict
     from pincal.io.urdf_export import corrected_urdf_bytes
-    from pincal.measurements.from_table import model_from_table
     from pincal.robot import load_robot
     from pincal.solver import SolverOptions
     from pincal.robust import RobustLoss
@@ -211,36 +246,44 @@ def _run_calibrate(args) -> int:
 
     robot = load_robot(args.robot, args.tool)
     extra = [p for p in (args.offsets_file, args.parameters, args.ur_yaml) if p]
-    check_outputs([args.out, args.report, *extra, *([args.html] if args.html else [])], [str(robot.urdf_path), args.data])
+    files = [parse_data_argument(d, args.noise, args.lever, args.pose_direction) for d in args.data]
+    check_outputs([args.out, args.report, *extra, *([args.html] if args.html else [])],
+                  [str(robot.urdf_path), *(f.path for f in files)])
     if args.offsets == "separate" and not args.offsets_file:
         raise PincalError("--offsets separate needs --offsets-file, where the offsets go")
     for path in extra:
         check_document_path(path)
     if args.ur_yaml:
         check_ur_layout(robot)
-    table = read_measurements(args.data, robot.joint_names)
-    if table.ignored_columns:
-        print(f"note: ignoring columns {', '.join(table.ignored_columns)} of {args.data}", file=sys.stderr)
-    suspicious = data_warnings(robot, table)
-    for warning in suspicious:
+    known = [_point_distance(text) for text in args.point_distance]
+    campaign = load_campaign(robot, files, {f"--point-distance {k.a},{k.b}": k.length for k in known})
+    for note in campaign.notes:
+        print(f"note: {note}", file=sys.stderr)
+    for warning in campaign.warnings:
         print(f"warning: {warning}", file=sys.stderr)
-    measurements = model_from_table(table, args.noise, args.lever)
+    models = campaign.models
+    measurements = models[0] if len(models) == 1 else models
     options = {
         "options": SolverOptions(max_iterations=args.max_iterations),
         "prior": _prior(args.prior),
         "robust": RobustLoss(args.robust, args.robust_factor) if args.robust else None,
         "noise_known": args.noise_known,
+        "remounted": args.remounted,
+        "known_distances": tuple(known),
     }
     if args.verbose:
-        print(f"calibrating {robot.source} from {table.n_rows} rows of {args.data}", file=sys.stderr, flush=True)
+        rows = sum(t.n_rows for t in campaign.tables)
+        print(f"calibrating {robot.source} from {rows} rows of {', '.join(f.path for f in files)}", file=sys.stderr,
+              flush=True)
     result = calibrate(robot, measurements, **options)
     validation = _validation(robot, measurements, args, options)
     origins = result.joint_origins(fold_offsets=args.offsets == "folded")
     urdf = corrected_urdf_bytes(robot.urdf_path, origins)
-    inputs = {"robot": args.robot, "data": args.data, "tool": args.tool, "offsets": args.offsets}
+    data = [f.path for f in files]
+    inputs = {"robot": args.robot, "data": data[0] if len(data) == 1 else data, "tool": args.tool, "offsets": args.offsets}
     write_atomically(args.out, urdf)
-    report = report_dict(result, inputs, validation, table.lines)
-    report["warnings"] = suspicious + report["warnings"]
+    report = report_dict(result, inputs, validation, parts=campaign.parts)
+    report["warnings"] = list(campaign.warnings) + report["warnings"]
     write_atomically(args.report, (json.dumps(report, indent=2) + "\n").encode())
     if args.offsets_file:
         write_document(offsets_document(result), args.offsets_file)
@@ -280,11 +323,30 @@ def _validation(robot, measurements, args, options):
         return cross_validate(robot, measurements, args.cv, progress=progress if args.verbose else None, **options)
     if not args.holdout:
         return None
-    if isinstance(measurements, list) or not 0.0 < args.holdout < 1.0:
-        raise PincalError("--holdout takes a fraction between 0 and 1, on one kind of rows (use --cv for tables)")
-    count = max(1, int(round(args.holdout * measurements.n_rows)))
-    rows = np.sort(np.random.default_rng(0).choice(measurements.n_rows, count, replace=False))
-    return held_out(robot, measurements, rows, **options)
+    if not 0.0 < args.holdout < 1.0:
+        raise PincalError(f"--holdout takes a fraction between 0 and 1, not {args.holdout}")
+    models = measurements if isinstance(measurements, list) else [measurements]
+    rng = np.random.default_rng(0)
+    rows = [np.sort(rng.choice(m.n_rows, max(1, int(round(args.holdout * m.n_rows))), replace=False)) for m in models]
+    return held_out(robot, measurements, rows if isinstance(measurements, list) else rows[0], **options)
+
+
+def _point_distance(text: str):
+    """``A,B,D[,SIGMA]``: a known distance between two fixed points."""
+    from pincal.errors import PincalError
+    from pincal.measurements import PointDistance
+
+    parts = [p.strip() for p in text.split(",")]
+    try:
+        numbers = [float(v) for v in parts[2:]]
+    except ValueError:
+        numbers = []
+    if len(parts) not in (3, 4) or not all(parts[:2]) or len(numbers) != len(parts) - 2:
+        raise PincalError(f"--point-distance takes A,B,D or A,B,D,SIGMA (point names, metres), not '{text}'")
+    try:
+        return PointDistance(parts[0], parts[1], *numbers)
+    except PincalError as exc:
+        raise PincalError(f"--point-distance {text}: {exc}") from None
 
 
 def _prior(text: str):
@@ -325,45 +387,39 @@ def _run_identify(args) -> int:
 def _run_simulate(args) -> int:
     import numpy as np
 
+    from pincal.campaigns import simulated_campaign
     from pincal.collision import self_collision
+    from pincal.io.campaign_csv import write_campaign
     from pincal.io.files import check_outputs
-    from pincal.io.measurements_csv import write_measurements
     from pincal.robot import load_robot
-    from pincal.simulate import INSTRUMENTS, perturbed_truth, simulate_campaign, simulate_pose_campaign
+    from pincal.simulate import INSTRUMENTS, perturbed_truth
 
     robot = load_robot(args.robot, args.tool)
     outputs = [args.out] + ([args.truth] if args.truth else [])
     check_outputs(outputs, [str(robot.urdf_path)])
-    _check_positive("--n", args.n)
-    _check_positive("--markers", args.markers)
+    sessions = args.sessions if args.sessions is not None else (6 if args.instrument == "fixture" else 1)
+    for flag, value in (("--n", args.n), ("--markers", args.markers), ("--sessions", sessions), ("--frames", args.frames)):
+        _check_positive(flag, value)
+    for flag, value in (("--spacing", args.spacing), ("--length", args.length)):
+        _check_positive(flag, value)
     instrument = INSTRUMENTS[args.instrument]
     noise = instrument.noise if args.noise is None else args.noise
+    rotation_noise = args.rotation_noise if args.rotation_noise is not None else (instrument.rotation_noise or 0.0)
     collision = None if args.no_collision_check else self_collision(robot, args.srdf, args.package_dir)
     rng = np.random.default_rng(args.seed)
     truth = perturbed_truth(robot, rng, n_markers=args.markers)
-    if instrument.rotation_noise is not None:
-        rotation_noise = instrument.rotation_noise if args.rotation_noise is None else args.rotation_noise
-        poses = simulate_pose_campaign(truth, args.n, noise, rotation_noise, rng, collision=collision)
-        quaternions = np.array([_quaternion(r) for r in poses.rotations])[:, None, :]
-        rows = (poses.joint_positions, poses.positions[:, None, :], quaternions)
-    else:
-        campaign = simulate_campaign(truth, args.n, noise, rng, collision=collision)
-        rows = (campaign.joint_positions, campaign.points, None)
+    models = simulated_campaign(truth, args.instrument, args.n, noise, rng, sessions, args.remounted, args.frames,
+                                rotation_noise, args.spacing, args.length, collision)
     if args.truth:
         truth.write_urdf(args.truth)
-    write_measurements(args.out, robot.joint_names, *rows)
+    write_campaign(args.out, robot.joint_names, models, args.pose_direction)
     checked = "no collision check" if collision is None else "collision-free"
-    print(f"wrote {args.n} rows ({instrument.name}, noise {noise:g} m, {checked}) to {args.out}"
+    rows = sum(2 * m.n_rows if hasattr(m, "joint_positions_b") else m.n_rows for m in models)
+    print(f"wrote {rows} rows ({instrument.name}, noise {noise:g} m, {checked}) to {args.out}"
           + (f" and the true robot to {args.truth}" if args.truth else ""))
+    if args.instrument == "fixture":
+        print(f"calibrate with --point-distance A,B,{args.spacing:g} (the sockets' distance fixes the scale)")
     return EXIT_OK
-
-
-def _quaternion(rotation):
-    import numpy as np
-    import pinocchio as pin
-
-    q = pin.Quaternion(rotation).coeffs()  # x, y, z, w
-    return np.asarray(q) * (1.0 if q[3] >= 0 else -1.0)
 
 
 def _run_plan(args) -> int:

@@ -11,6 +11,7 @@ import pinocchio as pin
 from pincal.identifiability import Identifiability, right_singular
 from pincal.parametrisation import Parametrisation
 from pincal.problem import CalibrationProblem
+from pincal.sessions import base_blocks
 from pincal.solver import SolverResult
 
 
@@ -74,9 +75,10 @@ class CalibrationResult:
         residual = residual[: problem.n_residuals]  # the prior's rows are not measurements
         covariance, noise = _covariance(residual, jacobian, identifiability.free, noise_known)
         std = np.sqrt(np.diag(covariance))
-        base = problem.param.base_placement(phi).rotation
-        b = problem.param.base_slice
-        std[b.start : b.start + 3] = np.sqrt(np.diag(base @ covariance[b.start : b.start + 3, b.start : b.start + 3] @ base.T))
+        for name, block in base_blocks(problem.param):  # base translations: std in the measurement frame
+            rotation = _base_rotation(problem.param, phi, name)
+            t = block[:3]
+            std[t] = np.sqrt(np.diag(rotation @ covariance[np.ix_(t, t)] @ rotation.T))
         return cls(
             problem=problem,
             phi=phi,
@@ -199,10 +201,9 @@ class CalibrationResult:
 
     def parameter_table(self) -> list[dict]:
         """Every parameter: name, unit, value, std, nominal, identifiable."""
-        base_values = self.phi[self.param.base_slice]
         rows = []
         for i, p in enumerate(self.param.parameters):
-            value = base_values[i - self.param.base_slice.start] if p.block == "base" else self.phi[i]
+            value = self.phi[i]
             rows.append(
                 {
                     "name": p.name,
@@ -222,6 +223,14 @@ def predict_points(param: Parametrisation, phi: np.ndarray, joint_positions: np.
 
     rows = np.atleast_2d(joint_positions)
     return unmeasured_points(rows, param.tool_points(phi).shape[0]).predict(param, phi)
+
+
+def _base_rotation(param: Parametrisation, phi: np.ndarray, session: str) -> np.ndarray:
+    """The rotation of the URDF root in a session's measurement frame ('' : the only session)."""
+    if not session:
+        return param.base_placement(phi).rotation
+    view = param.session(session)
+    return view.param.base_placement(view.local(phi)).rotation
 
 
 def _position_errors(problem: CalibrationProblem, phi: np.ndarray) -> np.ndarray:

@@ -168,11 +168,15 @@ class Instrument:
     rotation_noise: float | None = None
 
 
-#: Typical instruments: a laser tracker (5-20 um), motion capture (~0.1 mm), a camera on a marker board (poses).
+#: Typical instruments: a laser tracker (5-20 um), motion capture (~0.1 mm), a camera on a marker board (poses),
+#: a two-socket fixture (the ball seats to ~10 um), a ball bar (~1 um), a gauge between pairs of rows.
 INSTRUMENTS = {
     "tracker": Instrument("laser tracker", 10e-6),
     "mocap": Instrument("motion capture", 0.1e-3),
     "camera": Instrument("camera on a marker board", 0.3e-3, 1e-3),
+    "fixture": Instrument("two-socket fixture", 10e-6),
+    "ballbar": Instrument("ball bar on three pivots", 1e-6),
+    "gauge": Instrument("gauge between pairs of rows", 5e-6),
 }
 
 

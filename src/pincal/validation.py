@@ -75,8 +75,13 @@ def cross_validate(
     return _evaluate(robot, models, parts, calibrate_options, progress)
 
 
-def held_out(robot, measurements, rows: np.ndarray, **calibrate_options) -> Validation:
-    """Calibrate on all rows but ``rows`` and judge on ``rows`` (one measurement model)."""
+def held_out(robot, measurements, rows, **calibrate_options) -> Validation:
+    """Calibrate on all rows but ``rows`` and judge on ``rows``.
+
+    ``rows``: the row indices of one measurement model, or a list of them, one per model of a list.
+    """
+    if isinstance(measurements, (list, tuple)):
+        return _evaluate(robot, tuple(measurements), [[np.asarray(r) for r in rows]], calibrate_options)
     return _evaluate(robot, (measurements,), [[np.asarray(rows)]], calibrate_options)
 
 
@@ -86,13 +91,14 @@ def _models(measurements) -> tuple:
 
 def _evaluate(robot, models, parts, calibrate_options, progress=None) -> Validation:
     from pincal.calibration import calibrate
+    from pincal.sessions import bind_one
 
     nominal, calibrated, rows = [], [], []
     for tests in parts:
         train = [m.subset(np.setdiff1d(np.arange(m.n_rows), t)) for m, t in zip(models, tests)]
         result = calibrate(robot, train if len(train) > 1 else train[0], **calibrate_options)
         for model, test in zip(models, tests):
-            judged = model.subset(test)
+            judged = bind_one(result.param, model.subset(test))  # evaluated on its session's view
             nominal.append(judged.position_errors(result.param, result.stages[0].solver.phi))
             calibrated.append(judged.position_errors(result.param, result.phi))
         rows.append(np.concatenate(tests))

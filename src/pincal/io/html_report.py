@@ -395,14 +395,19 @@ def _header(result, report: dict, title: str) -> str:
 
 
 _KINDS = {"PositionMeasurements": "marker positions", "PoseMeasurements": "poses", "PlaneContacts": "plane contacts",
-          "DistanceMeasurements": "distances"}
+          "DistanceMeasurements": "distances", "FixedPoints": "fixed points", "BallBar": "ball-bar lengths"}
 
 
 def _measurement_kinds(result) -> str:
     """What was measured, model by model: "marker positions (60 rows)", ..."""
-    return "; ".join(
-        f"{_KINDS.get(type(m).__name__, type(m).__name__)} ({m.n_rows} rows)" for m in result.problem.measurements
-    )
+    from pincal.sessions import SessionModel
+
+    def kind(m) -> str:
+        inner = m.model if isinstance(m, SessionModel) else m
+        name = _KINDS.get(type(inner).__name__, type(inner).__name__)
+        return f"{name}, session {m.session}" if isinstance(m, SessionModel) else name
+
+    return "; ".join(f"{kind(m)} ({m.n_rows} rows)" for m in result.problem.measurements)
 
 
 _NAV = [("summary", "Summary"), ("figures", "Figures"), ("parameters", "Parameters"),
@@ -438,7 +443,15 @@ def _outlier_text(report: dict, shown: int = 30) -> str:
 
 def _summary_tables(result, report: dict, validation) -> str:
     """Error statistics before/after, then the fit's key numbers."""
-    return _error_table(result, report, validation) + "\n" + _fit_table(result, report)
+    return _error_table(result, report, validation) + "\n" + _sessions_table(report) + _fit_table(result, report)
+
+
+def _sessions_table(report: dict) -> str:
+    """Per session (several instrument or fixture placements): rows and RMS error before and after."""
+    if not report.get("sessions"):
+        return ""
+    rows = [[_e(s["name"]), _e(s["rows"]), _length(s["rms_before"]), _length(s["rms_after"])] for s in report["sessions"]]
+    return _table(["session", "rows", "RMS nominal", "RMS calibrated"], rows) + "\n"
 
 
 def _error_table(result, report: dict, validation) -> str:

@@ -6,26 +6,32 @@ import json
 
 import numpy as np
 
-from pincal.result import CalibrationResult
+from pincal.io.report_campaign import (
+    GAUGE_NOTE, gauge_names, outliers_section, points_section, sessions_section, tool_placement_entry,
+)
 from pincal.io.summary import warnings_for
+from pincal.result import CalibrationResult
 from pincal.uncertainty import uncertainty
 
 
 def report_dict(
-    result: CalibrationResult, inputs: dict[str, str] | None = None, validation=None, row_lines=None
+    result: CalibrationResult, inputs: dict[str, str] | None = None, validation=None, row_lines=None, parts=None
 ) -> dict:
     """Everything a user or a check needs from a calibration, JSON-ready.
 
     Units: metres and radians. ``base_placement`` is the URDF root in the
-    measurement frame; a measured point is predicted as
-    ``base_placement * FK_calibrated(q) * tool_point``. ``row_lines`` maps
-    data rows to the file lines they came from (for naming outliers).
+    measurement frame (the first session's, with several); a measured point
+    is predicted as ``base_placement * FK_calibrated(q) * tool_point``.
+    ``row_lines`` maps the first model's rows to the file lines they came
+    from, ``parts`` (:class:`~pincal.measurements.from_table.TablePart`, one
+    per model) every model's rows to their file and line (for naming outliers).
     """
     from pincal import __version__
 
     norms_before = np.linalg.norm(result.errors_before, axis=-1)
     norms_after = np.linalg.norm(result.errors_after, axis=-1)
     ident = result.identifiability
+    gauge = gauge_names(result)
     models = result.problem.measurements
     tool = result.tool_placement
     report = {
@@ -39,7 +45,7 @@ def report_dict(
         "markers": result.param.n_markers,
         "base_placement": result.base_placement.homogeneous.tolist(),
         "tool_points": result.tool_points.tolist() if result.param.n_markers else [],
-        **({"tool_placement": tool.homogeneous.tolist()} if tool is not None else {}),
+        **({"tool_placement": tool_placement_entry(result)} if tool is not None else {}),
         "rms_before": result.rms_before,
         "rms_after": result.rms_after,
         "max_before": float(np.nanmax(norms_before)),
@@ -64,15 +70,24 @@ def report_dict(
         ],
         "encoder_offsets": result.offsets,
         "parameters": result.parameter_table(),
-        "not_identifiable": [{"name": u.name, "merges_with": list(u.merges_with)} for u in ident.unidentifiable],
+        "not_identifiable": [{"name": u.name, "merges_with": list(u.merges_with), "gauge": u.name in gauge}
+                             for u in ident.unidentifiable],
     }
+    if gauge:
+        report["gauge"] = gauge
+        report["gauge_note"] = GAUGE_NOTE
+    if result.param.sessions:
+        report["sessions"] = sessions_section(result)
+    if result.param.points:
+        report["points"] = points_section(result)
     report["uncertainty"] = uncertainty(result).as_dict()
     report["warnings"] = warnings_for(result)
     report["scale_identifiable"] = result.scale_observable
     if not result.scale_observable:
         report["scale_note"] = (
-            "the measurements do not fix the overall scale (plane contacts alone): lengths keep the nominal "
-            "model's scale (norm of the joint lengths), an assumption, not a finding"
+            "the measurements do not fix the overall scale (plane contacts or fixed points alone, without a known "
+            "distance): lengths keep the nominal model's scale (norm of the joint lengths), an assumption, not a "
+            "finding"
         )
     if result.param.planes:
         report["planes"] = [
@@ -80,12 +95,9 @@ def report_dict(
             for k, name in enumerate(result.param.planes)
         ]
     if result.robust_threshold is not None:
-        rows = result.outliers[0] if result.outliers else []
         report["robust_threshold"] = result.robust_threshold
         report["rms_after_inliers"] = result.rms_after_inliers
-        report["outliers"] = [
-            {"row": int(r), **({"line": int(row_lines[r])} if row_lines is not None else {})} for r in rows
-        ]
+        report["outliers"] = outliers_section(result, parts, row_lines)
     prior = result.problem.prior
     report["prior"] = None if prior is None else {"length": prior.length, "angle": prior.angle, "offset": prior.offset}
     if validation is not None:

@@ -37,6 +37,8 @@ def summary_text(result: CalibrationResult, report: dict, validation=None, verbo
     kind = {"pose": "pose rows", "points": f"{result.param.n_markers} marker(s)",
             "mixed": f"{result.param.n_markers} marker(s) and pose rows"}[result.param.tool_kind]
     planes = f", {len(result.param.planes)} planes" if result.param.planes else ""
+    planes += f", {len(result.param.points)} fixed points" if result.param.points else ""
+    planes += f", {len(result.param.sessions)} sessions" if result.param.sessions else ""
     lines = [
         f"{result.param.robot.source} to {result.param.robot.tool_frame}: {result.n_rows} rows, {kind}{planes}; "
         f"identifiable parameters {ident.n_identifiable} of {result.param.size}",
@@ -51,6 +53,12 @@ def summary_text(result: CalibrationResult, report: dict, validation=None, verbo
     if result.param.has_frame:
         lines.append(f"orientation RMS: nominal {result.orientation_rms(result.stages[0].solver.phi) * 1e3:.3f} mrad "
                      f"-> calibrated {result.orientation_rms() * 1e3:.3f} mrad")
+    for session in report.get("sessions", []):
+        lines.append(f"  session {session['name']:18s} {session['rows']:5d} rows, RMS {session['rms_before'] * 1e3:.4f} "
+                     f"-> {session['rms_after'] * 1e3:.4f} mm")
+    if report.get("gauge"):
+        lines.append(f"gauge (directions no measurement sees, held; not a failure): {len(report['gauge'])} parameters, "
+                     + ", ".join(report["gauge"][:6]) + (" ..." if len(report["gauge"]) > 6 else ""))
     accuracy = report["uncertainty"]["predicted_accuracy"]["rms"]
     lines.append(f"iterations {result.iterations} ({'converged' if result.converged else 'NOT converged'}), "
                  f"condition number {ident.condition_number:.1f}, predicted accuracy {accuracy * 1e3:.4f} mm RMS")

@@ -1,66 +1,235 @@
-"""Measurement models from a measurement table (what a CSV file holds)."""
+"""Measurement models from a measurement table (what a CSV file holds).
+
+Each row is of one kind, told by which of its cells are filled; the kinds
+are in one table, :data:`ROW_KINDS`:
+
+=============================  =====================================================
+filled cells                    kind
+=============================  =====================================================
+marker coordinates              marker positions (:class:`PositionMeasurements`)
+coordinates and a plane name    marker positions (a reference hole of the table)
+coordinates and orientations    poses of measured frames (:class:`PoseMeasurements`)
+a plane name                    a contact of marker 1 with that plane (:class:`PlaneContacts`)
+a point name                    marker 1 at that fixed point (:class:`FixedPoints`)
+a point name and a distance     a ball-bar length from that pivot (:class:`BallBar`)
+a pair name (and a distance)    one end of a distance between two rows (:class:`DistanceMeasurements`)
+=============================  =====================================================
+
+Rows are grouped by session (the ``session`` column, else the file's
+session), and each (session, kind) gives one model.
+"""
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
 from pincal.errors import DataError
+from pincal.measurements.ball_bar import BallBar
+from pincal.measurements.distance import DistanceMeasurements
+from pincal.measurements.fixed_point import FixedPoints
 from pincal.measurements.plane import PlaneContacts
 from pincal.measurements.pose import PoseMeasurements
 from pincal.measurements.position import PositionMeasurements
 
+#: How pose rows are given: the measured frame's pose in the instrument frame,
+#: or the instrument's pose in the measured frame (a wrist camera's view of a fixed board).
+POSE_DIRECTIONS = ("frame-in-instrument", "instrument-in-frame")
+
+
+@dataclass(frozen=True)
+class ReadOptions:
+    """How to read one file's rows.
+
+    Attributes:
+        sigma: Noise of one position coordinate, a contact's distance, a seat in a socket, a length [m].
+        lever: Length [m] that weighs one radian of orientation error (pose rows).
+        session: The session of the file's rows when it has no ``session`` column.
+        pose_direction: One of :data:`POSE_DIRECTIONS`.
+    """
+
+    sigma: float
+    lever: float = 0.1
+    session: str = ""
+    pose_direction: str = "frame-in-instrument"
+
+    def __post_init__(self) -> None:
+        if not (self.sigma > 0 and np.isfinite(self.sigma)):
+            raise DataError(f"the noise must be a positive number of metres, not {self.sigma}")
+        if not (self.lever > 0 and np.isfinite(self.lever)):
+            raise DataError(f"the lever must be a positive number of metres, not {self.lever}")
+        if self.pose_direction not in POSE_DIRECTIONS:
+            raise DataError(f"pose direction must be {' or '.join(POSE_DIRECTIONS)}, not '{self.pose_direction}'")
+
+
+@dataclass(frozen=True, eq=False)
+class TablePart:
+    """One model made from a table, and where its rows are in the file.
+
+    Attributes:
+        model: The measurement model.
+        source: The file.
+        lines: (model rows,) the file line of each of its rows (a distance: its pair's first row).
+    """
+
+    model: object
+    source: str
+    lines: np.ndarray
+
 
 def model_from_table(table, sigma: float, lever: float = 0.1):
-    """The measurement model(s) of a :class:`~pincal.io.measurements_csv.MeasurementTable`.
-
-    Rows with orientation columns are pose rows (one measured frame); rows
-    with a plane name and no coordinates are contacts of marker 1 with that
-    plane; the other rows are marker positions.
-
-    Args:
-        table: The table read from a file.
-        sigma: Noise of one position coordinate, or of a contact's distance to its plane [m].
-        lever: Length [m] that weighs one radian of orientation error (pose rows).
-
-    Returns:
-        One model, or a list of models (positions and contacts) for a table with a plane column.
-    """
-    if sigma <= 0 or not np.isfinite(sigma):
-        raise DataError(f"the noise must be a positive number of metres, not {sigma}")
-    if table.orientations is not None:
-        if table.planes is not None:
-            raise DataError(f"{table.source}: pose rows and plane contacts cannot be mixed")
-        return _pose_model(table, sigma, lever)
-    if table.planes is None:
-        return PositionMeasurements(table.joint_positions, table.points, sigma)
-    return _table_models(table, sigma)
+    """The measurement model(s) of a table, one session: one model, or a list when it holds several kinds."""
+    models = [part.model for part in parts_from_table(table, ReadOptions(sigma, lever))]
+    return models[0] if len(models) == 1 else models
 
 
-def _table_models(table, sigma: float) -> list:
-    """Position rows and plane contacts of a calibration-table file."""
-    located = np.any(np.isfinite(table.points[:, :, 0]), axis=1)
-    contact = np.array([bool(p) for p in table.planes]) & ~located
-    models = []
-    if located.any():
-        models.append(PositionMeasurements(table.joint_positions[located], table.points[located], sigma))
-    if contact.any():
-        planes = tuple(p for p, c in zip(table.planes, contact) if c)
-        models.append(PlaneContacts(table.joint_positions[contact], planes, sigma))
-    unused = ~(located | contact)
-    if unused.any():
-        line = int(table.lines[np.flatnonzero(unused)[0]])
-        raise DataError(f"{table.source}, line {line}: a row needs marker coordinates or a plane name")
-    return models
+def parts_from_table(table, options: ReadOptions) -> list[TablePart]:
+    """The models of a :class:`~pincal.io.measurements_csv.MeasurementTable`, by session and kind."""
+    kinds = _row_kinds(table)
+    sessions = _row_sessions(table, options)
+    parts = []
+    for session in dict.fromkeys(sessions):
+        for kind in dict.fromkeys(kinds):
+            rows = np.flatnonzero((np.array(sessions) == session) & (np.array(kinds) == kind))
+            if rows.size:
+                parts += _BUILDERS[kind](table, rows, options, session)
+    return parts
 
 
-def _pose_model(table, sigma: float, lever: float) -> PoseMeasurements:
-    if table.n_markers != 1:
-        raise DataError(f"{table.source}: pose rows of {table.n_markers} measured frames are not supported yet (one)")
-    quaternions, positions = table.orientations[:, 0], table.points[:, 0]
-    incomplete = ~(np.all(np.isfinite(quaternions), axis=1) & np.all(np.isfinite(positions), axis=1))
-    if incomplete.any():
-        line = int(table.lines[np.flatnonzero(incomplete)[0]])
-        raise DataError(f"{table.source}, line {line}: a pose row needs both position and orientation")
-    rotations = np.array([pin.Quaternion(q[3], q[0], q[1], q[2]).normalized().toRotationMatrix() for q in quaternions])
-    return PoseMeasurements(table.joint_positions, positions, rotations, sigma, lever)
+#: Which cells a row fills -> its kind (see the module docstring).
+ROW_KINDS = {
+    frozenset({"coordinates"}): "markers",
+    frozenset({"coordinates", "plane"}): "markers",
+    frozenset({"coordinates", "orientation"}): "poses",
+    frozenset({"plane"}): "contacts",
+    frozenset({"point"}): "fixed points",
+    frozenset({"point", "distance"}): "ball bar",
+    frozenset({"pair", "distance"}): "distances",
+    frozenset({"pair"}): "distances",
+}
+
+_KINDS_TEXT = ("marker coordinates; coordinates and orientations (poses); a plane; a point (fixed point); "
+               "a point and a distance (ball bar); a pair and a distance (distance between two rows)")
+
+
+def _row_kinds(table) -> list[str]:
+    filled = _filled(table)
+    measures_names = any(n is not None for n in (table.planes, table.fixed_points, table.pairs)) or \
+        table.distances is not None
+    kinds = []
+    for r, cells in enumerate(filled):
+        if not cells and not measures_names:  # no marker seen in this row: it gives no residual
+            kinds.append("poses" if table.orientations is not None else "markers")
+            continue
+        kind = ROW_KINDS.get(frozenset(cells))
+        if kind is None or (kind == "markers" and table.orientations is not None):
+            raise DataError(f"{_at(table, r)}: a row fills {', '.join(sorted(cells)) or 'no measurement cell'}, "
+                            f"which is none of the row kinds ({_KINDS_TEXT})")
+        kinds.append(kind)
+    return kinds
+
+
+def _filled(table) -> list[set[str]]:
+    """Per row, which kinds of measurement cells it fills."""
+    n = table.n_rows
+    columns = {
+        "coordinates": np.isfinite(table.points[:, :, 0]).any(axis=1) if table.n_markers else np.zeros(n, bool),
+        "orientation": np.zeros(n, bool) if table.orientations is None else np.isfinite(table.orientations[:, :, 0]).any(axis=1),
+        "distance": np.zeros(n, bool) if table.distances is None else np.isfinite(table.distances),
+    }
+    for name, values in (("plane", table.planes), ("point", table.fixed_points), ("pair", table.pairs)):
+        columns[name] = np.zeros(n, bool) if values is None else np.array([bool(v) for v in values], bool)
+    return [{name for name, mask in columns.items() if mask[r]} for r in range(n)]
+
+
+def _row_sessions(table, options: ReadOptions) -> list[str]:
+    if table.sessions is None:
+        return [options.session] * table.n_rows
+    for r, name in enumerate(table.sessions):
+        if not name:
+            raise DataError(f"{_at(table, r)}, column 'session': empty cell (name the row's session)")
+    return list(table.sessions)
+
+
+def _at(table, r: int) -> str:
+    return f"{table.source}, line {int(table.lines[r])}"
+
+
+def _part(model, table, rows: np.ndarray) -> TablePart:
+    return TablePart(model, table.source, np.asarray(table.lines)[rows])
+
+
+def _markers(table, rows, options: ReadOptions, session: str) -> list[TablePart]:
+    model = PositionMeasurements(table.joint_positions[rows], table.points[rows], options.sigma, session=session)
+    return [_part(model, table, rows)]
+
+
+def _poses(table, rows, options: ReadOptions, session: str) -> list[TablePart]:
+    seen = np.isfinite(table.points[rows, :, 0])
+    oriented = np.isfinite(table.orientations[rows, :, 0])
+    if (seen & ~oriented).any():
+        r, k = np.argwhere(seen & ~oriented)[0]
+        raise DataError(f"{_at(table, rows[r])}: a pose row needs both position and orientation "
+                        f"(measured frame {k + 1} has a position only)")
+    positions = np.array(table.points[rows])
+    rotations = np.full(positions.shape + (3,), np.nan)
+    for r, k in np.argwhere(seen):
+        x, y, z, w = table.orientations[rows[r], k]
+        rotations[r, k] = pin.Quaternion(w, x, y, z).normalized().toRotationMatrix()
+        if options.pose_direction == "instrument-in-frame":  # the row is the instrument in the measured frame
+            rotations[r, k] = rotations[r, k].T
+            positions[r, k] = -rotations[r, k] @ positions[r, k]
+    model = PoseMeasurements(table.joint_positions[rows], positions, rotations, options.sigma, options.lever,
+                             session=session)
+    return [_part(model, table, rows)]
+
+
+def _contacts(table, rows, options: ReadOptions, session: str) -> list[TablePart]:
+    model = PlaneContacts(table.joint_positions[rows], tuple(table.planes[r] for r in rows), options.sigma,
+                          session=session)
+    return [_part(model, table, rows)]
+
+
+def _fixed_points(table, rows, options: ReadOptions, session: str) -> list[TablePart]:
+    model = FixedPoints(table.joint_positions[rows], tuple(table.fixed_points[r] for r in rows), options.sigma,
+                        session=session)
+    return [_part(model, table, rows)]
+
+
+def _ball_bar(table, rows, options: ReadOptions, session: str) -> list[TablePart]:
+    model = BallBar(table.joint_positions[rows], tuple(table.fixed_points[r] for r in rows),
+                    np.array(table.distances[rows]), options.sigma, session=session)
+    return [_part(model, table, rows)]
+
+
+def _distances(table, rows, options: ReadOptions, session: str) -> list[TablePart]:
+    """Pairs of rows (the same name in the ``pair`` column) whose tool points are ``distance`` apart."""
+    pairs: dict[str, list[int]] = {}
+    for r in rows:
+        pairs.setdefault(table.pairs[r], []).append(int(r))
+    firsts, seconds, lengths = [], [], []
+    for name, members in pairs.items():
+        if len(members) != 2:
+            lines = ", ".join(str(int(table.lines[r])) for r in members)
+            raise DataError(f"{table.source}: pair '{name}' is named on {len(members)} row(s) (lines {lines}); "
+                            "a distance joins exactly two rows")
+        given = [float(table.distances[r]) for r in members if np.isfinite(table.distances[r])]
+        if not given:
+            raise DataError(f"{_at(table, members[0])}: pair '{name}' has no distance on either of its rows")
+        if len(given) == 2 and abs(given[0] - given[1]) > 1e-12 * max(abs(given[0]), 1.0):
+            raise DataError(f"{_at(table, members[1])}, column 'distance': pair '{name}' gives {given[1]!r} here "
+                            f"and {given[0]!r} on line {int(table.lines[members[0]])}")
+        firsts.append(members[0])
+        seconds.append(members[1])
+        lengths.append(given[0])
+    model = DistanceMeasurements(table.joint_positions[firsts], table.joint_positions[seconds], np.array(lengths),
+                                 options.sigma, session=session)
+    return [_part(model, table, np.array(firsts))]
+
+
+_BUILDERS = {
+    "markers": _markers, "poses": _poses, "contacts": _contacts, "fixed points": _fixed_points,
+    "ball bar": _ball_bar, "distances": _distances,
+}

@@ -1,0 +1,137 @@
+"""The ``--data`` files of a calibration: each with its own options, read into measurement models.
+
+``--data PATH[:KEY=VALUE[,KEY=VALUE...]]``, keys:
+
+- ``noise=SIGMA`` [m]: the file's noise (default ``--noise``);
+- ``lever=L`` [m]: what one radian of its orientation errors weighs (default ``--lever``);
+- ``session=NAME``: its session (default: the file's name without its extension),
+  unless the file has a ``session`` column;
+- ``pose-direction=frame-in-instrument|instrument-in-frame`` (default ``--pose-direction``).
+
+The options start after the last ``:`` when what follows holds an ``=``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from pincal.errors import DataError, PincalError
+from pincal.measurements.from_table import POSE_DIRECTIONS, ReadOptions
+
+_KEYS = ("noise", "lever", "session", "pose-direction")
+
+
+@dataclass(frozen=True)
+class DataFile:
+    """One ``--data`` file and how to read it.
+
+    Attributes:
+        path: The file.
+        options: Noise, lever, session and pose direction of its rows.
+        named: True if its session was named (``session=``), not taken from the file name.
+    """
+
+    path: str
+    options: ReadOptions
+    named: bool
+
+
+def parse_data_argument(text: str, noise: float, lever: float, pose_direction: str) -> DataFile:
+    """A ``--data`` argument, with the global flags' values as defaults (one ``error:`` line if malformed)."""
+    path, options = text, {}
+    head, colon, tail = text.rpartition(":")
+    if colon and "=" in tail:
+        path = head
+        for item in tail.split(","):
+            key, equals, value = item.partition("=")
+            key = key.strip()
+            if not equals or key not in _KEYS:
+                raise PincalError(f"--data {text}: unknown option '{item}' (options: {', '.join(k + '=' for k in _KEYS)})")
+            if key in options:
+                raise PincalError(f"--data {text}: option '{key}' given twice")
+            options[key] = value.strip()
+    if not path:
+        raise PincalError(f"--data {text}: no file name before the options")
+    values = {
+        "sigma": _length(options.get("noise"), noise, "noise", text),
+        "lever": _length(options.get("lever"), lever, "lever", text),
+        "session": options.get("session") or Path(path).stem,
+        "pose_direction": options.get("pose-direction", pose_direction),
+    }
+    if "session" in options and not options["session"]:
+        raise PincalError(f"--data {text}: empty session name")
+    if values["pose_direction"] not in POSE_DIRECTIONS:
+        raise PincalError(f"--data {text}: pose-direction must be {' or '.join(POSE_DIRECTIONS)}, "
+                          f"not '{values['pose_direction']}'")
+    try:
+        read = ReadOptions(**values)
+    except DataError as exc:
+        raise PincalError(f"--data {text}: {exc}") from None
+    return DataFile(path, read, "session" in options)
+
+
+def check_sessions(files: list[DataFile]) -> None:
+    """Refuse two files whose sessions both come from the same file name (they were meant apart, or named)."""
+    seen: dict[str, str] = {}
+    for f in files:
+        if f.named:
+            continue
+        if f.options.session in seen:
+            raise PincalError(f"--data {seen[f.options.session]} and {f.path} would both be session "
+                              f"'{f.options.session}': give each its session (:session=NAME; the same name for one)")
+        seen[f.options.session] = f.path
+
+
+def _length(text: str | None, default: float, what: str, argument: str) -> float:
+    if text is None:
+        return default
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise PincalError(f"--data {argument}: {what} must be a positive number of metres, not '{text}'")
+    return value
+
+
+@dataclass(frozen=True, eq=False)
+class Campaign:
+    """What the ``--data`` files hold: their tables and the models made of them.
+
+    Attributes:
+        tables: One table per file, in order.
+        parts: The measurement models, each with its file and the lines of its rows.
+        notes: Columns ignored, per file (for stderr).
+        warnings: What looks suspicious in the data (for stderr and the report).
+    """
+
+    tables: tuple
+    parts: tuple
+    notes: tuple[str, ...]
+    warnings: tuple[str, ...]
+
+    @property
+    def models(self) -> list:
+        return [part.model for part in self.parts]
+
+
+def load_campaign(robot, files: list[DataFile], known_lengths: dict[str, float] | None = None) -> Campaign:
+    """Read every file, check them together (units, points, sessions), and make their measurement models."""
+    from pincal.io.checks import check_parts, check_units, data_warnings
+    from pincal.io.measurements_csv import read_measurements
+    from pincal.measurements.from_table import parts_from_table
+
+    check_sessions(files)
+    tables, parts, notes, warnings = [], [], [], []
+    for f in files:
+        table = read_measurements(f.path, robot.joint_names)
+        if table.ignored_columns:
+            notes.append(f"ignoring columns {', '.join(table.ignored_columns)} of {f.path}")
+        warnings += data_warnings(robot, table)
+        tables.append(table)
+        parts += parts_from_table(table, f.options)
+    check_units(robot, tables, known_lengths)
+    check_parts(parts)
+    return Campaign(tuple(tables), tuple(parts), tuple(notes), tuple(warnings))
