@@ -6,9 +6,9 @@ import numpy as np
 import pinocchio as pin
 
 from pincal.errors import PincalError
-from pincal.identifiability import Identifiability, identify
+from pincal.identifiability import RANK_TOLERANCE, Identifiability, identify
 from pincal.measurements import unmeasured
-from pincal.parametrisation import parametrise
+from pincal.parametrisation import Parametrisation, parametrise
 from pincal.robot import Robot, load_robot
 
 
@@ -47,11 +47,69 @@ def generic_identifiability(
     return identify(jacobian, param)
 
 
-def identify_report(source: str, tool_frame: str, measure: str, n_markers: int, n_rows: int, seed: int) -> dict:
+#: What ``pincal identify`` can analyse beyond one tracker session (see :func:`campaign_identifiability`).
+CAMPAIGN_MEASURES = ("fixture", "ballbar", "gauge")
+
+
+def campaign_identifiability(
+    robot: Robot, measure: str, n_markers: int = 1, n_rows: int = 100, seed: int = 0, sessions: int = 1,
+    remounted: bool = False, frames: int = 1, spacing: float = 0.05, known_distance: bool = True,
+) -> tuple[Identifiability, bool, Parametrisation]:
+    """Identifiable parameters of a simulated campaign of any kind, whether it sees the scale, its parametrisation.
+
+    The campaign is measured without noise on the nominal robot (so the
+    start is exact and the Jacobian is the design's): ``measure`` is
+    ``position`` or ``pose`` (``sessions`` instrument placements, re-mounted
+    markers, ``frames`` measured frames), ``fixture`` (two sockets
+    ``spacing`` apart at ``sessions`` placements, ``n_rows`` rows each;
+    their distance known if ``known_distance``), ``ballbar`` (three pivots,
+    ``n_rows`` lengths each and 8 seatings in each pivot's socket) or
+    ``gauge`` (``n_rows`` distances between pairs of rows). It is analysed
+    as :func:`pincal.calibrate` analyses the last stage: with the arm's turn
+    about its first axis made blind, and the scale held when nothing fixes it.
+    """
+    from pincal.calibration import FULL, _scale_gauge
+    from pincal.campaigns import simulated_campaign
+    from pincal.gauge import first_axis_turn
+    from pincal.measurements import PointDistance
+    from pincal.problem import CalibrationProblem
+    from pincal.sessions import bind, campaign_parametrisation, check_campaign
+    from pincal.simulate import Perturbation, perturbed_truth
+    from pincal.start import initial_campaign
+
+    if measure not in ("position", "pose", *CAMPAIGN_MEASURES):
+        raise PincalError(f"unknown measure '{measure}': use position, pose, {', '.join(CAMPAIGN_MEASURES)}")
+    rng = np.random.default_rng(seed)
+    truth = perturbed_truth(robot, rng, Perturbation(0.0, 0.0, 0.0), n_markers=n_markers)
+    instrument = {"position": "tracker", "pose": "camera"}.get(measure, measure)
+    models = simulated_campaign(truth, instrument, n_rows, 0.0, rng, sessions, remounted, frames, 0.0, spacing)
+    known = (PointDistance("A", "B", spacing),) if measure == "fixture" and known_distance else ()
+    check_campaign(models, known)
+    param = campaign_parametrisation(robot, models, remounted)
+    param, phi = initial_campaign(param, models)
+    problem = CalibrationProblem(param, bind(param, models), None, known)
+    residual, jacobian = problem.measurement_jacobian(phi)
+    candidates = FULL.candidates(param)
+    gauge = _scale_gauge(param, residual, jacobian, candidates, phi, RANK_TOLERANCE)
+    turn = first_axis_turn(param, candidates)
+    result = identify(jacobian, param, candidates, RANK_TOLERANCE, gauge.direction(phi) if gauge else None,
+                      () if turn is None else (turn,))
+    return result, gauge is None, param
+
+
+def identify_report(
+    source: str, tool_frame: str, measure: str, n_markers: int, n_rows: int, seed: int, sessions: int = 1,
+    remounted: bool = False, frames: int = 1, known_distance: bool = True,
+) -> dict:
     """The JSON answer of ``pincal identify``."""
     robot = load_robot(source, tool_frame)
-    result = generic_identifiability(robot, measure, n_markers, n_rows, seed)
-    return {
+    campaign = measure not in ("position", "pose") or sessions > 1 or frames > 1
+    if campaign:
+        result, scale, param = campaign_identifiability(robot, measure, n_markers, n_rows, seed, sessions, remounted,
+                                                        frames, known_distance=known_distance)
+    else:
+        result = generic_identifiability(robot, measure, n_markers, n_rows, seed)
+    report = {
         "robot": source,
         "tool_frame": tool_frame,
         "measure": measure,
@@ -68,3 +126,10 @@ def identify_report(source: str, tool_frame: str, measure: str, n_markers: int, 
         ],
         "condition_number": result.condition_number,
     }
+    if campaign:
+        blocks = {p.name: p.block for p in param.parameters}
+        gauge = [u.name for u in result.unidentifiable if blocks[u.name] in ("base", "plane", "point")]
+        report.update(sessions=sessions, remounted=remounted, frames=frames, scale_identifiable=scale, gauge=gauge)
+        report["identifiable_joint_parameters"] = int(sum(result.free[i] for i, p in enumerate(param.parameters)
+                                                          if p.block == "joint"))
+    return report

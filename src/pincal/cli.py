@@ -135,9 +135,16 @@ def _parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     _robot_arguments(ide)
-    ide.add_argument("--measure", choices=("position", "pose"), default="position")
+    ide.add_argument("--measure", choices=("position", "pose", "fixture", "ballbar", "gauge"), default="position",
+                     help="position (markers), pose, fixture (two sockets at --sessions placements, their distance "
+                     "known unless --unknown-distance), ballbar (three pivots), gauge (distances between pairs of rows)")
     ide.add_argument("--markers", type=int, default=1, help="markers on the tool (position)")
-    ide.add_argument("--rows", type=int, default=100, help="random configurations to analyse (default 100)")
+    ide.add_argument("--rows", type=int, default=100,
+                     help="configurations to analyse (default 100; per session, per pivot, or pairs)")
+    ide.add_argument("--sessions", type=int, help="instrument or fixture placements (default 1; fixture 6)")
+    ide.add_argument("--remounted", action="store_true", help="markers re-mounted between sessions")
+    ide.add_argument("--frames", type=int, default=1, help="measured frames per row (pose)")
+    ide.add_argument("--unknown-distance", action="store_true", help="fixture: its sockets' distance is not known")
     ide.add_argument("--seed", type=int, default=0)
     ide.set_defaults(run=_run_identify)
 
@@ -197,6 +204,11 @@ def _parser() -> argparse.ArgumentParser:
     pln.add_argument("--box", metavar="X0,Y0,Z0,X1,Y1,Z1", help="box the marker must stay in (root frame) [m]")
     pln.add_argument("--cone", metavar="AX,AY,AZ,DX,DY,DZ,ANGLE",
                      help="instrument's cone of view: apex, direction, half angle [m, rad] (root frame)")
+    pln.add_argument("--socket", action="append", default=[], metavar="NAME,X,Y,Z",
+                     help="fixture plan: a socket's centre in the root frame [m] (repeatable): the configurations "
+                     "seat the tool ball in the sockets (inverse kinematics), written with a point column")
+    pln.add_argument("--tool-point", metavar="X,Y,Z", default="0,0,0",
+                     help="fixture plan: the ball's centre in the tool frame [m] (default 0,0,0)")
     pln.add_argument("--seed", type=int, default=0)
     _collision_arguments(pln)
     pln.add_argument("--report", metavar="PLAN.json", help="also write the plan's figures as JSON")
@@ -380,7 +392,12 @@ def _run_identify(args) -> int:
 
     from pincal.analysis import identify_report
 
-    print(json.dumps(identify_report(args.robot, args.tool, args.measure, args.markers, args.rows, args.seed), indent=2))
+    sessions = args.sessions if args.sessions is not None else (6 if args.measure == "fixture" else 1)
+    for flag, value in (("--rows", args.rows), ("--sessions", sessions), ("--frames", args.frames)):
+        _check_positive(flag, value)
+    report = identify_report(args.robot, args.tool, args.measure, args.markers, args.rows, args.seed, sessions,
+                             args.remounted, args.frames, not args.unknown_distance)
+    print(json.dumps(report, indent=2))
     return EXIT_OK
 
 
@@ -427,6 +444,7 @@ def _run_plan(args) -> int:
 
     import numpy as np
 
+    from pincal.errors import PincalError
     from pincal.collision import self_collision
     from pincal.io.files import check_outputs, write_atomically
     from pincal.io.measurements_csv import write_measurements
@@ -436,13 +454,26 @@ def _run_plan(args) -> int:
     robot = load_robot(args.robot, args.tool)
     check_outputs([args.out, *([args.report] if args.report else [])], [str(robot.urdf_path)])
     _check_positive("--n", args.n)
+    sockets = dict(_socket(text) for text in args.socket)
+    if len(sockets) != len(args.socket):
+        raise PincalError("--socket: the same socket name is given twice")
     collision = None if args.no_collision_check else self_collision(robot, args.srdf, args.package_dir)
-    result = plan(robot, args.n, args.candidates, args.criterion, args.measure, args.markers, args.noise,
-                  args.seed, args.margin, collision, _workspace(args))
-    n, empty = len(result.joint_positions), np.full((len(result.joint_positions), 1, 3), np.nan)
-    markers = np.full((n, args.markers, 3), np.nan) if args.measure == "position" else empty
-    orientations = np.full((n, 1, 4), np.nan) if args.measure == "pose" else None
-    write_measurements(args.out, robot.joint_names, result.joint_positions, markers, orientations)
+    if sockets:
+        from pincal.fixture_plan import plan_fixture
+
+        tool_point = _numbers(args.tool_point, 3, "--tool-point")
+        result, labels = plan_fixture(robot, args.n, sockets, tool_point, args.candidates, args.criterion, args.noise,
+                                      args.seed, args.margin, collision)
+        n = len(result.joint_positions)
+        write_measurements(args.out, robot.joint_names, result.joint_positions, np.full((n, 0, 3), np.nan),
+                           extra_columns={"point": list(labels)})
+    else:
+        result = plan(robot, args.n, args.candidates, args.criterion, args.measure, args.markers, args.noise,
+                      args.seed, args.margin, collision, _workspace(args))
+        n, empty = len(result.joint_positions), np.full((len(result.joint_positions), 1, 3), np.nan)
+        markers = np.full((n, args.markers, 3), np.nan) if args.measure == "position" else empty
+        orientations = np.full((n, 1, 4), np.nan) if args.measure == "pose" else None
+        write_measurements(args.out, robot.joint_names, result.joint_positions, markers, orientations)
     summary = {
         "configurations": n, "candidates": result.candidates, "criterion": result.criterion,
         "identifiable_parameters": result.identifiable, "observability": result.indices.as_dict(),
@@ -461,21 +492,36 @@ def _run_plan(args) -> int:
     return EXIT_OK
 
 
-def _workspace(args):
+def _numbers(text: str, count: int, flag: str):
     import numpy as np
 
     from pincal.errors import PincalError
+
+    try:
+        values = np.array([float(v) for v in text.split(",")])
+    except ValueError:
+        values = np.zeros(0)
+    if values.size != count or not np.all(np.isfinite(values)):
+        raise PincalError(f"{flag} takes {count} comma-separated numbers, not '{text}'")
+    return values
+
+
+def _socket(text: str):
+    """``NAME,X,Y,Z``: a socket and its centre [m]."""
+    from pincal.errors import PincalError
+
+    name, _, rest = text.partition(",")
+    if not name.strip():
+        raise PincalError(f"--socket takes NAME,X,Y,Z, not '{text}'")
+    return name.strip(), _numbers(rest, 3, f"--socket {name.strip()}")
+
+
+def _workspace(args):
+    import numpy as np
+
     from pincal.planning import Workspace
 
-    def numbers(text: str, count: int, flag: str) -> np.ndarray:
-        try:
-            values = np.array([float(v) for v in text.split(",")])
-        except ValueError:
-            values = np.zeros(0)
-        if values.size != count or not np.all(np.isfinite(values)):
-            raise PincalError(f"{flag} takes {count} comma-separated numbers, not '{text}'")
-        return values
-
+    numbers = _numbers
     box = numbers(args.box, 6, "--box") if args.box else None
     cone = numbers(args.cone, 7, "--cone") if args.cone else None
     return Workspace(

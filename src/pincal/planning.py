@@ -191,14 +191,18 @@ def _scaled_blocks(param, phi, candidates, measure):
     return (jacobian * scale).reshape(n, -1, int(free.sum())), free, scale
 
 
-def _greedy(blocks: np.ndarray, count: int, criterion: str) -> np.ndarray:
-    """Candidate indices, chosen one at a time for the largest gain of the criterion."""
+def _greedy(blocks: np.ndarray, count: int, criterion: str, known: np.ndarray | None = None) -> np.ndarray:
+    """Candidate indices, chosen one at a time for the largest gain of the criterion.
+
+    ``known``: rows that every choice has (known distances of a fixture), (R, free).
+    """
     size = blocks.shape[2]
-    information = 1e-6 * np.eye(size)  # regularised until the set has full rank
+    known = np.zeros((0, size)) if known is None else known
+    information = 1e-6 * np.eye(size) + known.T @ known  # regularised until the set has full rank
     chosen: list[int] = []
     available = np.ones(len(blocks), bool)
     for _ in range(count):
-        gains = _gains(blocks, information, criterion, chosen)
+        gains = _gains(blocks, information, criterion, chosen, known)
         gains[~available] = -np.inf
         best = int(np.argmax(gains))
         chosen.append(best)
@@ -207,13 +211,14 @@ def _greedy(blocks: np.ndarray, count: int, criterion: str) -> np.ndarray:
     return np.array(chosen)
 
 
-def _gains(blocks: np.ndarray, information: np.ndarray, criterion: str, chosen: list[int]) -> np.ndarray:
+def _gains(blocks: np.ndarray, information: np.ndarray, criterion: str, chosen: list[int], known=None) -> np.ndarray:
     """Value of adding each candidate: log det gain for O1, the index itself otherwise."""
     if criterion == "O1":
         inverse = np.linalg.inv(information)
         small = np.eye(blocks.shape[1]) + np.einsum("nri,ij,nsj->nrs", blocks, inverse, blocks)
         return np.linalg.slogdet(small)[1]
-    base = np.vstack([blocks[i] for i in chosen]) if chosen else np.zeros((0, blocks.shape[2]))
+    known = np.zeros((0, blocks.shape[2])) if known is None else known
+    base = np.vstack([known] + [blocks[i] for i in chosen])
     return np.array([_index(np.vstack([base, block]), criterion) for block in blocks])
 
 
@@ -225,18 +230,19 @@ def _index(rows: np.ndarray, criterion: str) -> float:
     return {"O1": np.sum(np.log(s)), "O2": indices.o2, "O3": indices.o3, "O4": indices.o4, "O5": indices.o5}[criterion]
 
 
-def _exchange(blocks: np.ndarray, chosen: list[int], criterion: str, passes: int = 5) -> list[int]:
+def _exchange(blocks: np.ndarray, chosen: list[int], criterion: str, passes: int = 5, known=None) -> list[int]:
     """Swap chosen configurations for candidates while the criterion improves (DETMAX-style)."""
-    current = _index(blocks[chosen].reshape(-1, blocks.shape[2]), criterion)
+    known = np.zeros((0, blocks.shape[2])) if known is None else known
+    current = _index(np.vstack([known, blocks[chosen].reshape(-1, blocks.shape[2])]), criterion)
     for _ in range(passes):
         improved = False
         for slot in range(len(chosen)):
             rest = chosen[:slot] + chosen[slot + 1 :]
-            information = sum(blocks[i].T @ blocks[i] for i in rest) + 1e-12 * np.eye(blocks.shape[2])
-            gains = _gains(blocks, information, criterion, rest)
+            information = sum(blocks[i].T @ blocks[i] for i in rest) + known.T @ known + 1e-12 * np.eye(blocks.shape[2])
+            gains = _gains(blocks, information, criterion, rest, known)
             gains[rest] = -np.inf
             best = int(np.argmax(gains))
-            candidate = _index(blocks[rest + [best]].reshape(-1, blocks.shape[2]), criterion)
+            candidate = _index(np.vstack([known, blocks[rest + [best]].reshape(-1, blocks.shape[2])]), criterion)
             if best != chosen[slot] and candidate > current + 1e-9 * abs(current):
                 chosen[slot], current, improved = best, candidate, True
         if not improved:
