@@ -81,11 +81,21 @@ class Fixture:
 
 
 def two_socket_fixture(truth: Truth, rng: np.random.Generator, spacing: float = 0.05, placements: int = 6) -> Fixture:
-    """Sockets ``A`` and ``B`` ``spacing`` apart, put at ``placements`` reachable places, any orientation."""
+    """Sockets ``A`` and ``B`` ``spacing`` apart, put at ``placements`` places spread over the workspace.
+
+    Each placement turns the fixture any way that leaves both sockets within
+    the ball's reach (inverse kinematics on the truth finds both).
+    """
     sockets = {"A": np.array([-spacing / 2, 0.0, 0.0]), "B": np.array([spacing / 2, 0.0, 0.0])}
-    centres = _reachable_places(truth, placements, rng)
-    frames = tuple(se3(pin.exp3(rng.uniform(-np.pi, np.pi, 3)), c) for c in centres)
-    return Fixture(sockets, frames)
+    model, frames = truth.chain_model(), []
+    for centre in _reachable_places(truth, 4 * placements, rng):
+        frame = se3(pin.exp3(rng.uniform(-np.pi, np.pi, 3)), centre)
+        if all(any(_reach_or_none(truth, model, frame.act(s), rng) is not None for _ in range(20))
+               for s in sockets.values()):
+            frames.append(frame)
+        if len(frames) == placements:
+            return Fixture(sockets, tuple(frames))
+    raise RuntimeError(f"found {len(frames)} of {placements} fixture placements whose sockets the tool reaches")
 
 
 def simulate_fixture(
@@ -163,8 +173,18 @@ def reachable_points(truth: Truth, count: int, rng: np.random.Generator) -> np.n
 
 
 def _reachable_places(truth: Truth, count: int, rng: np.random.Generator) -> list[np.ndarray]:
-    """Tool points of random configurations well inside the limits: places reached from many sides."""
-    return list(_tool_points(truth, truth.robot.random_joint_positions(count, rng, 0.25)))
+    """Places reached from many sides and spread over the workspace (as one would put a fixture).
+
+    Tool points of random configurations well inside the limits, the
+    ``count`` farthest from each other chosen among 50 per place.
+    """
+    pool = _tool_points(truth, truth.robot.random_joint_positions(50 * count, rng, 0.25))
+    chosen = [int(rng.integers(len(pool)))]
+    distance = np.linalg.norm(pool - pool[chosen[0]], axis=1)
+    while len(chosen) < count:
+        chosen.append(int(np.argmax(distance)))
+        distance = np.minimum(distance, np.linalg.norm(pool - pool[chosen[-1]], axis=1))
+    return list(pool[chosen])
 
 
 def _seated(place: np.ndarray, count: int, noise: float, rng) -> np.ndarray:

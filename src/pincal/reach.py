@@ -16,6 +16,8 @@ from pincal.robot import Robot
 
 #: Distance to the target [m] below which a configuration reaches it.
 REACHED = 1e-10
+#: Largest change of one reading per step [rad] / [m].
+MAX_STEP = 0.3
 
 
 def reach(
@@ -24,7 +26,7 @@ def reach(
     tool_point: np.ndarray,
     target: np.ndarray,
     start: np.ndarray,
-    iterations: int = 60,
+    iterations: int = 40,
 ) -> np.ndarray | None:
     """Readings (chain order) that put ``tool_point`` (tool frame) at ``target`` (URDF root frame), or None.
 
@@ -41,25 +43,28 @@ def reach(
     data = model.createData()
     q = np.clip(np.asarray(start, float).copy(), lower, upper)
     damping = 1e-6
-    for _ in range(iterations):
+    for iteration in range(iterations):
         point, jacobian = tool_point_and_jacobian(robot, model, data, q, tool_point)
         error = target - point
-        if np.linalg.norm(error) < REACHED:
+        distance = np.linalg.norm(error)
+        if distance < REACHED:
             return q
+        if iteration >= iterations // 2 and distance > 1e-3:  # stuck against a limit or a singularity: give up
+            return None
         step = jacobian.T @ np.linalg.solve(jacobian @ jacobian.T + damping * np.eye(3), error)
+        step *= min(1.0, MAX_STEP / np.max(np.abs(step)))  # large steps overshoot into the limits
         q = np.clip(q + step, lower, upper)
     return None
 
 
 def tool_point_and_jacobian(robot: Robot, model: pin.Model, data: pin.Data, q: np.ndarray, tool_point: np.ndarray):
     """The tool point in the URDF root frame [m] and its derivative (3, n) with respect to the readings."""
-    configuration = robot.configuration(q[None])[0]
+    configuration = robot.configuration(q[None])[0] if any(j.continuous for j in robot.chain) else q
     frame = robot.tool_frame_id
-    pin.computeJointJacobians(model, data, configuration)
-    pin.updateFramePlacements(model, data)
-    jacobian = pin.getFrameJacobian(model, data, frame, pin.LOCAL_WORLD_ALIGNED)
-    tool = data.oMf[frame]
-    lever = tool.rotation @ tool_point
-    # Readings map to Pinocchio's velocities one to one for revolute, continuous and prismatic joints.
-    linear = jacobian[:3] + np.cross(jacobian[3:].T, lever).T
-    return tool.translation + lever, linear
+    jacobian = pin.computeFrameJacobian(model, data, configuration, frame, pin.LOCAL_WORLD_ALIGNED)
+    tool = data.oMf[frame]  # computeFrameJacobian placed the frame
+    x, y, z = tool.rotation @ tool_point
+    # Readings map to Pinocchio's velocities one to one for revolute, continuous and prismatic joints:
+    # the point's velocity is v + w x lever, i.e. v - [lever]x w.
+    linear = jacobian[:3] - np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]]) @ jacobian[3:]
+    return tool.translation + (x, y, z), linear
