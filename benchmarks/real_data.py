@@ -22,13 +22,14 @@ from fd_baseline import fit_baseline  # noqa: E402
 from pincal.measurements.from_table import model_from_table  # noqa: E402
 from pincal.validation import cross_validate  # noqa: E402
 
-#: (file, robot, tool frame, position noise [m]) as ../shared/data/README.md describes them.
+#: (file, robot, tool frame) as ../shared/data/README.md describes them. pincal runs with its
+#: defaults, as `pincal calibrate` without options does: the noise is estimated from the data.
 SETS = [
-    ("tiago.csv", "tiago", "wrist_ft_tool_link", 1e-3),
-    ("talos.csv", "talos", "gripper_left_base_link", 1e-3),
-    ("ur10.csv", "ur10", "tool0", 1e-3),
-    ("fr3.csv", "panda", "panda_link8", 1e-3),
-    ("fanuc.csv", "fanuc_r2000ic_165f", "tool0", 5e-5),
+    ("tiago.csv", "tiago", "wrist_ft_tool_link"),
+    ("talos.csv", "talos", "gripper_left_base_link"),
+    ("ur10.csv", "ur10", "tool0"),
+    ("fr3.csv", "panda", "panda_link8"),
+    ("fanuc.csv", "fanuc_r2000ic_165f", "tool0"),
 ]
 
 
@@ -52,10 +53,10 @@ def main() -> None:
     args = parser.parse_args()
     print(f"{args.folds}-fold cross-validated RMS position error [mm] (seed {args.seed})")
     print(f"{'data set':12s} {'rows':>5s} {'nominal':>9s} {'pincal':>9s} {'FD 6/joint':>11s} {'pincal s':>9s} {'FD s':>7s}")
-    for name, robot_name, tool, noise in SETS:
+    for name, robot_name, tool in SETS:
         robot = pincal.load_robot(robot_name, tool)
         table = pincal.read_measurements(Path(args.data) / name, robot.joint_names)
-        measurements = model_from_table(table, noise)
+        measurements = model_from_table(table, 1e-5)  # a relative weight: the level is estimated
         start = time.perf_counter()
         validation = cross_validate(robot, measurements, args.folds, args.seed)
         pincal_seconds = time.perf_counter() - start

@@ -292,7 +292,8 @@ def test_holdout_cv_and_known_noise(campaign, tmp_path, capsys):
     report = json.loads((tmp_path / "r.json").read_text())
     assert report["validation"]["held_out_rows"] == 15
     assert report["validation"]["rms_calibrated"] < 0.1 * report["validation"]["rms_nominal"]
-    assert all(len(s["costs"]) == s["iterations"] + 1 or s["message"].startswith("no step") for s in report["stages"])
+    assert all(len(s["costs"]) == s["iterations"] + 1 or s["message"].startswith(("no step", "the linear model"))
+               for s in report["stages"])
     code, _, err = run(capsys, *common, "--holdout", "0.25", "--cv", "3")
     assert code == EXIT_USER_ERROR and "not both" in err
 
@@ -311,7 +312,7 @@ def test_summary_quiet_verbose_and_warnings(tmp_path, capsys):
     data = Path(__file__).resolve().parents[2] / "shared" / "data" / "talos.csv"
     if not data.is_file():
         pytest.skip("shared data not found")
-    common = ["calibrate", "talos", "--data", str(data), "--tool", "gripper_left_base_link", "--noise", "1e-3",
+    common = ["calibrate", "talos", "--data", str(data), "--tool", "gripper_left_base_link",
               "--out", str(tmp_path / "a.urdf"), "--report", str(tmp_path / "r.json")]
     code, out, err = run(capsys, *common, "--verbose", "--cv", "3")
     assert code == EXIT_OK
@@ -323,22 +324,6 @@ def test_summary_quiet_verbose_and_warnings(tmp_path, capsys):
     code, out, err = run(capsys, *common, "--max-iterations", "1")
     assert code == 1 and "did not converge" in err and "NOT converged" in out
     assert run(capsys, *common, "--max-iterations", "1", "--allow-unconverged")[0] == EXIT_OK
-
-
-@pytest.mark.parametrize("transform, message", [
-    (lambda h, cells: [repr(float(c) * 1000) if h[i] in "xyz" else c for i, c in enumerate(cells)], "look like millimetres"),
-    (lambda h, cells: [repr(float(c) * 57.29578) if h[i] == "elbow_joint" else c for i, c in enumerate(cells)], "look like degrees"),
-])
-def test_suspicious_data_warnings(campaign, tmp_path, capsys, transform, message):
-    lines = (campaign / "data.csv").read_text().splitlines()
-    header = lines[0].split(",")
-    data = tmp_path / "odd.csv"
-    data.write_text("\n".join([lines[0]] + [",".join(transform(header, row.split(","))) for row in lines[1:]]) + "\n")
-    code, _, err = run(capsys, "calibrate", "ur10", "--data", str(data), "--tool", "tool0", "--allow-unconverged",
-                       "--out", str(tmp_path / "a.urdf"), "--report", str(tmp_path / "r.json"), "--quiet")
-    assert message in err and err.count("warning:") >= 1
-    if code == EXIT_OK:
-        assert any(message in w for w in json.loads((tmp_path / "r.json").read_text())["warnings"])
 
 
 def test_rows_outside_limits_warned(tmp_path, capsys):

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from pincal.calibration import calibrate
+from pincal.prior import DEFAULT_PRIOR
 from pincal.simulate import perturbed_truth, simulate_campaign
 from pincal.uncertainty import ObservabilityIndices, uncertainty
 
@@ -17,19 +18,21 @@ def test_indices_formulas():
     assert ObservabilityIndices.from_singular_values(np.array([1.0, 0.0]), 4).o1 == 0.0
 
 
+@pytest.mark.parametrize("prior", [None, DEFAULT_PRIOR], ids=["no prior", "default prior"])
 @pytest.mark.parametrize("name, tool", [("ur10", "tool0"), ("panda", "panda_link8"), ("tiago", "arm_tool_link")])
-def test_predicted_accuracy_matches_held_out_error(robots, name, tool):
+def test_predicted_accuracy_matches_held_out_error(robots, name, tool, prior):
+    """Noise estimated from the data (the default): predicted accuracy within 1.5x of the true error."""
     robot = robots(name, tool)
     predicted, actual = [], []
     for seed in range(4):
         rng = np.random.default_rng(100 + seed)
         truth = perturbed_truth(robot, rng)
-        result = calibrate(robot, simulate_campaign(truth, 60, 20e-6, rng), prior=None)
+        result = calibrate(robot, simulate_campaign(truth, 60, 20e-6, rng), prior=prior)
         predicted.append(uncertainty(result).predicted_rms)
         new = robot.random_joint_positions(300, rng, 0.05)
         actual.append(np.sqrt(np.mean(np.sum((result.predict(new) - truth.measure(new)) ** 2, axis=-1))))
     ratio = np.sqrt(np.mean(np.square(actual))) / np.sqrt(np.mean(np.square(predicted)))
-    assert 0.6 < ratio < 1.5, (predicted, actual)
+    assert 1 / 1.5 < ratio < 1.5, (predicted, actual)
 
 
 def test_standard_deviations_are_honest(robots):

@@ -56,10 +56,17 @@ def _parser() -> argparse.ArgumentParser:
     cal.add_argument("--data", required=True, help="measurements CSV (joint columns; x,y,z or x1..zK; qx,qy,qz,qw)")
     cal.add_argument("--out", required=True, help="corrected URDF to write")
     cal.add_argument("--report", required=True, help="report JSON to write")
-    cal.add_argument("--noise", type=float, default=1e-5, help="instrument noise per coordinate [m] (default 1e-5)")
+    cal.add_argument("--noise", type=float,
+                     help="instrument noise per coordinate [m] (default: estimated from the residuals)")
     cal.add_argument(
         "--lever", type=float, default=0.1, help="pose rows: metres that one radian of orientation error weighs (0.1)"
     )
+    cal.add_argument("--units", choices=("m", "mm"), default="m",
+                     help="lengths in the data file: m (default) or mm (converted; coordinates and prismatic joints)")
+    cal.add_argument("--angles", choices=("rad", "deg"), default="rad",
+                     help="angles in the data file: rad (default) or deg (converted; revolute joints and phix..phiz)")
+    cal.add_argument("--force", action="store_true",
+                     help="write the outputs even where the data look wrong (units) or the result is worse than nominal")
     cal.add_argument("--max-iterations", type=int, default=50, help="iteration cap per stage (default 50)")
     cal.add_argument("--allow-unconverged", action="store_true", help="exit 0 even if the fit did not converge")
     talk = cal.add_mutually_exclusive_group()
@@ -195,6 +202,8 @@ def _run_calibrate(args) -> int:
     from pincal.io.files import check_outputs, write_atomically
     from pincal.errors import PincalError
     from pincal.io.checks import data_warnings
+    from pincal.io.units import Units, unit_problems
+    from pincal.verdict import refusals
     from pincal.io.measurements_csv import read_measurements
     from pincal.io.report import report_dict
     from pincal.io.urdf_export import corrected_urdf_bytes
@@ -218,29 +227,39 @@ def _run_calibrate(args) -> int:
         check_document_path(path)
     if args.ur_yaml:
         check_ur_layout(robot)
-    table = read_measurements(args.data, robot.joint_names)
+    units = Units(args.units, args.angles)
+    table = units.to_si(robot, read_measurements(args.data, robot.joint_names, rpy_unit=units.angle_scale))
     if table.ignored_columns:
         print(f"note: ignoring columns {', '.join(table.ignored_columns)} of {args.data}", file=sys.stderr)
-    suspicious = data_warnings(robot, table)
+    wrong_units = unit_problems(robot, table)
+    if wrong_units and not args.force:
+        raise PincalError(f"{wrong_units[0]}, or --force to read the file as it is")
+    suspicious = wrong_units + data_warnings(robot, table)
     for warning in suspicious:
         print(f"warning: {warning}", file=sys.stderr)
-    measurements = model_from_table(table, args.noise, args.lever)
+    measurements = model_from_table(table, 1e-5 if args.noise is None else args.noise, args.lever)
     options = {
         "options": SolverOptions(max_iterations=args.max_iterations),
         "prior": _prior(args.prior),
         "robust": RobustLoss(args.robust, args.robust_factor) if args.robust else None,
-        "noise_known": args.noise_known,
+        "noise": "estimate" if args.noise is None else "known" if args.noise_known else "stated",
     }
     if args.verbose:
         print(f"calibrating {robot.source} from {table.n_rows} rows of {args.data}", file=sys.stderr, flush=True)
     result = calibrate(robot, measurements, **options)
     validation = _validation(robot, measurements, args, options)
+    inputs = {"robot": args.robot, "data": args.data, "tool": args.tool, "offsets": args.offsets}
+    report = report_dict(result, inputs, validation, table.lines)
+    reasons = refusals(result, report["uncertainty"]["predicted_accuracy"]["rms"], validation)
+    if reasons and not args.force:
+        more = f" (and {len(reasons) - 1} more reason(s) in the report of a --force run)" if len(reasons) > 1 else ""
+        raise PincalError(f"refusing to write the calibration: {reasons[0]}{more}; --force writes it anyway")
+    for reason in reasons:
+        print(f"warning: {reason} (written because of --force)", file=sys.stderr)
+    report["warnings"] = suspicious + reasons + report["warnings"]
     origins = result.joint_origins(fold_offsets=args.offsets == "folded")
     urdf = corrected_urdf_bytes(robot.urdf_path, origins)
-    inputs = {"robot": args.robot, "data": args.data, "tool": args.tool, "offsets": args.offsets}
     write_atomically(args.out, urdf)
-    report = report_dict(result, inputs, validation, table.lines)
-    report["warnings"] = suspicious + report["warnings"]
     write_atomically(args.report, (json.dumps(report, indent=2) + "\n").encode())
     if args.offsets_file:
         write_document(offsets_document(result), args.offsets_file)

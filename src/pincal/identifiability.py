@@ -12,11 +12,12 @@ rather than the last joint's offset). Work is done on the small matrix
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from pincal.parametrisation import Parametrisation
+from pincal.weak_directions import NoiseLevelTest, WeakParameter
 
 #: A scaled column whose distance to the span of those kept is below this is not identifiable.
 RANK_TOLERANCE = 1e-6
@@ -41,25 +42,36 @@ class Identifiability:
     """The identifiable set of a calibration problem.
 
     Attributes:
-        free: (P,) True for each identifiable parameter.
+        free: (P,) True for each parameter the solver moves: the exactly
+            identifiable ones, less the weak ones when no prior holds them.
         unidentifiable: The others, with what they merge with.
         singular_values: Singular values of the scaled Jacobian restricted to
             the identifiable columns, largest first.
         names: All parameter names.
+        weak: Parameters the exact rank allows but the data cannot pin down at
+            its noise level (held at nominal; see :mod:`pincal.weak_directions`).
     """
 
     free: np.ndarray
     unidentifiable: tuple[Unidentifiable, ...]
     singular_values: np.ndarray
     names: tuple[str, ...]
+    weak: tuple[WeakParameter, ...] = ()
+
+    @property
+    def identified(self) -> np.ndarray:
+        """(P,) True for each parameter the data identifies (free and not weak)."""
+        weak = {w.name for w in self.weak}
+        return self.free & np.array([n not in weak for n in self.names])
 
     @property
     def n_identifiable(self) -> int:
-        return int(self.free.sum())
+        """Parameters the data identifies (weak ones left to a prior not counted)."""
+        return int(self.identified.sum())
 
     @property
     def identifiable_names(self) -> tuple[str, ...]:
-        return tuple(n for n, f in zip(self.names, self.free) if f)
+        return tuple(n for n, f in zip(self.names, self.identified) if f)
 
     @property
     def condition_number(self) -> float:
@@ -112,6 +124,7 @@ def identify(
     candidates: np.ndarray | None = None,
     tolerance: float = RANK_TOLERANCE,
     gauge: np.ndarray | None = None,
+    noise_level: NoiseLevelTest | None = None,
 ) -> Identifiability:
     """The identifiable parameters of ``jacobian`` (M x P).
 
@@ -122,6 +135,8 @@ def identify(
         tolerance: Relative rank tolerance on unit-norm columns.
         gauge: A direction the data cannot see that is held fixed instead
             (the overall scale): its parameters then stay identifiable.
+        noise_level: If given, joint parameters that the data pins down only
+            loosely at its noise level are held too (``weak``).
     """
     allowed = np.ones(param.size, bool) if candidates is None else np.asarray(candidates, bool)
     norms = np.linalg.norm(jacobian, axis=0)
@@ -145,9 +160,14 @@ def identify(
     unidentifiable = tuple(
         _merge(i, small, free, param.names) for i in range(param.size) if allowed[i] and not free[i]
     )
+    weak: tuple[WeakParameter, ...] = ()
+    if noise_level is not None:
+        free, weak = noise_level.apply(small, norms, free, param)
+    result = Identifiability(free, unidentifiable, np.zeros(0), param.names, weak)
     # `small` has the Gram matrix of `scaled`, hence the same singular values on any column subset.
-    kept = np.linalg.svd(small[:, free], compute_uv=False) if free.any() else np.zeros(0)
-    return Identifiability(free, unidentifiable, kept, param.names)
+    identified = result.identified
+    kept = np.linalg.svd(small[:, identified], compute_uv=False) if identified.any() else np.zeros(0)
+    return replace(result, singular_values=kept)
 
 
 def _with_gauge(scaled: np.ndarray, direction: np.ndarray, tolerance: float) -> np.ndarray:

@@ -45,6 +45,9 @@ class CalibrationResult:
         scale_observable: False if the measurements cannot tell the overall
             scale (plane contacts alone): the lengths then keep the nominal
             model's scale, which is an assumption, not a finding.
+        noise_mode: How the noise level was taken (``"estimate"``, ``"stated"``
+            or ``"known"``, see :func:`pincal.calibrate`); when estimated, the
+            models' ``sigma`` are the estimate.
     """
 
     problem: CalibrationProblem
@@ -59,6 +62,7 @@ class CalibrationResult:
     outliers: tuple[np.ndarray, ...] = ()
     robust_threshold: float | None = None
     scale_observable: bool = True
+    noise_mode: str = "stated"
 
     @classmethod
     def from_solution(cls, target, phi, identifiability, stages, noise_known: bool = False) -> "CalibrationResult":
@@ -72,7 +76,7 @@ class CalibrationResult:
         problem = target.problem if robust else target
         residual, jacobian = target.linearize(phi)
         residual = residual[: problem.n_residuals]  # the prior's rows are not measurements
-        covariance, noise = _covariance(residual, jacobian, identifiability.free, noise_known)
+        covariance, noise = _covariance(residual, jacobian, identifiability.identified, noise_known)
         std = np.sqrt(np.diag(covariance))
         base = problem.param.base_placement(phi).rotation
         b = problem.param.base_slice
@@ -210,7 +214,7 @@ class CalibrationResult:
                     "value": float(value),
                     "std": float(self.std[i]),
                     "nominal": float(self.param.nominal[i]) if p.block == "joint" else None,
-                    "identifiable": bool(self.identifiability.free[i]),
+                    "identifiable": bool(self.identifiability.identified[i]),
                 }
             )
         return rows

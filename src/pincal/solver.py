@@ -40,16 +40,25 @@ class Problem(Protocol):
 class SolverOptions:
     """Stopping rules and damping.
 
+    A cost decrease is *negligible* when it is below ``cost_tolerance``
+    times the variance of one residual at the current cost (``2 cost / dof``):
+    it lowers chi-square by less than ``2 cost_tolerance`` (0.1 by default),
+    which moves no estimate by a meaningful fraction of its standard
+    deviation. Iterating on is then a crawl along a direction the data
+    hardly see, not progress: the solve ends, converged, after two such
+    iterations in a row, or at once when the linear model itself predicts
+    no more than that.
+
     Attributes:
         max_iterations: Iteration cap.
         step_tolerance: Stop when the scaled step norm falls below this.
-        cost_tolerance: Stop when the relative cost decrease falls below this.
+        cost_tolerance: Negligible cost decrease, in variances of one residual.
         damping: Start value of the Levenberg-Marquardt damping (0: pure Gauss-Newton first).
     """
 
     max_iterations: int = 50
     step_tolerance: float = 1e-10
-    cost_tolerance: float = 1e-12
+    cost_tolerance: float = 0.05
     damping: float = 0.0
 
 
@@ -90,10 +99,13 @@ def solve(
     """
     phi = phi0.copy()
     cost = _cost(problem.compute_error(phi))
-    costs, damping = [cost], _Damping(options.damping)
+    costs, damping, small_steps = [cost], _Damping(options.damping), 0
     for iteration in range(1, options.max_iterations + 1):
         blocks = problem.linearize_blocks(phi)
         system = _ScaledSystem.of(blocks, free, None if gauge is None else gauge.direction(phi))
+        negligible = options.cost_tolerance * system.residual_variance(cost)
+        if system.largest_decrease() <= negligible:
+            return SolverResult(phi, cost, tuple(costs), iteration, True, "the linear model predicts no material decrease")
         step, new_phi, new_cost = _accepted_step(problem, phi, free, system, cost, damping, gauge)
         if step is None:
             return SolverResult(phi, cost, tuple(costs), iteration, True, "no step lowers the cost: at a minimum")
@@ -102,11 +114,12 @@ def solve(
         costs.append(cost)
         if np.linalg.norm(step) < options.step_tolerance * (1.0 + np.sqrt(2.0 * cost)):
             return SolverResult(phi, cost, tuple(costs), iteration, True, "step below tolerance")
-        if decrease <= options.cost_tolerance * max(cost, 1e-300):
-            return SolverResult(phi, cost, tuple(costs), iteration, True, "cost change below tolerance")
+        small_steps = small_steps + 1 if decrease <= negligible else 0
+        if small_steps == 2:
+            return SolverResult(phi, cost, tuple(costs), iteration, True, "cost no longer decreases materially")
     return SolverResult(
         phi, cost, tuple(costs), options.max_iterations, False,
-        f"did not converge in {options.max_iterations} iterations",
+        f"did not converge in {options.max_iterations} iterations: the cost still falls materially",
     )
 
 
@@ -157,6 +170,15 @@ class _ScaledSystem:
     vt: np.ndarray
     projected: np.ndarray
     scale: np.ndarray
+    n_residuals: int
+
+    def largest_decrease(self) -> float:
+        """The cost decrease of the full Gauss-Newton step in the linear model."""
+        return _cost(self.projected[self.s > (self.s[0] * 1e-12 if self.s.size else 0.0)])
+
+    def residual_variance(self, cost: float) -> float:
+        """Variance of one weighted residual at ``cost`` (residuals less free parameters as degrees of freedom)."""
+        return 2.0 * cost / max(self.n_residuals - self.s.size, 1)
 
     @classmethod
     def of(cls, blocks: list[tuple[np.ndarray, np.ndarray]], free: np.ndarray, blind: np.ndarray | None = None):
@@ -179,7 +201,7 @@ class _ScaledSystem:
             if values[-1] > 1e-10 * values[0]:
                 s = np.sqrt(values)
                 gradient = sum(r @ residual for r, (residual, _) in zip(rows, blocks))
-                return cls(s, vectors.T, (vectors.T @ (scale * gradient)) / s, scale)
+                return cls(s, vectors.T, (vectors.T @ (scale * gradient)) / s, scale, n_residuals)
         residual, jacobian = stack_blocks(blocks)
         scaled = jacobian[:, free] * scale
         if blind is not None:
@@ -187,7 +209,7 @@ class _ScaledSystem:
             d = d / np.linalg.norm(d)
             scaled = scaled - np.outer(scaled @ d, d)
         u, s, vt = np.linalg.svd(scaled, full_matrices=False)
-        return cls(s, vt, u.T @ residual, scale)
+        return cls(s, vt, u.T @ residual, scale, residual.size)
 
 
 def _accepted_step(problem, phi, free, system: _ScaledSystem, cost, damping: _Damping, gauge=None):

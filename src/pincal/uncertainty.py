@@ -54,9 +54,14 @@ class Uncertainty:
         correlations: (name, name, correlation) of parameter pairs above the threshold.
         indices: Observability indices of the identifiable parameters.
         condition_number: Of the scaled identification Jacobian.
-        predicted_rms: RMS over random configurations of the predicted standard
-            deviation of the calibrated tool point (3D) [m].
+        predicted_rms: RMS of the predicted standard deviation of the
+            calibrated tool point (3D) [m] over random configurations within the
+            joint ranges the data covers: the model's own uncertainty where it
+            was measured (a held-out error adds the measurement's scatter and
+            what the model does not hold).
         predicted_max: Largest of those over the configurations [m].
+        workspace_rms: The same over the whole workspace (joint limits) [m]:
+            large where the data leaves joints or regions unvisited.
     """
 
     correlations: tuple[tuple[str, str, float], ...]
@@ -64,19 +69,24 @@ class Uncertainty:
     condition_number: float
     predicted_rms: float
     predicted_max: float
+    workspace_rms: float
 
     def as_dict(self) -> dict:
         return {
             "correlations_above_0.95": [{"a": a, "b": b, "correlation": c} for a, b, c in self.correlations],
             "observability": self.indices.as_dict(),
             "condition_number": self.condition_number,
-            "predicted_accuracy": {"rms": self.predicted_rms, "max": self.predicted_max, "configurations": 500},
+            "predicted_accuracy": {
+                "rms": self.predicted_rms, "max": self.predicted_max, "configurations": 500,
+                "where": "within the joint ranges of the data",
+            },
+            "predicted_accuracy_workspace": {"rms": self.workspace_rms, "where": "within the joint limits"},
         }
 
 
 def uncertainty(result: CalibrationResult, n_configurations: int = 500, seed: int = 0) -> Uncertainty:
     """Correlations, O1-O5 and the accuracy predicted over the workspace for ``result``."""
-    free = result.identifiability.free
+    free = result.identifiability.identified
     names = np.array(result.param.names)[free]
     cov = result.covariance[np.ix_(free, free)]
     std = np.sqrt(np.diag(cov))
@@ -88,20 +98,28 @@ def uncertainty(result: CalibrationResult, n_configurations: int = 500, seed: in
         if abs(corr[i, j]) > CORRELATION_THRESHOLD
     ]
     indices = ObservabilityIndices.from_singular_values(result.identifiability.singular_values, result.n_rows)
-    per_config = _predicted_std(result, n_configurations, seed)
+    rng = np.random.default_rng(seed)
+    per_config = _predicted_std(result, _within_data_ranges(result, n_configurations, rng))
+    workspace = _predicted_std(result, result.param.robot.random_joint_positions(n_configurations, rng, margin=0.05))
     return Uncertainty(
         correlations=tuple(sorted(pairs, key=lambda p: -abs(p[2]))),
         indices=indices,
         condition_number=result.identifiability.condition_number,
         predicted_rms=float(np.sqrt(np.mean(per_config**2))),
         predicted_max=float(per_config.max()),
+        workspace_rms=float(np.sqrt(np.mean(workspace**2))),
     )
 
 
-def _predicted_std(result: CalibrationResult, n: int, seed: int) -> np.ndarray:
-    """(n,) predicted 3D standard deviation of the first tool point at random configurations [m]."""
-    robot = result.param.robot
-    joint_positions = robot.random_joint_positions(n, np.random.default_rng(seed), margin=0.05)
+def _within_data_ranges(result: CalibrationResult, n: int, rng: np.random.Generator) -> np.ndarray:
+    """(n, joints) uniform random readings within each joint's range in the measured rows."""
+    readings = np.concatenate([m.joint_positions for m in result.problem.measurements])
+    return rng.uniform(readings.min(axis=0), readings.max(axis=0), size=(n, readings.shape[1]))
+
+
+def _predicted_std(result: CalibrationResult, joint_positions: np.ndarray) -> np.ndarray:
+    """(n,) predicted 3D standard deviation of the first tool point at these configurations [m]."""
+    n = len(joint_positions)
     points = result.param.tool_points(result.phi)
     _, jacobian = unmeasured_points(joint_positions, points.shape[0]).linearize(result.param, result.phi)
     jacobian = jacobian.reshape(n, points.shape[0], 3, -1)[:, 0]  # first point, (n, 3, P)

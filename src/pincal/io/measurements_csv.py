@@ -109,8 +109,12 @@ class _Layout:
     ignored: tuple[str, ...]
 
 
-def read_measurements(path: str | os.PathLike, joint_names: Sequence[str]) -> MeasurementTable:
-    """Read a measurement CSV for the chain ``joint_names`` (movable joints, in order)."""
+def read_measurements(path: str | os.PathLike, joint_names: Sequence[str], rpy_unit: float = 1.0) -> MeasurementTable:
+    """Read a measurement CSV for the chain ``joint_names`` (movable joints, in order).
+
+    ``rpy_unit`` is the size in radians of one unit of the roll-pitch-yaw
+    columns (``pi / 180`` for degrees); they become quaternions on reading.
+    """
     joint_names = tuple(joint_names)
     if len(set(joint_names)) != len(joint_names):
         raise ValueError(f"joint_names has duplicates: {joint_names}")
@@ -123,7 +127,7 @@ def read_measurements(path: str | os.PathLike, joint_names: Sequence[str]) -> Me
     if len(records) == 1:
         raise DataError(f"{source}: header only, no data rows")
     layout = _layout(header, f"{source}, line {header_line}", joint_names)
-    return _parse(records[1:], header, layout, source, joint_names)
+    return _parse(records[1:], header, layout, source, joint_names, rpy_unit)
 
 
 def _read_text(path: str | os.PathLike, source: str) -> str:
@@ -278,6 +282,7 @@ def _parse(
     layout: _Layout,
     source: str,
     joint_names: tuple[str, ...],
+    rpy_unit: float = 1.0,
 ) -> MeasurementTable:
     fast = _parse_plain(records, header, layout, source, joint_names)
     if fast is not None:
@@ -306,7 +311,8 @@ def _parse(
                     f"{at}, columns {_listed(header[i] for i in columns)}: "
                     f"orientation of marker {k + 1} given but its position is empty"
                 )
-            orientations[r, k] = _rpy_to_quaternion(*values) if kind == "rpy" else _unit(values, row, columns)
+            orientations[r, k] = (_rpy_to_quaternion(*(rpy_unit * v for v in values)) if kind == "rpy"
+                                  else _unit(values, row, columns))
         if layout.plane is not None:
             planes.append(row.cells[layout.plane])
     return MeasurementTable(

@@ -48,6 +48,8 @@ def report_dict(
         "condition_number": ident.condition_number,
         "noise_scale": result.noise,
         "noise_estimate": result.noise * models[0].sigma,
+        "noise_source": {"estimate": "estimated from the residuals", "stated": "stated (--noise)",
+                         "known": "stated and taken as known (--noise-known)"}[result.noise_mode],
         "converged": result.converged,
         "iterations": result.iterations,
         "stages": [
@@ -65,6 +67,11 @@ def report_dict(
         "encoder_offsets": result.offsets,
         "parameters": result.parameter_table(),
         "not_identifiable": [{"name": u.name, "merges_with": list(u.merges_with)} for u in ident.unidentifiable],
+        "weak_parameters": [
+            {"name": w.name, "reason": w.reason, "data_over_tolerance": w.ratio,
+             "handling": "held at nominal" if result.problem.prior is None else "left to the prior"}
+            for w in ident.weak
+        ],
     }
     report["uncertainty"] = uncertainty(result).as_dict()
     report["warnings"] = warnings_for(result)

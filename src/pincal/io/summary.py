@@ -22,7 +22,7 @@ def warnings_for(result: CalibrationResult) -> list[str]:
     if condition > CONDITION_WARNING:
         out.append(f"badly conditioned problem (condition number {condition:.0f}): some parameters are weakly "
                    "identified; more varied configurations would help")
-    if result.noise > NOISE_WARNING:
+    if result.noise_mode != "estimate" and result.noise > NOISE_WARNING:
         stated = result.problem.measurements[0].sigma
         out.append(f"residuals are {result.noise:.1f}x the stated noise ({stated:g} m): the noise is larger than "
                    "stated, or the model misses effects (compliance, instrument errors)")
@@ -51,9 +51,10 @@ def summary_text(result: CalibrationResult, report: dict, validation=None, verbo
     if result.param.has_frame:
         lines.append(f"orientation RMS: nominal {result.orientation_rms(result.stages[0].solver.phi) * 1e3:.3f} mrad "
                      f"-> calibrated {result.orientation_rms() * 1e3:.3f} mrad")
-    accuracy = report["uncertainty"]["predicted_accuracy"]["rms"]
     lines.append(f"iterations {result.iterations} ({'converged' if result.converged else 'NOT converged'}), "
-                 f"condition number {ident.condition_number:.1f}, predicted accuracy {accuracy * 1e3:.4f} mm RMS")
+                 f"condition number {ident.condition_number:.4g}, {_noise_text(result, report)}")
+    lines += _accuracy_lines(report, validation)
+    lines += _weak_lines(result)
     if result.robust_threshold is not None:
         outliers = report["outliers"]
         shown = ", ".join(str(o.get("line", o["row"])) for o in outliers[:10]) + (" ..." if len(outliers) > 10 else "")
@@ -67,7 +68,44 @@ def summary_text(result: CalibrationResult, report: dict, validation=None, verbo
 
 def _error_line(label: str, errors: np.ndarray) -> str:
     norms = np.linalg.norm(errors, axis=-1) * 1e3
-    return f"  {label:26s}{np.sqrt(np.mean(norms**2)):10.4f}{norms.mean():10.4f}{norms.max():10.4f}"
+    return f"  {label:26s}" + "".join(f" {_number(v):>9s}" for v in (np.sqrt(np.mean(norms**2)), norms.mean(), norms.max()))
+
+
+def _number(value: float) -> str:
+    """A table cell that stays readable at any magnitude: 4 decimals where they fit, else 4 significant digits."""
+    return f"{value:.4f}" if abs(value) < 1e4 else f"{value:.4g}"
+
+
+def _noise_text(result: CalibrationResult, report: dict) -> str:
+    noise = report["noise_estimate"] * 1e3
+    if result.noise_mode == "estimate":
+        return f"noise {noise:.3g} mm per coordinate (estimated from the residuals)"
+    stated = result.problem.measurements[0].sigma * 1e3
+    return f"noise stated {stated:.3g} mm per coordinate (the residuals say {noise:.3g} mm)"
+
+
+def _accuracy_lines(report: dict, validation) -> list[str]:
+    """Predicted accuracy, and the held-out error beside it with why the two differ."""
+    predicted = report["uncertainty"]["predicted_accuracy"]["rms"] * 1e3
+    workspace = report["uncertainty"]["predicted_accuracy_workspace"]["rms"] * 1e3
+    lines = [f"predicted accuracy {_number(predicted)} mm RMS within the data's joint ranges "
+             f"({_number(workspace)} mm over the whole workspace): the calibrated model's own uncertainty"]
+    if validation is not None:
+        lines.append(f"held-out error {_number(validation.rms_calibrated * 1e3)} mm RMS: the model's uncertainty plus "
+                     "the measurement scatter and what the model does not hold (compliance, gears, the instrument)")
+    return lines
+
+
+def _weak_lines(result: CalibrationResult) -> list[str]:
+    """The parameters the data cannot pin down, grouped by reason."""
+    weak = result.identifiability.weak
+    if not weak:
+        return []
+    fate = "held at nominal" if result.problem.prior is None else "left to the prior"
+    by_reason: dict[str, list[str]] = {}
+    for w in weak:
+        by_reason.setdefault(w.reason, []).append(w.name)
+    return [f"not identified by the data ({fate}): {', '.join(names)}: {reason}" for reason, names in by_reason.items()]
 
 
 def _details(result: CalibrationResult) -> list[str]:

@@ -14,14 +14,17 @@ from pincal.measurements.scalar import unmeasured_points
 MeasurementModel = Union[PositionMeasurements, PoseMeasurements, PlaneContacts, DistanceMeasurements]
 
 
-def unmeasured(measure: str, joint_positions, n_markers: int = 1) -> PositionMeasurements | PoseMeasurements:
+def unmeasured(
+    measure: str, joint_positions, n_markers: int = 1, lever: float = 0.1
+) -> PositionMeasurements | PoseMeasurements:
     """A model of ``measure`` (``"position"`` or ``"pose"``) at these configurations with zero
-    measurements and unit noise: its Jacobian is the design's, its residual minus the prediction."""
+    measurements and unit noise: its Jacobian is the design's, its residual minus the prediction.
+    ``lever`` [m per rad] weighs the orientation of poses."""
     import numpy as np
 
     if measure == "pose":
         n = len(joint_positions)
-        return PoseMeasurements(joint_positions, np.zeros((n, 3)), np.tile(np.eye(3), (n, 1, 1)), 1.0)
+        return PoseMeasurements(joint_positions, np.zeros((n, 3)), np.tile(np.eye(3), (n, 1, 1)), 1.0, lever)
     return unmeasured_points(joint_positions, n_markers)
 
 __all__ = ["DistanceMeasurements", "MeasurementModel", "PlaneContacts", "PoseMeasurements", "PositionMeasurements",
