@@ -172,7 +172,15 @@ def _parser() -> argparse.ArgumentParser:
     demo.add_argument("--out-dir", default="pincal-demo", help="where to write the results (default pincal-demo)")
     demo.add_argument("--seed", type=int, default=0)
     demo.set_defaults(run=_run_demo)
+    _use_commands(commands)
     return parser
+
+
+def _use_commands(commands) -> None:
+    """compensate, dh, validate: using a calibration on the robot (pincal.cli_use)."""
+    from pincal.cli_use import add_parsers
+
+    add_parsers(commands)
 
 
 def _collision_arguments(parser: argparse.ArgumentParser) -> None:

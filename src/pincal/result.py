@@ -193,6 +193,35 @@ class CalibrationResult:
 
         write_corrected_urdf(self.param.robot.urdf_path, path, self.joint_origins(fold_offsets))
 
+    def calibrated_robot(self):
+        """The :class:`~pincal.calibrated.CalibratedRobot`: calibrated and nominal models, for use on the robot."""
+        from pincal.calibrated import CalibratedRobot
+
+        return CalibratedRobot.from_result(self)
+
+    def compensate(self, joint_targets: np.ndarray):
+        """Commands that make the calibrated robot put the tool where the nominal model puts it at each row.
+
+        Args:
+            joint_targets: (N, n) joint targets of the nominal model [rad] / [m], chain order.
+
+        Returns:
+            A :class:`~pincal.compensation.Compensation` (commands, corrections, residuals, unreached rows).
+        """
+        from pincal.compensation import compensate
+
+        return compensate(self.calibrated_robot(), joint_targets)
+
+    def solve_pose(self, poses: np.ndarray, seed: np.ndarray, frame: str = "base", continuity: bool = False):
+        """Commands that put the calibrated robot's tool frame at (N, 4, 4) ``poses``, nearest to ``seed``.
+
+        See :func:`pincal.compensation.solve_pose` (``frame`` ``"base"`` or
+        ``"measurement"``; ``continuity`` seeds each row with the previous row's command).
+        """
+        from pincal.compensation import solve_pose
+
+        return solve_pose(self.calibrated_robot(), poses, seed, frame, continuity)
+
     def predict(self, joint_positions: np.ndarray) -> np.ndarray:
         """(N, K, 3) marker positions (pose rows: frame origins) in the measurement frame [m]."""
         return predict_points(self.param, self.phi, joint_positions)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+
 def rot_x(angle: float) -> np.ndarray:
     c, s = np.cos(angle), np.sin(angle)
     return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
@@ -50,3 +51,23 @@ def kabsch(source: np.ndarray, target: np.ndarray) -> pin.SE3:
     d = np.sign(np.linalg.det(vt.T @ u.T)) or 1.0
     rotation = vt.T @ np.diag([1.0, 1.0, d]) @ u.T
     return se3(rotation, ct - rotation @ cs)
+
+
+def log3_rows(rotations: np.ndarray) -> np.ndarray:
+    """(N, 3) rotation vectors [rad] of (N, 3, 3) rotation matrices (Pinocchio's ``log3`` near pi)."""
+    r = rotations
+    skew = np.empty((len(r), 3))
+    skew[:, 0] = r[:, 2, 1] - r[:, 1, 2]
+    skew[:, 1] = r[:, 0, 2] - r[:, 2, 0]
+    skew[:, 2] = r[:, 1, 0] - r[:, 0, 1]
+    skew *= 0.5
+    sine = np.sqrt(np.einsum("ni,ni->n", skew, skew))
+    cosine = 0.5 * (r[:, 0, 0] + r[:, 1, 1] + r[:, 2, 2] - 1.0)
+    angle = np.arctan2(sine, cosine)
+    # angle / sin(angle) is 1 at zero; as a ratio of the computed values it stays exact for tiny angles.
+    safe = sine > 1e-300
+    skew *= np.where(safe, angle / np.where(safe, sine, 1.0), 1.0)[:, None]
+    if (cosine < -0.99).any():  # near pi the skew part loses the axis: ask Pinocchio
+        for i in np.flatnonzero(cosine < -0.99):
+            skew[i] = pin.log3(r[i])
+    return skew

@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 
+from pincal.io.calibration_file import calibration_document
 from pincal.result import CalibrationResult
 from pincal.io.summary import warnings_for
 from pincal.uncertainty import uncertainty
@@ -93,6 +94,7 @@ def report_dict(
     if tool is not None:
         report["orientation_rms_before"] = result.orientation_rms(result.stages[0].solver.phi)
         report["orientation_rms_after"] = result.orientation_rms()
+    report["model"] = calibration_document(result.calibrated_robot())
     return report
 
 
