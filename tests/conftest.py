@@ -115,3 +115,22 @@ def frame_positions(model: pin.Model, frame_id: int, configurations: np.ndarray,
 def rms(errors: np.ndarray) -> float:
     """RMS of the 3D error norms."""
     return float(np.sqrt(np.mean(np.sum(np.asarray(errors) ** 2, axis=-1))))
+
+
+def regular_targets(robot, count: int, rng: np.random.Generator) -> np.ndarray:
+    """Random configurations inside the limits, away from singularities (smallest singular value >= 0.05).
+
+    Near a singularity the nominal pose may lie beyond what the true robot
+    reaches nearby; those rows are reported, and tested apart.
+    """
+    candidates = robot.random_joint_positions(3 * count, rng, 0.05)
+    model, data = robot.chain_model, robot.chain_model.createData()
+    keep = []
+    for q, configuration in zip(candidates, robot.configuration(candidates)):
+        pin.computeJointJacobians(model, data, configuration)
+        pin.updateFramePlacements(model, data)
+        jacobian = pin.getFrameJacobian(model, data, robot.tool_frame_id, pin.LOCAL_WORLD_ALIGNED)
+        if np.linalg.svd(jacobian, compute_uv=False)[-1] >= 0.05:
+            keep.append(q)
+    assert len(keep) >= count
+    return np.array(keep[:count])

@@ -22,6 +22,8 @@ from pincal.compensation import compensate, solve_pose
 from pincal.joint_correction import NoCorrection, commands_for
 from pincal.simulate import perturbed_truth
 
+from conftest import regular_targets
+
 ARMS = [("ur10", "tool0"), ("panda", "panda_link8"), ("kinova", "j2s6s200_end_effector")]
 
 
@@ -48,25 +50,6 @@ def true_robot(robots, name: str, tool: str, seed: int = 0) -> CalibratedRobot:
     fit = ModelFit(truth.base, truth.tool_points)
     offsets = np.array([truth.offsets[j.name] for j in robot.chain])
     return CalibratedRobot(robot, tuple(truth.joint_placements()), offsets, harmonic, fit, fit)
-
-
-def regular_targets(robot, count: int, rng: np.random.Generator) -> np.ndarray:
-    """Random configurations inside the limits, away from singularities (smallest singular value >= 0.05).
-
-    Near a singularity the nominal pose may lie beyond what the true robot
-    reaches nearby; those rows are reported, and tested apart.
-    """
-    candidates = robot.random_joint_positions(3 * count, rng, 0.05)
-    model, data = robot.chain_model, robot.chain_model.createData()
-    keep = []
-    for q, configuration in zip(candidates, robot.configuration(candidates)):
-        pin.computeJointJacobians(model, data, configuration)
-        pin.updateFramePlacements(model, data)
-        jacobian = pin.getFrameJacobian(model, data, robot.tool_frame_id, pin.LOCAL_WORLD_ALIGNED)
-        if np.linalg.svd(jacobian, compute_uv=False)[-1] >= 0.05:
-            keep.append(q)
-    assert len(keep) >= count
-    return np.array(keep[:count])
 
 
 def true_tool_poses(calibrated: CalibratedRobot, commands: np.ndarray) -> np.ndarray:

@@ -129,7 +129,7 @@ def dh_table(calibrated: CalibratedRobot, convention: str, rng: np.random.Genera
     build = _classic if convention == "classic" else _modified
     frames = build(lines, tool)
     table = _table(convention, calibrated, frames, tool)
-    return _checked(table, calibrated, rng or np.random.default_rng(0))
+    return _checked(table, calibrated, lines, rng or np.random.default_rng(0))
 
 
 @dataclass(frozen=True)
@@ -214,8 +214,9 @@ def _common_normal(first: _Line, second: _Line, reference: np.ndarray, previous_
         return foot_first, foot_second, _normal_part(previous_x[None], u)
     w = first.point - second.point
     b = u @ v
-    s = (b * (v @ w) - u @ w) / (1.0 - b * b)
-    t = (v @ w - b * (u @ w)) / (1.0 - b * b)
+    sine2 = cross @ cross  # = 1 - b^2, without its cancellation for nearly parallel axes
+    s = (b * (v @ w) - u @ w) / sine2
+    t = (v @ w - b * (u @ w)) / sine2
     foot_first, foot_second = first.point + s * u, second.point + t * v
     normal = cross / np.linalg.norm(cross)
     offset = (foot_second - foot_first) @ normal
@@ -256,7 +257,7 @@ def _angle(start: np.ndarray, end: np.ndarray, about: np.ndarray) -> float:
     return float(np.arctan2(np.cross(start, end) @ about, start @ end))
 
 
-def _checked(table: DHTable, calibrated: CalibratedRobot, rng: np.random.Generator) -> DHTable:
+def _checked(table: DHTable, calibrated: CalibratedRobot, lines: list[_Line], rng: np.random.Generator) -> DHTable:
     """The table with its check figures, or RobotError if it misses the calibrated model."""
     from dataclasses import replace
 
@@ -269,18 +270,27 @@ def _checked(table: DHTable, calibrated: CalibratedRobot, rng: np.random.Generat
     orientation = float(np.max(np.linalg.norm(log3_rows(relative), axis=1)))
     if position > POSITION_TOLERANCE or orientation > ORIENTATION_TOLERANCE:
         raise RobotError(f"the calibrated chain cannot be written as {table.convention} DH to "
-                         f"{POSITION_TOLERANCE:g} m: {_why(table, robot)}; the table would be off by "
+                         f"{POSITION_TOLERANCE:g} m: {_why(lines, robot)}; the table would be off by "
                          f"{position:.3g} m, {orientation:.3g} rad (use the calibrated URDF, or the Hayati "
                          "parameters of the parameter file)")
     return replace(table, check_position=position, check_orientation=orientation)
 
 
-def _why(table: DHTable, robot) -> str:
-    """The row whose common normal lies farthest away, named with its axes' angle."""
-    k = int(np.argmax([abs(r.d) for r in table.rows]))
-    previous = robot.chain[k - 1].name if k > 0 else "the base"
-    return (f"the axes of {previous} and '{robot.chain[k].name}' are nearly parallel, so their common normal lies "
-            f"{abs(table.rows[k].d):.3g} m away (d of '{robot.chain[k].name}'), beyond what doubles carry")
+def _why(lines: list[_Line], robot) -> str:
+    """The consecutive axes whose common normal lies farthest from the joints, with their angle."""
+    far, pair, angle = 0.0, (0, 1), 0.0
+    for k in range(len(lines) - 1):
+        u, v = lines[k].direction, lines[k + 1].direction
+        cross = np.cross(u, v)
+        if np.linalg.norm(cross) < _PARALLEL:
+            continue
+        w = lines[k].point - lines[k + 1].point
+        distance = abs(((u @ v) * (v @ w) - u @ w) / (cross @ cross))
+        if distance > far:
+            far, pair, angle = distance, (k, k + 1), float(np.arctan2(np.linalg.norm(cross), abs(u @ v)))
+    first, second = (robot.chain[k].name for k in pair)
+    return (f"the axes of '{first}' and '{second}' are {angle:.3g} rad from parallel, so their common normal lies "
+            f"{far:.3g} m away, beyond what doubles carry")
 
 
 def _rot_z(angle: np.ndarray) -> np.ndarray:
