@@ -187,8 +187,7 @@ def test_a_correction_that_does_not_converge_is_a_reason(robots):
                               FirstHarmonic(np.full(6, 1.5), np.zeros(6)), calibrated.calibrated, calibrated.nominal)
     result = compensate(runaway, regular_targets(calibrated.robot, 3, np.random.default_rng(8)))
     assert not result.reached.any()
-    assert all(r.startswith(("the joint correction does not converge", "out of reach", "singular", "not reached"))
-               for r in result.reasons)
+    assert all(r.startswith("the joint correction does not converge (|c + e(c) - theta| =") for r in result.reasons)
 
 
 def test_calibration_result_compensates_the_measured_robot(robots):
