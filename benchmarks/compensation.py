@@ -4,7 +4,7 @@ A simulated robot is calibrated from 60 laser-tracker rows (the report is
 the CALIBRATION); then 10,000 random joint targets inside the limits (away
 from singularities, as a program is), the same targets' calibrated poses
 with their seeds 0.02 rad off, and a smooth 10,000-row path with
-``--seed previous``. Each is one ``pincal compensate`` process, timed from
+``--seed-from previous``. Each is one ``pincal compensate`` process, timed from
 start to exit (interpreter, imports, reading, solving, writing), the best
 of 3 runs. Run by hand:
 
@@ -61,8 +61,8 @@ def main() -> None:
             ("joint targets", _write(tmp / "joints.csv", robot.joint_names, targets), []),
             ("pose targets, seed columns",
              _write(tmp / "poses.csv", robot.joint_names, targets + rng.normal(0, 0.02, targets.shape), poses), []),
-            ("pose targets, a path (--seed previous)", _write(tmp / "path.csv", (), None, path_poses),
-             ["--seed", "previous", "--start", ",".join(repr(float(v) + 0.01) for v in path[0])]),
+            ("pose targets, a path (--seed-from previous)", _write(tmp / "path.csv", (), None, path_poses),
+             ["--seed-from", "previous", "--start", ",".join(repr(float(v) + 0.01) for v in path[0])]),
         ]
         for label, targets_csv, extra in cases:
             wall, cpu, reached = _best(report, targets_csv, tmp / "out.csv", extra, args.runs)

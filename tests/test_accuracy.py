@@ -125,7 +125,8 @@ def test_validate_refits_the_instrument_and_refuses_bad_input(campaign, tmp_path
     assert main(["validate", str(report), "--data", str(tmp_path / "two.csv")]) == EXIT_USER_ERROR
     err = capsys.readouterr().err
     assert err.startswith("error: ") and "2 marker(s), the calibration 1" in err and "two.csv" in err
-    assert main(["validate", str(report), "--data", str(tmp_path / "two.csv"), "--same-target", "-1"]) == EXIT_USER_ERROR
+    negative = ["validate", str(report), "--data", str(tmp_path / "two.csv"), "--same-target", "-1"]
+    assert main(negative) == EXIT_USER_ERROR
     assert "--same-target must be a tolerance" in capsys.readouterr().err
 
 

@@ -28,8 +28,6 @@ def run(capsys, *argv: str) -> tuple[int, str, str]:
 def calibration(tmp_path_factory) -> Path:
     """A UR10 calibrated from a simulated 60-row campaign, from a copy of its URDF: the report."""
     directory = tmp_path_factory.mktemp("calibration")
-    import example_robot_data  # noqa: F401  (the URDF copy keeps its package:// meshes, unused here)
-
     from pincal.robot import resolve_urdf
 
     urdf = directory / "ur10.urdf"
@@ -128,7 +126,8 @@ def test_pose_targets_in_the_measurement_frame_with_seeds_and_along_a_path(calib
     rows = np.hstack([seeds, poses[:, :3, 3], quaternions])
     source = write_csv(tmp_path / "poses.csv", header, rows.tolist())
     out = tmp_path / "C.csv"
-    code, _, stderr = run(capsys, "compensate", calibration, "--targets", source, "--out", out, "--frame", "measurement")
+    code, _, stderr = run(capsys, "compensate", calibration, "--targets", source, "--out", out,
+                          "--frame", "measurement")
     assert code == EXIT_OK, stderr
     _, table = read_csv(out)
     np.testing.assert_allclose(table[:, 1:7], configurations, atol=1e-7)
@@ -136,13 +135,14 @@ def test_pose_targets_in_the_measurement_frame_with_seeds_and_along_a_path(calib
     np.testing.assert_allclose(table[:, 1:7], expected.commands, atol=1e-12, rtol=0)
 
     # A path: no seed columns, each row from the previous; roll-pitch-yaw orientations.
-    along = np.array([0.1, -1.2, 1.4, -1.5, 1.2, 0.3]) + np.linspace(0, 1, 30)[:, None] * [0.5, 0.3, -0.4, 0.4, 0.3, 0.6]
+    sweep = np.linspace(0, 1, 30)[:, None] * [0.5, 0.3, -0.4, 0.4, 0.3, 0.6]
+    along = np.array([0.1, -1.2, 1.4, -1.5, 1.2, 0.3]) + sweep
     tool = calibrated.tool_poses(along)
     rpy = np.array([pin.rpy.matrixToRpy(p[:3, :3]) for p in tool])
     path = write_csv(tmp_path / "path.csv", ["x", "y", "z", "phix", "phiy", "phiz"],
                      np.hstack([tool[:, :3, 3], rpy]).tolist())
     code, _, err = run(capsys, "compensate", calibration, "--targets", path, "--out", out)
-    assert code == EXIT_USER_ERROR and "--seed previous needs --start" in err
+    assert code == EXIT_USER_ERROR and "--seed-from previous needs --start" in err
     start = ",".join(repr(float(v)) for v in along[0] + 0.01)
     code, _, err = run(capsys, "compensate", calibration, "--targets", path, "--out", out, "--start", start)
     assert code == EXIT_OK, err

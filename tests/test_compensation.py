@@ -93,7 +93,8 @@ def test_compensated_joint_targets_put_the_true_tool_on_the_nominal_target(robot
                                              nominal_tool_poses(calibrated.robot, targets))
     assert position.max() < 1e-9 and orientation.max() < 1e-9  # acceptance: 1 um
     assert np.median(result.uncompensated_position) > 1e-3  # millimetres uncompensated
-    uncompensated, _ = pose_differences(true_tool_poses(calibrated, targets), nominal_tool_poses(calibrated.robot, targets))
+    uncompensated, _ = pose_differences(true_tool_poses(calibrated, targets),
+                                        nominal_tool_poses(calibrated.robot, targets))
     np.testing.assert_allclose(result.uncompensated_position, uncompensated, rtol=1e-9)
     np.testing.assert_allclose(result.corrections, result.commands - targets)
     assert result.residual_position.max() <= 1e-9 and result.residual_orientation.max() <= 1e-9

@@ -1,4 +1,7 @@
-"""DH export: the exported table, rebuilt here on its own, reproduces the calibrated model; what DH cannot hold is refused."""
+"""DH export: the exported table, rebuilt here on its own, reproduces the calibrated model.
+
+And what doubles cannot carry as DH is refused.
+"""
 
 from __future__ import annotations
 
@@ -54,7 +57,8 @@ def table_forward(document: dict, readings: np.ndarray) -> np.ndarray:
     """The tool frame in the URDF root frame from the exported document alone (its own units and formula)."""
     to_metres = 1e-3 if document["units"]["length"] == "mm" else 1.0
     to_radians = np.pi / 180 if document["units"]["angle"] == "deg" else 1.0
-    base, tool = _placement(document["base"], to_metres, to_radians), _placement(document["tool"], to_metres, to_radians)
+    base = _placement(document["base"], to_metres, to_radians)
+    tool = _placement(document["tool"], to_metres, to_radians)
     out = []
     for row in readings:
         pose = base.copy()
@@ -104,8 +108,8 @@ def test_exported_table_reproduces_the_calibrated_model(calibrated, convention, 
 def test_nominal_ur10_table_is_urs_own(robots):
     """UR's published DH of the UR10 (d1, a2, a3, d4, d5, d6), up to the signs of its frame choices."""
     robot = robots("ur10", "tool0")
-    nominal = CalibratedRobot(robot, tuple(robot.nominal_placements()), np.zeros(6), NoCorrection(),
-                              ModelFit(pin.SE3.Identity(), np.zeros((1, 3))), ModelFit(pin.SE3.Identity(), np.zeros((1, 3))))
+    fit = ModelFit(pin.SE3.Identity(), np.zeros((1, 3)))
+    nominal = CalibratedRobot(robot, tuple(robot.nominal_placements()), np.zeros(6), NoCorrection(), fit, fit)
     rows = dh_table(nominal, "classic").rows
     np.testing.assert_allclose([abs(r.d) for r in rows], [0.1273, 0, 0, 0.163941, 0.1157, 0.0922], atol=1e-9)
     np.testing.assert_allclose([abs(r.a) for r in rows], [0, 0.612, 0.5723, 0, 0, 0], atol=1e-9)

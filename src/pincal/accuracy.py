@@ -179,7 +179,8 @@ def _repeatability(x: np.ndarray, centre: np.ndarray) -> float:
     return float(distances.mean() + 3.0 * distances.std(ddof=1))
 
 
-def _predicted(tool_poses: np.ndarray, fit: ModelFit, points: np.ndarray, seen: np.ndarray, register: bool) -> np.ndarray:
+def _predicted(tool_poses: np.ndarray, fit: ModelFit, points: np.ndarray, seen: np.ndarray,
+               register: bool) -> np.ndarray:
     """(R, K, 3) predicted marker positions in the measurement frame (the base refitted if ``register``)."""
     in_root = np.einsum("rij,kj->rki", tool_poses[:, :3, :3], fit.tool_points) + tool_poses[:, None, :3, 3]
     base = fit.base_placement

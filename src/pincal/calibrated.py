@@ -17,6 +17,7 @@ import numpy as np
 import pinocchio as pin
 
 from pincal.joint_correction import JointCorrection, NoCorrection
+from pincal.pose_solver import Chain
 from pincal.robot import Robot
 from pincal.transforms import joint_motion
 
@@ -111,20 +112,6 @@ class CalibratedRobot:
         return frame_poses(self.robot, self.robot.chain_model, readings)
 
 
-def frame_poses(robot: Robot, model: pin.Model, angles: np.ndarray, frame_id: int | None = None) -> np.ndarray:
-    """(N, 4, 4) placement of a frame of ``model`` (default: the tool frame) in its root frame, by Pinocchio.
-
-    Args:
-        robot: The robot (its chain's joint types, for the configuration).
-        model: A chain model of ``robot`` (nominal or calibrated).
-        angles: (N, n) model angles [rad] / [m] in chain order.
-        frame_id: The frame (default ``robot.tool_frame_id``).
-    """
-    frame = robot.tool_frame_id if frame_id is None else frame_id
-    data = model.createData()
-    configurations = robot.configuration(angles)
-    out = np.empty((len(configurations), 4, 4))
-    for i, q in enumerate(configurations):
-        pin.forwardKinematics(model, data, q)
-        out[i] = pin.updateFramePlacement(model, data, frame).homogeneous
-    return out
+def frame_poses(robot: Robot, model: pin.Model, angles: np.ndarray) -> np.ndarray:
+    """(N, 4, 4) the tool frame of a chain model of ``robot`` in its root frame at (N, n) model angles, by Pinocchio."""
+    return Chain.of(robot, model).poses(angles)

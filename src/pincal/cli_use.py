@@ -38,7 +38,8 @@ def _compensate_parser(commands) -> None:
         epilog="examples:\n"
         "  pincal compensate report.json --targets program.csv --out commands.csv\n"
         "  pincal compensate report.json --targets poses.csv --out commands.csv --frame measurement\n"
-        "  pincal compensate report.json --targets path.csv --out commands.csv --seed previous --start 0,-1.2,1.5,0,1.2,0\n"
+        "  pincal compensate report.json --targets path.csv --out commands.csv --seed-from previous \\\n"
+        "      --start 0,-1.2,1.5,0,1.2,0\n"
         "exit status: 0 every target reached, 1 some not (the others are written), 2 bad input\n",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -48,10 +49,10 @@ def _compensate_parser(commands) -> None:
     com.add_argument("--out", required=True, metavar="C.csv", help="commands, corrections and residuals to write")
     com.add_argument("--frame", choices=("base", "measurement"),
                      help="pose targets: given in the robot base (URDF root) frame (default) or the measurement frame")
-    com.add_argument("--seed", choices=("columns", "previous"),
+    com.add_argument("--seed-from", choices=("columns", "previous"),
                      help="pose targets: start each row from its joint columns (default when present) or from "
                      "the previous row's command (a path)")
-    com.add_argument("--start", metavar="Q1,...,Qn", help="pose targets, --seed previous: the first row's seed")
+    com.add_argument("--start", metavar="Q1,...,Qn", help="pose targets, --seed-from previous: the first row's seed")
     com.add_argument("--report", metavar="SUMMARY.json", help="also write the summary as JSON")
     com.add_argument("--quiet", action="store_true", help="print nothing but errors and unreached rows")
     com.set_defaults(run=_run_compensate)
@@ -95,26 +96,27 @@ def _compensation(calibrated, table, args):
     from pincal.errors import PincalError
 
     if table.kind == "joints":
-        given = [flag for flag, value in (("--frame", args.frame), ("--seed", args.seed), ("--start", args.start))
-                 if value is not None]
+        flags = (("--frame", args.frame), ("--seed-from", args.seed_from), ("--start", args.start))
+        given = [flag for flag, value in flags if value is not None]
         if given:
             raise PincalError(f"{', '.join(given)}: only for pose targets, and {args.targets} holds joint targets")
         return compensate(calibrated, table.joint_positions)
     poses = poses_from_xyz_quaternion(table.positions, table.quaternions)
     frame = args.frame or "base"
-    seed = args.seed or ("columns" if table.joint_positions is not None else "previous")
+    seed = args.seed_from or ("columns" if table.joint_positions is not None else "previous")
     if seed == "columns":
         if table.joint_positions is None:
-            raise PincalError(f"--seed columns: {args.targets} has no joint columns to seed from")
+            raise PincalError(f"--seed-from columns: {args.targets} has no joint columns to seed from")
         if args.start is not None:
-            raise PincalError("--start goes with --seed previous (each row has its seed columns)")
+            raise PincalError("--start goes with --seed-from previous (each row has its seed columns)")
         return solve_pose(calibrated, poses, table.joint_positions, frame)
     if args.start is not None:
         start = _joint_list(args.start, calibrated.robot, "--start")
     elif table.joint_positions is not None:
         start = table.joint_positions[0]
     else:
-        raise PincalError(f"--seed previous needs --start Q1,...,Q{calibrated.robot.n_joints} (the first row's seed), "
+        raise PincalError(f"--seed-from previous needs --start Q1,...,Q{calibrated.robot.n_joints} "
+                          "(the first row's seed), "
                           f"or joint columns in {args.targets}")
     return solve_pose(calibrated, poses, start, frame, continuity=True)
 

@@ -135,7 +135,8 @@ def solve_pose(
     poses = _in_root(calibrated, _pose_rows(poses), frame)
     chains = _Chains.of(calibrated)
     if continuity:
-        commands, residuals, reasons, seeds = _path(chains, poses, np.asarray(seed, dtype=float).reshape(robot.n_joints))
+        start = np.asarray(seed, dtype=float).reshape(robot.n_joints)
+        commands, residuals, reasons, seeds = _path(chains, poses, start)
     else:
         seeds = np.broadcast_to(np.asarray(seed, dtype=float), (len(poses), robot.n_joints)).copy()
         commands, residuals, reasons = _commands_for_poses(chains, poses, calibrated.model_angles(seeds), seeds)
@@ -245,8 +246,11 @@ def _commands_for_poses(chains: _Chains, poses: np.ndarray, seeds: np.ndarray, r
     commands = commands_for(calibrated.correction, solution.angles)
     wrapped = _wrap_into_limits(robot, commands.commands, references)
     residuals = pose_errors(chains.calibrated_poses(wrapped), poses)
+    fine = (solution.converged & commands.converged & _inside_limits(robot, wrapped)
+            & (residuals[:, 0] <= POSITION_TOLERANCE) & (residuals[:, 1] <= ORIENTATION_TOLERANCE))
     reasons = [
-        _reason(robot, solution, commands.converged[i], commands.residual[i], wrapped[i], residuals[i], i)
+        None if fine[i] else _reason(robot, solution, commands.converged[i], commands.residual[i], wrapped[i],
+                                     residuals[i], i)
         for i in range(len(poses))
     ]
     return wrapped, residuals, reasons
@@ -302,10 +306,22 @@ def _wrap_into_limits(robot: Robot, commands: np.ndarray, references: np.ndarray
     return out
 
 
+def _inside_limits(robot: Robot, commands: np.ndarray) -> np.ndarray:
+    """(N,) True where every joint of the row is inside its limits."""
+    lower = np.array([j.lower for j in robot.chain])
+    upper = np.array([j.upper for j in robot.chain])
+    return np.all((commands >= lower) & (commands <= upper), axis=1)
+
+
 def _limit_violations(robot: Robot, commands: np.ndarray) -> list[str]:
     """Per row, '' if inside every joint limit, else which joints are outside and by how much."""
+    commands = np.atleast_2d(commands)
+    inside = _inside_limits(robot, commands)
     out = []
-    for row in np.atleast_2d(commands):
+    for row, fine in zip(commands, inside):
+        if fine:
+            out.append("")
+            continue
         bad = [
             f"'{j.name}' = {v:.6g} {j.unit}, limits [{j.lower:.6g}, {j.upper:.6g}]"
             for j, v in zip(robot.chain, row)

@@ -103,10 +103,11 @@ class DHTable:
             q = readings[:, k] + row.encoder_offset
             theta = np.full(len(q), row.theta) if row.prismatic else row.theta + q
             d = row.d + q if row.prismatic else np.full(len(q), row.d)
+            a, alpha = np.full(len(q), row.a), np.full(len(q), row.alpha)
             if self.convention == "classic":
-                link = _rot_z(theta) @ _trans_z(d) @ _trans_x(np.full(len(q), row.a)) @ _rot_x(np.full(len(q), row.alpha))
+                link = _rot_z(theta) @ _trans_z(d) @ _trans_x(a) @ _rot_x(alpha)
             else:
-                link = _rot_x(np.full(len(q), row.alpha)) @ _trans_x(np.full(len(q), row.a)) @ _rot_z(theta) @ _trans_z(d)
+                link = _rot_x(alpha) @ _trans_x(a) @ _rot_z(theta) @ _trans_z(d)
             out = out @ link
         return out @ self.tool.homogeneous
 

@@ -53,7 +53,8 @@ def accuracy_text(summary: dict, source: str) -> str:
 
 
 def _figures(stats: dict) -> str:
-    return "".join(f"{'-' if stats[k] is None else f'{stats[k] * 1e3:.4f}':>10s}" for k in ("mean", "rms", "p95", "max"))
+    cells = ("-" if stats[k] is None else f"{stats[k] * 1e3:.4f}" for k in ("mean", "rms", "p95", "max"))
+    return "".join(f"{cell:>10s}" for cell in cells)
 
 
 def accuracy_html(summary: dict, result: Accuracy, title: str) -> str:
@@ -73,7 +74,8 @@ def accuracy_html(summary: dict, result: Accuracy, title: str) -> str:
         ("measurement frame", "refitted per model on this data" if summary["registered"] else "as calibrated"))],
         cls="facts")
     per_target = _table(
-        [_e(h) for h in ("target", "file line", "marker", "visits", "AP nominal [mm]", "AP calibrated [mm]", "RP [mm]")],
+        [_e(h) for h in ("target", "file line", "marker", "visits", "AP nominal [mm]", "AP calibrated [mm]",
+                         "RP [mm]")],
         [[_e(p["target"]), _e(p["line"]), _e(p["marker"]), _e(p["visits"]), _mm(p["AP_nominal"]),
           _mm(p["AP_calibrated"]), _mm(p["RP"])] for p in summary["per_target"]], cls="numbers")
     sections = [
@@ -84,7 +86,8 @@ def accuracy_html(summary: dict, result: Accuracy, title: str) -> str:
     ]
     body = "\n".join(sections)
     return ("<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n"
-            f"<title>{_e(title)}</title>\n<style>{_CSS}</style>\n</head>\n<body>\n<main>\n{body}\n</main>\n</body>\n</html>\n")
+            f"<title>{_e(title)}</title>\n<style>{_CSS}</style>\n</head>\n<body>\n<main>\n{body}\n</main>\n"
+            "</body>\n</html>\n")
 
 
 _NOTE = ('<p class="note">AP: distance from the barycentre of a target\'s measured positions to the position the '

@@ -103,7 +103,8 @@ def read_targets(path: str | os.PathLike, robot: Robot) -> TargetTable:
     rows = []
     for line, cells in records[1:]:
         if len(cells) != len(header):
-            raise DataError(f"{source}, line {line}: {len(cells)} cells, expected {len(header)} (one per header column)")
+            raise DataError(f"{source}, line {line}: {len(cells)} cells, expected {len(header)} "
+                            "(one per header column)")
         rows.append(_Row([c.strip() for c in cells], header, f"{source}, line {line}"))
     lines = np.array([line for line, _ in records[1:]], dtype=np.int64)
     joint_positions = _joint_values(rows, header, joints, robot, source, lines) if joints else None
