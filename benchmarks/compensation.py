@@ -8,7 +8,7 @@ with their seeds 0.02 rad off, and a smooth 10,000-row path with
 start to exit (interpreter, imports, reading, solving, writing), the best
 of 3 runs. Run by hand:
 
-    .venv/bin/python benchmarks/compensation.py [--rows 10000] [--robot ur10]
+    .venv/bin/python benchmarks/compensation.py [--rows 10000] [--robot ur10|panda|kinova|fanuc_r2000ic_165f] [--no-path]
 """
 
 from __future__ import annotations
@@ -41,6 +41,7 @@ def main() -> None:
     parser.add_argument("--rows", type=int, default=10_000)
     parser.add_argument("--robot", default="ur10", choices=sorted(TOOLS))
     parser.add_argument("--runs", type=int, default=3)
+    parser.add_argument("--no-path", action="store_true", help="skip the path (row by row on redundant arms: slow)")
     args = parser.parse_args()
     robot = pincal.load_robot(args.robot, TOOLS[args.robot])
     rng = np.random.default_rng(0)
@@ -64,7 +65,7 @@ def main() -> None:
             ("pose targets, a path (--seed-from previous)", _write(tmp / "path.csv", (), None, path_poses),
              ["--seed-from", "previous", "--start", ",".join(repr(float(v) + 0.01) for v in path[0])]),
         ]
-        for label, targets_csv, extra in cases:
+        for label, targets_csv, extra in cases[:2] if args.no_path else cases:
             wall, cpu, reached = _best(report, targets_csv, tmp / "out.csv", extra, args.runs)
             print(f"  {label:42s}{wall:8.2f} s wall{cpu:8.2f} s CPU   {reached} of {args.rows} reached")
 

@@ -106,7 +106,7 @@ def test_joint_targets_out_of_limits_are_named_by_line_and_the_rest_come_out(cal
     assert table[:, 13].max() <= 1e-9 and table[:, 14].max() <= 1e-9
     assert "compensated 12 of 13 joint targets" in stdout and "correction per joint" in stdout
     summary = json.loads(report.read_text())
-    assert summary["reached"] == 12 and summary["not_reached"][0]["line"] == 7
+    assert summary["reached"] == 12 and summary["not_reached"][0]["line"] == 7 and not summary["large_corrections"]
     assert summary["uncompensated"]["position_rms"] > 1e-4
     assert summary["corrections"][0]["rms"] == pytest.approx(np.sqrt(np.mean(expected.corrections[:, 0] ** 2)))
 
@@ -242,3 +242,22 @@ def test_calibration_files_that_cannot_be_used_are_refused(calibration, tmp_path
         path = tmp_path / "unknown.json"
         path.write_text(json.dumps(unknown))
         read_calibration(path)
+
+
+def test_summary_names_large_corrections_and_unreached_rows(robots):
+    from pincal.compensation import Compensation
+    from pincal.io.compensation_summary import compensation_dict, compensation_text
+
+    robot = robots("ur10", "tool0")
+    references = np.zeros((3, 6))
+    commands = np.array([[1e-3] * 6, [0.08] + [0.0] * 5, [np.nan] * 6])
+    zeros = np.zeros(3)
+    compensation = Compensation(commands, references, zeros, zeros, np.full(3, 2e-3), np.full(3, 1e-3),
+                                (None, None, "out of reach: far"))
+    summary = compensation_dict(compensation, robot, np.array([2, 5, 9]), "joints")
+    assert summary["large_corrections"] == [5]
+    assert summary["not_reached"] == [{"line": 9, "reason": "out of reach: far"}]
+    assert summary["corrections"][0]["max_abs"] == 0.08
+    assert summary["corrections"][0]["rms"] == pytest.approx(np.sqrt((1e-6 + 0.08**2) / 2))
+    text = compensation_text(summary, "T.csv", "C.csv")
+    assert "compensated 2 of 3 joint targets" in text and "above 50 mrad (lines 5)" in text

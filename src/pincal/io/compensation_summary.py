@@ -7,6 +7,9 @@ import numpy as np
 from pincal.compensation import Compensation
 from pincal.robot import Robot
 
+#: Corrections beyond this [rad] / [m] are named: near a singularity small model errors need large joint motions.
+LARGE_CORRECTION = 0.05
+
 
 def compensation_dict(compensation: Compensation, robot: Robot, lines: np.ndarray, kind: str) -> dict:
     """Counts, per-joint corrections, tool errors without and with compensation, unreached rows (m, rad)."""
@@ -30,6 +33,8 @@ def compensation_dict(compensation: Compensation, robot: Robot, lines: np.ndarra
         "not_reached": [
             {"line": int(lines[i]), "reason": compensation.reasons[i]} for i in np.flatnonzero(~reached)
         ],
+        "large_corrections": [int(lines[i]) for i in np.flatnonzero(
+            reached & (np.nan_to_num(np.abs(compensation.corrections)).max(axis=1, initial=0.0) > LARGE_CORRECTION))],
     }
 
 
@@ -47,6 +52,11 @@ def compensation_text(summary: dict, source: str, out: str) -> str:
                  f"(max {_milli(before['orientation_max'])})")
     lines.append(f"predicted tool error after:       position max {_small(after['position_max'])} m, "
                  f"orientation max {_small(after['orientation_max'])} rad")
+    if summary["large_corrections"]:
+        large = summary["large_corrections"]
+        lines.append(f"warning: {len(large)} rows need a correction above {LARGE_CORRECTION * 1e3:g} mrad (lines "
+                     f"{', '.join(map(str, large[:10]))}{' ...' if len(large) > 10 else ''}): near a singularity, "
+                     "where small model errors need large joint motions; check the path there")
     if summary["not_reached"]:
         shown = ", ".join(str(r["line"]) for r in summary["not_reached"][:10])
         more = " ..." if len(summary["not_reached"]) > 10 else ""
