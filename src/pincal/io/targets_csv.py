@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pincal.errors import DataError
-from pincal.io.checks import DEGREE_HINT, MILLIMETRE_HINT
+from pincal.io.units import DEGREE_HINT, MILLIMETRE_HINT
 from pincal.io.files import write_atomically
 from pincal.io.measurements_csv import (
     QUATERNION_NORM_TOLERANCE,
