@@ -25,6 +25,8 @@ def run(capsys, *argv: str) -> tuple[int, str, str]:
 
 def calibrate(capsys, tmp_path, *args) -> tuple[int, dict | None, str, str]:
     report = tmp_path / "r.json"
+    report.unlink(missing_ok=True)
+    (tmp_path / "c.urdf").unlink(missing_ok=True)
     code, out, err = run(capsys, "calibrate", *args, "--out", tmp_path / "c.urdf", "--report", report)
     return code, json.loads(report.read_text()) if report.exists() else None, out, err
 
@@ -59,8 +61,11 @@ def test_two_files_two_sessions_with_their_own_noise(capsys, tmp_path):
     names = [p["name"] for p in report["parameters"]]
     assert "session.second.base.rz" in names and "session.second.marker2.x" in names and "marker1.x" not in names
     assert "session day1" in out and report["inputs"]["data"] == [str(a), str(b)]
+    code, shared, _, err = calibrate(capsys, tmp_path, *UR10, "--data", f"{a}:noise=2e-5", "--data",
+                                     f"{b}:noise=2e-5")  # not re-mounted: one set of markers cannot fit both
+    assert code == EXIT_USER_ERROR and shared is None and "refusing" in err
     code, shared, _, _ = calibrate(capsys, tmp_path, *UR10, "--data", f"{a}:noise=2e-5", "--data",
-                                   f"{b}:noise=2e-5")  # not re-mounted: one set of markers cannot fit both
+                                   f"{b}:noise=2e-5", "--force")
     assert shared["rms_after"] > 10 * report["rms_after"]
 
 
@@ -127,9 +132,9 @@ def test_fr3_read_in_the_other_pose_direction_gives_the_same_geometry(capsys, tm
     values = [np.array([p["value"] for p in r["parameters"]]) for r in results]
     assert np.abs(values[0] - values[1]).max() < 1e-9
     assert results[0]["rms_after"] == pytest.approx(results[1]["rms_after"], rel=1e-9)
-    code, report, _, _ = calibrate(capsys, tmp_path, "panda", "--tool", "panda_link8", "--data", inverted,
-                                   "--noise", "1e-3")  # read the wrong way round: far worse
-    assert report["rms_after"] > 20 * results[0]["rms_after"]
+    code, report, _, err = calibrate(capsys, tmp_path, "panda", "--tool", "panda_link8", "--data", inverted,
+                                     "--noise", "1e-3")  # read the wrong way round: refused
+    assert code == EXIT_USER_ERROR and report is None and "refusing" in err
 
 
 @pytest.mark.parametrize("robot, measure, extra, total, joints, gauge, scale", [
@@ -210,8 +215,13 @@ def test_errors_mixed_units_across_files_and_flags(capsys, tmp_path):
     metres, millimetres = tmp_path / "m.csv", tmp_path / "mm.csv"
     write_measurements(metres, joints, q, rng.uniform(0.5, 2, (20, 1, 3)))
     write_measurements(millimetres, joints, q, rng.uniform(500, 2000, (20, 1, 3)))
-    assert_refused(capsys, tmp_path, ["mixed units", "mm.csv", "millimetres", "m.csv", "metres"], *UR10,
+    assert_refused(capsys, tmp_path, ["mm.csv", "millimetres", "--units mm"], *UR10,
                    "--data", metres, "--data", millimetres)
+    distances = tmp_path / "bar_mm.csv"  # a ball bar's lengths in millimetres beside coordinates in metres
+    distances.write_text(",".join(joints) + ",point,distance\n"
+                         + "".join(",".join(map(str, row)) + f",P,{300 + i}\n" for i, row in enumerate(q[:6])))
+    assert_refused(capsys, tmp_path, ["bar_mm.csv", "'distance'", "millimetres"], *UR10, "--data", metres,
+                   "--data", distances)
     rows = [("A", "s1")] * 10 + [("B", "s1")] * 10
     tracker = tmp_path / "tracker.csv"
     write_measurements(tracker, _joints("panda"), rng.uniform(-1, 1, (20, 7)), rng.uniform(0.5, 2, (20, 1, 3)))
@@ -225,7 +235,10 @@ def test_errors_mixed_units_degrees(capsys, tmp_path):
     radians, degrees = tmp_path / "rad.csv", tmp_path / "deg.csv"
     write_measurements(radians, joints, rng.uniform(-3, 3, (20, 6)), rng.uniform(0.5, 2, (20, 1, 3)))
     write_measurements(degrees, joints, rng.uniform(-170, 170, (20, 6)), rng.uniform(0.5, 2, (20, 1, 3)))
-    assert_refused(capsys, tmp_path, ["mixed units", "deg.csv", "degrees"], *UR10, "--data", radians, "--data", degrees)
+    assert_refused(capsys, tmp_path, ["deg.csv", "degrees", "--angles deg"], *UR10, "--data", radians, "--data", degrees)
+    converted = f"{degrees}:angles=deg,session=second"  # converted, that file is read: the others as they are
+    code, _, _, err = calibrate(capsys, tmp_path, *UR10, "--data", radians, "--data", converted)
+    assert "degrees" not in err
 
 
 @pytest.mark.parametrize("arguments, fragments", [

@@ -93,7 +93,7 @@ def campaign_identifiability(
     gauge = _scale_gauge(param, residual, jacobian, candidates, phi, RANK_TOLERANCE)
     turn = first_axis_turn(param, candidates)
     result = identify(jacobian, param, candidates, RANK_TOLERANCE, gauge.direction(phi) if gauge else None,
-                      () if turn is None else (turn,))
+                      symmetries=() if turn is None else (turn,))
     return result, gauge is None, param
 
 

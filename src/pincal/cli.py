@@ -18,8 +18,8 @@ _EPILOG_CALIBRATE = """examples:
   pincal calibrate ur10 --data day1.csv --data day2.csv:noise=2e-5 --remounted --out cal.urdf --report r.json
   pincal calibrate panda --data fixture.csv --point-distance A,B,0.05 --out cal.urdf --report r.json
 
---data FILE[:KEY=VALUE,...], keys noise=SIGMA, lever=L, session=NAME,
-pose-direction=frame-in-instrument|instrument-in-frame: each file is a session
+--data FILE[:KEY=VALUE,...], keys noise=SIGMA, lever=L, session=NAME, units=m|mm,
+angles=rad|deg, pose-direction=frame-in-instrument|instrument-in-frame: each file is a session
 (named after the file, or session=NAME; a 'session' column splits a file).
 """
 
@@ -62,14 +62,22 @@ def _parser() -> argparse.ArgumentParser:
     cal.add_argument("--data", required=True, action="append", metavar="FILE[:KEY=VALUE,...]",
                      help="measurements CSV (joint columns; x,y,z or x1..zK; qx,qy,qz,qw; plane, point, pair, "
                      "distance, session); repeat for several files / sessions; per-file keys: noise, lever, "
-                     "session, pose-direction")
+                     "session, pose-direction, units, angles")
     cal.add_argument("--out", required=True, help="corrected URDF to write")
     cal.add_argument("--report", required=True, help="report JSON to write")
-    cal.add_argument("--noise", type=float, default=1e-5,
-                     help="instrument noise per coordinate [m] (default 1e-5; per file: FILE:noise=SIGMA)")
+    cal.add_argument("--noise", type=float,
+                     help="instrument noise per coordinate [m] (default: estimated from the residuals; per file "
+                     "FILE:noise=SIGMA, relative weights when the noise is estimated)")
     cal.add_argument(
         "--lever", type=float, default=0.1, help="pose rows: metres that one radian of orientation error weighs (0.1)"
     )
+    cal.add_argument("--units", choices=("m", "mm"), default="m",
+                     help="lengths in the data files: m (default) or mm (converted; coordinates, distances and "
+                     "prismatic joints)")
+    cal.add_argument("--angles", choices=("rad", "deg"), default="rad",
+                     help="angles in the data files: rad (default) or deg (converted; revolute joints and phix..phiz)")
+    cal.add_argument("--force", action="store_true",
+                     help="write the outputs even where the data look wrong (units) or the result is worse than nominal")
     cal.add_argument("--pose-direction", choices=("frame-in-instrument", "instrument-in-frame"),
                      default="frame-in-instrument",
                      help="pose rows give the measured frame in the instrument frame (default), or the instrument "
@@ -221,7 +229,15 @@ def _parser() -> argparse.ArgumentParser:
     demo.add_argument("--out-dir", default="pincal-demo", help="where to write the results (default pincal-demo)")
     demo.add_argument("--seed", type=int, default=0)
     demo.set_defaults(run=_run_demo)
+    _use_commands(commands)
     return parser
+
+
+def _use_commands(commands) -> None:
+    """compensate, dh, validate: using a calibration on the robot (pincal.cli_use)."""
+    from pincal.cli_use import add_parsers
+
+    add_parsers(commands)
 
 
 def _collision_arguments(parser: argparse.ArgumentParser) -> None:
@@ -244,6 +260,8 @@ def _run_calibrate(args) -> int:
     from pincal.io.files import check_outputs, write_atomically
     from pincal.errors import PincalError
     from pincal.io.data_files import load_campaign, parse_data_argument
+    from pincal.io.units import Units
+    from pincal.verdict import refusals
     from pincal.io.report import report_dict
     from pincal.io.urdf_export import corrected_urdf_bytes
     from pincal.robot import load_robot
@@ -258,7 +276,9 @@ def _run_calibrate(args) -> int:
 
     robot = load_robot(args.robot, args.tool)
     extra = [p for p in (args.offsets_file, args.parameters, args.ur_yaml) if p]
-    files = [parse_data_argument(d, args.noise, args.lever, args.pose_direction) for d in args.data]
+    noise = 1e-5 if args.noise is None else args.noise  # estimated: only the files' relative weights matter
+    units = Units(args.units, args.angles)
+    files = [parse_data_argument(d, noise, args.lever, args.pose_direction, units) for d in args.data]
     check_outputs([args.out, args.report, *extra, *([args.html] if args.html else [])],
                   [str(robot.urdf_path), *(f.path for f in files)])
     if args.offsets == "separate" and not args.offsets_file:
@@ -268,7 +288,7 @@ def _run_calibrate(args) -> int:
     if args.ur_yaml:
         check_ur_layout(robot)
     known = [_point_distance(text) for text in args.point_distance]
-    campaign = load_campaign(robot, files, {f"--point-distance {k.a},{k.b}": k.length for k in known})
+    campaign = load_campaign(robot, files, {f"--point-distance {k.a},{k.b}": k.length for k in known}, args.force)
     for note in campaign.notes:
         print(f"note: {note}", file=sys.stderr)
     for warning in campaign.warnings:
@@ -279,7 +299,7 @@ def _run_calibrate(args) -> int:
         "options": SolverOptions(max_iterations=args.max_iterations),
         "prior": _prior(args.prior),
         "robust": RobustLoss(args.robust, args.robust_factor) if args.robust else None,
-        "noise_known": args.noise_known,
+        "noise": "estimate" if args.noise is None else "known" if args.noise_known else "stated",
         "remounted": args.remounted,
         "known_distances": tuple(known),
     }
@@ -289,13 +309,19 @@ def _run_calibrate(args) -> int:
               flush=True)
     result = calibrate(robot, measurements, **options)
     validation = _validation(robot, measurements, args, options)
-    origins = result.joint_origins(fold_offsets=args.offsets == "folded")
-    urdf = corrected_urdf_bytes(robot.urdf_path, origins)
     data = [f.path for f in files]
     inputs = {"robot": args.robot, "data": data[0] if len(data) == 1 else data, "tool": args.tool, "offsets": args.offsets}
-    write_atomically(args.out, urdf)
     report = report_dict(result, inputs, validation, parts=campaign.parts)
-    report["warnings"] = list(campaign.warnings) + report["warnings"]
+    reasons = refusals(result, report["uncertainty"]["predicted_accuracy"]["rms"], validation)
+    if reasons and not args.force:
+        more = f" (and {len(reasons) - 1} more reason(s) in the report of a --force run)" if len(reasons) > 1 else ""
+        raise PincalError(f"refusing to write the calibration: {reasons[0]}{more}; --force writes it anyway")
+    for reason in reasons:
+        print(f"warning: {reason} (written because of --force)", file=sys.stderr)
+    report["warnings"] = list(campaign.warnings) + reasons + report["warnings"]
+    origins = result.joint_origins(fold_offsets=args.offsets == "folded")
+    urdf = corrected_urdf_bytes(robot.urdf_path, origins)
+    write_atomically(args.out, urdf)
     write_atomically(args.report, (json.dumps(report, indent=2) + "\n").encode())
     if args.offsets_file:
         write_document(offsets_document(result), args.offsets_file)

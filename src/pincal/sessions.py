@@ -139,6 +139,10 @@ class SessionModel:
         return self.model.n_rows
 
     @property
+    def joint_positions(self) -> np.ndarray:
+        return self.model.joint_positions
+
+    @property
     def n_residuals(self) -> int:
         return self.model.n_residuals
 

@@ -6,7 +6,8 @@
 - ``lever=L`` [m]: what one radian of its orientation errors weighs (default ``--lever``);
 - ``session=NAME``: its session (default: the file's name without its extension),
   unless the file has a ``session`` column;
-- ``pose-direction=frame-in-instrument|instrument-in-frame`` (default ``--pose-direction``).
+- ``pose-direction=frame-in-instrument|instrument-in-frame`` (default ``--pose-direction``);
+- ``units=m|mm``, ``angles=rad|deg``: how its lengths and angles are written (default ``--units``, ``--angles``).
 
 The options start after the last ``:`` when what follows holds an ``=``.
 """
@@ -18,9 +19,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from pincal.errors import DataError, PincalError
+from pincal.io.units import Units
 from pincal.measurements.from_table import POSE_DIRECTIONS, ReadOptions
 
-_KEYS = ("noise", "lever", "session", "pose-direction")
+_KEYS = ("noise", "lever", "session", "pose-direction", "units", "angles")
 
 
 @dataclass(frozen=True)
@@ -31,14 +33,16 @@ class DataFile:
         path: The file.
         options: Noise, lever, session and pose direction of its rows.
         named: True if its session was named (``session=``), not taken from the file name.
+        units: How its lengths and angles are written.
     """
 
     path: str
     options: ReadOptions
     named: bool
+    units: Units = Units()
 
 
-def parse_data_argument(text: str, noise: float, lever: float, pose_direction: str) -> DataFile:
+def parse_data_argument(text: str, noise: float, lever: float, pose_direction: str, units: Units = Units()) -> DataFile:
     """A ``--data`` argument, with the global flags' values as defaults (one ``error:`` line if malformed)."""
     path, options = text, {}
     head, colon, tail = text.rpartition(":")
@@ -69,7 +73,11 @@ def parse_data_argument(text: str, noise: float, lever: float, pose_direction: s
         read = ReadOptions(**values)
     except DataError as exc:
         raise PincalError(f"--data {text}: {exc}") from None
-    return DataFile(path, read, "session" in options)
+    written = Units(options.get("units", units.length), options.get("angles", units.angle))
+    for key, value, allowed in (("units", written.length, ("m", "mm")), ("angles", written.angle, ("rad", "deg"))):
+        if value not in allowed:
+            raise PincalError(f"--data {text}: {key} must be {' or '.join(allowed)}, not '{value}'")
+    return DataFile(path, read, "session" in options, written)
 
 
 def check_sessions(files: list[DataFile]) -> None:
@@ -117,21 +125,32 @@ class Campaign:
         return [part.model for part in self.parts]
 
 
-def load_campaign(robot, files: list[DataFile], known_lengths: dict[str, float] | None = None) -> Campaign:
-    """Read every file, check them together (units, points, sessions), and make their measurement models."""
+def load_campaign(robot, files: list[DataFile], known_lengths: dict[str, float] | None = None,
+                  force: bool = False) -> Campaign:
+    """Read every file, check them together (units, points, sessions), and make their measurement models.
+
+    Each file is converted from its units; what still looks like the wrong
+    unit (in a file, or between files and flags) is refused unless
+    ``force``, and then only warned of.
+    """
     from pincal.io.checks import check_parts, check_units, data_warnings
     from pincal.io.measurements_csv import read_measurements
+    from pincal.io.units import unit_problems
     from pincal.measurements.from_table import parts_from_table
 
     check_sessions(files)
     tables, parts, notes, warnings = [], [], [], []
     for f in files:
-        table = read_measurements(f.path, robot.joint_names)
+        table = f.units.to_si(robot, read_measurements(f.path, robot.joint_names, rpy_unit=f.units.angle_scale))
         if table.ignored_columns:
             notes.append(f"ignoring columns {', '.join(table.ignored_columns)} of {f.path}")
-        warnings += data_warnings(robot, table)
+        wrong = unit_problems(robot, table)
+        if wrong and not force:
+            raise PincalError(f"{wrong[0]}, or --force to read the file as it is")
+        warnings += wrong + data_warnings(robot, table)
         tables.append(table)
         parts += parts_from_table(table, f.options)
-    check_units(robot, tables, known_lengths)
+    if not force:
+        check_units(robot, tables, known_lengths)
     check_parts(parts)
     return Campaign(tuple(tables), tuple(parts), tuple(notes), tuple(warnings))

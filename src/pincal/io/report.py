@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 
+from pincal.io.calibration_file import calibration_document
 from pincal.io.report_campaign import (
     GAUGE_NOTE, gauge_names, outliers_section, points_section, sessions_section, tool_placement_entry,
 )
@@ -54,6 +55,8 @@ def report_dict(
         "condition_number": ident.condition_number,
         "noise_scale": result.noise,
         "noise_estimate": result.noise * models[0].sigma,
+        "noise_source": {"estimate": "estimated from the residuals", "stated": "stated (--noise)",
+                         "known": "stated and taken as known (--noise-known)"}[result.noise_mode],
         "converged": result.converged,
         "iterations": result.iterations,
         "stages": [
@@ -72,6 +75,11 @@ def report_dict(
         "parameters": result.parameter_table(),
         "not_identifiable": [{"name": u.name, "merges_with": list(u.merges_with), "gauge": u.name in gauge}
                              for u in ident.unidentifiable],
+        "weak_parameters": [
+            {"name": w.name, "reason": w.reason, "data_over_tolerance": w.ratio,
+             "handling": "held at nominal" if result.problem.prior is None else "left to the prior"}
+            for w in ident.weak
+        ],
     }
     if gauge:
         report["gauge"] = gauge
@@ -105,6 +113,7 @@ def report_dict(
     if tool is not None:
         report["orientation_rms_before"] = result.orientation_rms(result.stages[0].solver.phi)
         report["orientation_rms_after"] = result.orientation_rms()
+    report["model"] = calibration_document(result.calibrated_robot())
     return report
 
 
