@@ -162,3 +162,24 @@ def test_reach_seats_the_tool_point_and_its_jacobian(robots):
         assert np.linalg.norm(tool_point_and_jacobian(robot, model, data, seated, point)[0] - x) < 1e-9
         lower, upper = np.array([j.lower for j in robot.chain]), np.array([j.upper for j in robot.chain])
         assert np.all((seated >= lower) & (seated <= upper))
+
+
+@pytest.mark.parametrize("name, tool", ARMS)
+def test_the_arm_turn_is_a_symmetry_at_any_geometry(robots, name, tool):
+    """The arm turned about its first fixed axis (tiago: about its torso's slide) with the frame turned back:
+    no pose moves, at a perturbed geometry too; fixed points' residual vectors only turn."""
+    from pincal.gauge import first_axis_turn
+
+    robot = robots(name, tool)
+    rng = np.random.default_rng(10)
+    param = parametrise(robot, 1, "points", (), 1, ("A",))
+    phi = generic_phi(param, rng)
+    turn = first_axis_turn(param, np.ones(param.size, bool))
+    q = robot.random_joint_positions(20, rng)
+    _, jacobian = PoseMeasurements(q, np.zeros((20, 3)), np.tile(np.eye(3), (20, 1, 1)), 1.0).linearize(param, phi)
+    assert np.abs(jacobian @ turn).max() < 1e-12 * np.abs(jacobian).max()
+    fixed = FixedPoints(q, ("A",) * 20, 1.0)
+    residual, jacobian = fixed.linearize(param, phi)
+    image = (jacobian @ turn).reshape(-1, 3)
+    np.testing.assert_allclose(np.einsum("ni,ni->n", image, residual.reshape(-1, 3)), 0.0, atol=1e-9)
+    assert first_axis_turn(param, np.array([p.block != "base" for p in param.parameters])) is None

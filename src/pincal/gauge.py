@@ -13,7 +13,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
 
 from pincal.parametrisation import Parametrisation
 
@@ -49,28 +48,29 @@ class ScaleGauge:
 def first_axis_turn(param: Parametrisation, candidates: np.ndarray) -> np.ndarray | None:
     """(P,) the arm turned about its first fixed axis and every session's frame turned back, or None.
 
-    The first revolute joint whose axis line no earlier joint moves (earlier
-    joints may only slide along it, as a torso lift under a turning arm):
-    its offset and the bases together. No measurement sees this (it is why
-    the first joint's offset merges with the base), but fixed points'
-    residuals, vectors in the root frame, turn with it. None without such a
-    joint, or when the stage does not free all of the direction's parameters.
+    The first joint's offset when it turns (its axis is fixed in the URDF
+    root); after a first joint that slides, the next link's ``theta`` (a turn
+    about the slide's own axis line, which the slide leaves in place). With
+    the bases turned back about the same line, no measurement sees it at any
+    parameter values (it is why the first joint's offset merges with the
+    base), but fixed points' residuals, vectors in the root frame, turn with
+    it. None when the stage does not free all of the direction's parameters.
     """
     from pincal.sessions import base_blocks
 
-    placement, slides = pin.SE3.Identity(), []
-    for k, link in enumerate(param.links):
-        placement = placement * link.nominal_placement
-        axis = placement.rotation @ link.joint.axis
-        if link.joint.prismatic:
-            slides.append(axis)
-            continue
-        if any(np.linalg.norm(np.cross(axis, slide)) > 1e-9 for slide in slides):
-            return None
-        twist = np.concatenate([np.cross(placement.translation, axis), axis])
-        out = np.zeros(param.size)
-        out[param.joint_slices[k].stop - 1] = 1.0  # the joint's offset
-        for _, indices in base_blocks(param):
-            out[indices] = -twist  # B exp(-twist): the frame turned back about the same line
-        return out if np.all(candidates[out != 0]) else None
-    return None
+    first = param.links[0]
+    if not first.joint.prismatic:
+        axis = first.nominal_placement.rotation @ first.joint.axis
+        centre, index = first.nominal_placement.translation, param.joint_slices[0].stop - 1  # the offset
+    elif len(param.links) > 1 and "theta" in param.links[1].kinds:
+        line = first.nominal_placement * param.links[1].previous_axis_frame  # the slide's axis frame, in the root
+        axis, centre = line.rotation[:, 2], line.translation
+        index = param.joint_slices[1].start + param.links[1].kinds.index("theta")
+    else:
+        return None
+    twist = np.concatenate([np.cross(centre, axis), axis])
+    out = np.zeros(param.size)
+    out[index] = 1.0
+    for _, indices in base_blocks(param):
+        out[indices] = -twist  # B exp(-twist): the frame turned back about the same line
+    return out if np.all(candidates[out != 0]) else None

@@ -33,16 +33,8 @@ import numpy as np
 from pincal.errors import DataError
 from pincal.io.units import DEGREE_HINT, MILLIMETRE_HINT
 from pincal.io.files import write_atomically
-from pincal.io.measurements_csv import (
-    QUATERNION_NORM_TOLERANCE,
-    _PLAIN_CELLS,
-    _listed,
-    _read_text,
-    _records,
-    _Row,
-    _rpy_to_quaternion,
-    _unit,
-)
+from pincal.io.csv_checks import QUATERNION_NORM_TOLERANCE, Row as _Row, listed as _listed
+from pincal.io.measurements_csv import _PLAIN_CELLS, _read_text, _records, _rpy_to_quaternion
 from pincal.robot import Robot
 
 _POSITION = ("x", "y", "z")
@@ -188,7 +180,7 @@ def _pose_values(rows, header, orientation: tuple[str, ...]) -> tuple[np.ndarray
         positions.append([row.number(i) for i in position_columns])
         angles = [row.number(i) for i in orientation_columns]
         quaternions.append(_rpy_to_quaternion(*angles) if orientation == _RPY
-                           else _unit(angles, row, tuple(orientation_columns)))
+                           else row.unit_quaternion(angles, tuple(orientation_columns)))
     return np.array(positions), np.array(quaternions)
 
 
