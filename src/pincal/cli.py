@@ -108,6 +108,8 @@ def _parser() -> argparse.ArgumentParser:
     imp.add_argument("--out", required=True, help="calibrated URDF to write")
     imp.set_defaults(run=_run_import_ur)
 
+    _import_bag_parser(commands)
+
     ide = commands.add_parser(
         "identify", help="list the parameters that measurements can identify",
         epilog="examples:\n  pincal identify ur10 --tool tool0\n  pincal identify panda --measure pose\n"
@@ -173,6 +175,34 @@ def _parser() -> argparse.ArgumentParser:
     demo.add_argument("--seed", type=int, default=0)
     demo.set_defaults(run=_run_demo)
     return parser
+
+
+def _import_bag_parser(commands) -> None:
+    bag = commands.add_parser(
+        "import-bag", help="turn a ROS bag of a measurement run into a measurements CSV (still phases averaged)",
+        epilog="examples:\n  pincal import-bag run.bag --joints /joint_states --measure /tracker/point --out data.csv\n"
+        "  pincal import-bag run_ros2/ --measure /camera/board_pose --out poses.csv\n"
+        "  pincal import-bag run_ros2/ --measure tf:mocap->tool_body --out poses.csv\n",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    bag.add_argument("bag", metavar="BAG", help="ROS 1 .bag file, or ROS 2 bag folder (sqlite3 or MCAP)")
+    bag.add_argument("--joints", default="/joint_states", metavar="TOPIC",
+                     help="sensor_msgs/JointState topic (default /joint_states)")
+    bag.add_argument("--measure", action="append", required=True, metavar="TOPIC|tf:PARENT->CHILD",
+                     help="PointStamped topic (repeat for markers 1..K), or one PoseStamped / TransformStamped "
+                     "topic or tf edge")
+    bag.add_argument("--out", required=True, help="measurements CSV to write")
+    bag.add_argument("--still-speed", type=float, default=0.005, metavar="V",
+                     help="a joint is still below V rad/s (m/s) (default 0.005)")
+    bag.add_argument("--min-still", type=float, default=0.5, metavar="S",
+                     help="shortest still phase kept [s] (default 0.5)")
+    bag.add_argument("--settle", type=float, default=0.1, metavar="S",
+                     help="left out at both ends of a still phase [s] (default 0.1)")
+    bag.add_argument("--tolerance", type=float, default=0.02, metavar="S",
+                     help="largest offset between joint and measurement time stamps [s] (default 0.02)")
+    bag.add_argument("--max-spread", type=float, default=1e-3, metavar="M",
+                     help="drop a phase whose measurement spreads more than M metres (default 0.001)")
+    bag.set_defaults(run=_run_import_bag)
 
 
 def _collision_arguments(parser: argparse.ArgumentParser) -> None:
@@ -310,6 +340,17 @@ def _run_import_ur(args) -> int:
     result = import_ur(args.robot, args.calibration, args.out)
     label = f" ({result.hash})" if result.hash else ""
     print(f"applied the {result.model} calibration {args.calibration}{label}: {len(result.origins)} joint origins -> {args.out}")
+    return EXIT_OK
+
+
+def _run_import_bag(args) -> int:
+    from pincal.io.bag_import import import_bag, import_summary
+    from pincal.recording import StillSettings
+
+    settings = StillSettings(speed=args.still_speed, min_duration=args.min_still, settle=args.settle,
+                             tolerance=args.tolerance, max_spread=args.max_spread)
+    result = import_bag(args.bag, args.joints, args.measure, args.out, settings)
+    print("\n".join(import_summary(result, args.out)))
     return EXIT_OK
 
 
