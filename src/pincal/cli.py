@@ -371,6 +371,7 @@ def _run_simulate(args) -> int:
     from pincal.io.measurements_csv import write_measurements
     from pincal.robot import load_robot
     from pincal.simulate import INSTRUMENTS, perturbed_truth, simulate_campaign, simulate_pose_campaign
+    from pincal.transforms import quaternion_xyzw
 
     robot = load_robot(args.robot, args.tool)
     outputs = [args.out] + ([args.truth] if args.truth else [])
@@ -385,7 +386,7 @@ def _run_simulate(args) -> int:
     if instrument.rotation_noise is not None:
         rotation_noise = instrument.rotation_noise if args.rotation_noise is None else args.rotation_noise
         poses = simulate_pose_campaign(truth, args.n, noise, rotation_noise, rng, collision=collision)
-        quaternions = np.array([_quaternion(r) for r in poses.rotations])[:, None, :]
+        quaternions = np.array([quaternion_xyzw(r) for r in poses.rotations])[:, None, :]
         rows = (poses.joint_positions, poses.positions[:, None, :], quaternions)
     else:
         campaign = simulate_campaign(truth, args.n, noise, rng, collision=collision)
@@ -397,14 +398,6 @@ def _run_simulate(args) -> int:
     print(f"wrote {args.n} rows ({instrument.name}, noise {noise:g} m, {checked}) to {args.out}"
           + (f" and the true robot to {args.truth}" if args.truth else ""))
     return EXIT_OK
-
-
-def _quaternion(rotation):
-    import numpy as np
-    import pinocchio as pin
-
-    q = pin.Quaternion(rotation).coeffs()  # x, y, z, w
-    return np.asarray(q) * (1.0 if q[3] >= 0 else -1.0)
 
 
 def _run_plan(args) -> int:

@@ -318,15 +318,16 @@ def _phase_row(recording: Recording, start: float, end: float, settings: StillSe
         mean = positions.mean(axis=0)
         distance = float(np.max(np.linalg.norm(positions - mean, axis=1)))
         if distance > settings.max_spread:
-            return Dropped(start, end, f"{measured.source} moved by {distance * 1e3:.3g} mm while the joints were "
-                                       f"still (limit {settings.max_spread * 1e3:g} mm)")
+            return Dropped(start, end, f"{measured.source} strayed {distance * 1e3:.3g} mm from its mean while the "
+                                       f"joints were still (limit {settings.max_spread * 1e3:g} mm)")
         spread = max(spread, distance)
         points.append(mean)
         if measured.is_pose:
             orientation, turn = _mean_quaternion(measured.quaternions[inside])
             if turn > settings.max_rotation_spread:
-                return Dropped(start, end, f"{measured.source} turned by {turn * 1e3:.3g} mrad while the joints were "
-                                           f"still (limit {settings.max_rotation_spread * 1e3:g} mrad)")
+                return Dropped(start, end, f"{measured.source} strayed {turn * 1e3:.3g} mrad from its mean "
+                                           f"orientation while the joints were still (limit "
+                                           f"{settings.max_rotation_spread * 1e3:g} mrad)")
     if max(samples) == 0:
         sources = ", ".join(m.source for m in recording.measured)
         return Dropped(start, end, f"no sample of {sources} within the phase (time stamps matched to "

@@ -22,11 +22,10 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
-
 from pincal.measurements import PoseMeasurements, PositionMeasurements
 from pincal.recording import JointSamples, MeasuredSamples, Recording
 from pincal.simulate import Truth
+from pincal.transforms import quaternion_xyzw
 
 
 @dataclass(frozen=True)
@@ -115,11 +114,5 @@ def _pose_samples(truth, campaign, rows, moving, stamps, source, frame) -> Measu
     positions[held] = campaign.positions[rows[held]]
     rotations[held] = campaign.rotations[rows[held]]
     positions[~held], rotations[~held] = truth.measure_poses(moving)
-    quaternions = np.array([_quaternion(r) for r in rotations])
+    quaternions = np.array([quaternion_xyzw(r) for r in rotations])
     return MeasuredSamples(source, frame, stamps, positions, quaternions)
-
-
-def _quaternion(rotation: np.ndarray) -> np.ndarray:
-    """(x, y, z, w) with w >= 0."""
-    q = np.asarray(pin.Quaternion(rotation).coeffs())
-    return q if q[3] >= 0 else -q

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+
 def rot_x(angle: float) -> np.ndarray:
     c, s = np.cos(angle), np.sin(angle)
     return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
@@ -25,6 +26,12 @@ def se3(rotation: np.ndarray | None = None, translation: np.ndarray | None = Non
     r = np.eye(3) if rotation is None else np.asarray(rotation, dtype=float)
     t = np.zeros(3) if translation is None else np.asarray(translation, dtype=float)
     return pin.SE3(r, t)
+
+
+def quaternion_xyzw(rotation: np.ndarray) -> np.ndarray:
+    """The unit quaternion (x, y, z, w) of a rotation matrix, with w >= 0 (the files' convention)."""
+    q = np.asarray(pin.Quaternion(np.asarray(rotation, dtype=float)).coeffs())
+    return q if q[3] >= 0 else -q
 
 
 def joint_motion(axis: np.ndarray, value: float, prismatic: bool) -> pin.SE3:
