@@ -179,15 +179,14 @@ def test_precise_calibration_std(precise):
     robot, truth, _, _, result = precise
     free = result.identifiability.free
     assert free.sum() == result.identifiability.n_identifiable
-    assert np.all(np.isfinite(result.std))
-    assert np.all(result.std[free] > 0.0)
-    assert np.all(result.std[~free] == 0.0)
+    assert np.all(np.isfinite(result.std[free])) and np.all(result.std[free] > 0.0)
+    assert (~free).any() and np.all(np.isnan(result.std[~free]))  # unknown, not "known to zero"
     assert np.all(np.diag(result.covariance)[~free] == 0.0)
     table = result.parameter_table()
     assert [row["name"] for row in table] == list(result.param.names)
     for row, f, s in zip(table, free, result.std):
         assert row["identifiable"] == bool(f)
-        assert row["std"] == pytest.approx(float(s))
+        assert row["std"] == (pytest.approx(float(s)) if f else None)
 
 
 def test_precise_calibration_urdf_diff(precise, tmp_path):

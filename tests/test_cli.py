@@ -196,6 +196,25 @@ def test_offsets_separate_and_parameter_files(campaign, tmp_path, capsys):
         assert np.allclose(a.oMf[folded.tool_frame_id].homogeneous, b.oMf[separate.tool_frame_id].homogeneous, atol=1e-9)
 
 
+def test_unidentifiable_std_is_null_in_every_file(campaign, tmp_path, capsys):
+    """A parameter the data cannot see has no std (null), not 0.0 (which reads as perfectly known)."""
+    import yaml
+
+    code, _, err = run(capsys, "calibrate", "ur10", "--data", str(campaign / "data.csv"), "--tool", "tool0",
+                       "--out", str(tmp_path / "a.urdf"), "--report", str(tmp_path / "r.json"),
+                       "--parameters", str(tmp_path / "p.yaml"))
+    assert code == 0, err
+    report = json.loads((tmp_path / "r.json").read_text())
+    document = yaml.safe_load((tmp_path / "p.yaml").read_text())
+    for rows in (report["parameters"], document["parameters"]):
+        fixed = [p for p in rows if not p["identifiable"]]
+        assert fixed and all(p["std"] is None for p in fixed)
+        assert all(p["std"] > 0 for p in rows if p["identifiable"])
+    offsets = document["encoder_offsets"]["joints"]
+    assert offsets["shoulder_pan_joint"]["std"] is None  # merges with base.rz
+    assert offsets["elbow_joint"]["std"] > 0
+
+
 @pytest.mark.parametrize("extra, message", [
     (["--offsets", "separate"], "needs --offsets-file"),
     (["--parameters", "p.txt"], "unknown format"),

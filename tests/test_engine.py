@@ -83,7 +83,8 @@ def test_prior_is_negligible_with_good_data(robots):
     rng = np.random.default_rng(2)
     data = simulate_campaign(perturbed_truth(robot, rng), 80, 10e-6, rng)
     with_prior, without = calibrate(robot, data), calibrate(robot, data, prior=None)
-    assert np.max(np.abs(with_prior.phi - without.phi) / np.maximum(without.std, 1e-12)) < 0.1
+    free = without.identifiability.free
+    assert np.max(np.abs(with_prior.phi - without.phi)[free] / without.std[free]) < 0.1
 
 
 def test_cross_validation_partitions_rows(robots):

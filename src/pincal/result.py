@@ -30,7 +30,8 @@ class CalibrationResult:
     Attributes:
         problem: The problem that was solved.
         phi: Calibrated parameter vector.
-        std: (P,) standard deviation of each parameter (0 where not identifiable).
+        std: (P,) standard deviation of each parameter; NaN where not
+            identifiable (the data says nothing of it: it is not "known to 0").
         covariance: (P, P) covariance of the parameters (local coordinates for the base).
         identifiability: Identifiable set of the last stage.
         stages: Per-stage outcomes, in order.
@@ -77,6 +78,7 @@ class CalibrationResult:
         base = problem.param.base_placement(phi).rotation
         b = problem.param.base_slice
         std[b.start : b.start + 3] = np.sqrt(np.diag(base @ covariance[b.start : b.start + 3, b.start : b.start + 3] @ base.T))
+        std = np.where(identifiability.free, std, np.nan)
         return cls(
             problem=problem,
             phi=phi,
@@ -198,7 +200,7 @@ class CalibrationResult:
         return predict_points(self.param, self.phi, joint_positions)
 
     def parameter_table(self) -> list[dict]:
-        """Every parameter: name, unit, value, std, nominal, identifiable."""
+        """Every parameter: name, unit, value, std (None when not identifiable), nominal, identifiable."""
         base_values = self.phi[self.param.base_slice]
         rows = []
         for i, p in enumerate(self.param.parameters):
@@ -208,7 +210,7 @@ class CalibrationResult:
                     "name": p.name,
                     "unit": p.unit,
                     "value": float(value),
-                    "std": float(self.std[i]),
+                    "std": float(self.std[i]) if self.identifiability.free[i] else None,
                     "nominal": float(self.param.nominal[i]) if p.block == "joint" else None,
                     "identifiable": bool(self.identifiability.free[i]),
                 }

@@ -30,7 +30,7 @@ def parameters_document(result: CalibrationResult) -> dict:
     from pincal import __version__
 
     ident = result.identifiability
-    std = dict(zip(result.param.names, result.std))
+    std = {row["name"]: row["std"] for row in result.parameter_table()}  # None: not identifiable
     base = result.base_placement
     document = {
         "pincal_version": __version__,
@@ -45,7 +45,7 @@ def parameters_document(result: CalibrationResult) -> dict:
         },
         "encoder_offsets": {
             "convention": OFFSET_CONVENTION,
-            "joints": {name: {"value": v, "std": float(std[f"{name}.offset"])} for name, v in result.offsets.items()},
+            "joints": {name: {"value": v, "std": std[f"{name}.offset"]} for name, v in result.offsets.items()},
         },
         "parameters": result.parameter_table(),
         "identifiability": {
