@@ -62,7 +62,8 @@ def test_workspace_constraints(robots):
 def test_other_criteria_and_poses(robots, criterion, measure):
     robot = robots("ur10", "tool0")
     chosen = plan(robot, 12, n_candidates=300, criterion=criterion, measure=measure, seed=2)
-    assert chosen.joint_positions.shape == (12, 6) and chosen.indices.o2 > 0
+    assert chosen.joint_positions.shape == (12, 6) and chosen.indices.o2 > 1e-6
+    assert len({tuple(q) for q in chosen.joint_positions}) == 12  # no candidate chosen twice
 
 
 def test_planning_errors(robots):
@@ -88,6 +89,29 @@ def test_plan_command(tmp_path, capsys):
     assert table.n_rows == 15 and np.isnan(table.points).all()
     report = json.loads((tmp_path / "p.json").read_text())
     assert report["identifiable_parameters"] == 27 and report["accuracy_curve"][-1]["configurations"] == 15
-    assert "predicted accuracy" in capsys.readouterr().out
+    out, err = capsys.readouterr()
+    header = float(out.split("noise): ")[1].split(" mm")[0])
+    last_row = float(out.strip().splitlines()[-1].split()[1])
+    assert out.strip().splitlines()[-1].split()[0] == "15" and header == last_row  # header and table agree
+    assert "plan: candidates: 400 of 400 found" in err and "plan: exchange pass 1 of at most 5" in err
     assert main(["plan", "ur10", "--n", "15", "--out", str(tmp_path / "q.csv"), "--box", "1,2"]) == 2
     assert not (tmp_path / "q.csv").exists()
+
+
+@pytest.mark.parametrize("markers", [1, 3])
+def test_accuracy_curve_falls_and_ends_at_the_plan(robots, markers):
+    """The curve's counts are nested prefixes of the plan, from the first that identifies every parameter."""
+    robot = robots("panda", "panda_link8")
+    messages = []
+    chosen = plan(robot, 14, n_candidates=300, n_markers=markers, seed=3, progress=messages.append)
+    counts, accuracies = zip(*chosen.curve)
+    assert counts[-1] == 14 and accuracies[-1] == chosen.predicted_accuracy
+    assert all(a >= b for a, b in zip(accuracies, accuracies[1:])), accuracies
+    from pincal.planning import _nominal_problem, _scaled_blocks
+
+    param, phi = _nominal_problem(robot, "position", markers, np.random.default_rng(3))
+    blocks, free, _ = _scaled_blocks(param, phi, chosen.joint_positions, "position")
+    first = blocks[: counts[0]].reshape(-1, blocks.shape[2])
+    fewer = blocks[: counts[0] - 1].reshape(-1, blocks.shape[2])
+    assert np.linalg.matrix_rank(first) == free.sum() > np.linalg.matrix_rank(fewer)
+    assert any(m.startswith("choosing 14 of 300 candidates") for m in messages)

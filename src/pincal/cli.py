@@ -415,8 +415,11 @@ def _run_plan(args) -> int:
     check_outputs([args.out, *([args.report] if args.report else [])], [str(robot.urdf_path)])
     _check_positive("--n", args.n)
     collision = None if args.no_collision_check else self_collision(robot, args.srdf, args.package_dir)
+    def progress(text: str) -> None:
+        print(f"plan: {text}", file=sys.stderr, flush=True)
+
     result = plan(robot, args.n, args.candidates, args.criterion, args.measure, args.markers, args.noise,
-                  args.seed, args.margin, collision, _workspace(args))
+                  args.seed, args.margin, collision, _workspace(args), progress=progress)
     n, empty = len(result.joint_positions), np.full((len(result.joint_positions), 1, 3), np.nan)
     markers = np.full((n, args.markers, 3), np.nan) if args.measure == "position" else empty
     orientations = np.full((n, 1, 4), np.nan) if args.measure == "pose" else None

@@ -18,6 +18,7 @@ noise through ``(J^T J)^-1`` to the tool point over random configurations.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -77,8 +78,11 @@ class Plan:
         indices: O1 to O5 of the chosen set.
         predicted_accuracy: RMS over random configurations of the predicted
             3D standard deviation of the calibrated tool point [m].
-        curve: (count, predicted accuracy [m]) along the greedy order, to
-            decide how many configurations to measure.
+        curve: (count, predicted accuracy [m]) for the first ``count`` of the
+            chosen configurations, in the order the greedy choice ranks them,
+            from the first count that identifies every parameter; its last
+            entry is the whole set (``predicted_accuracy``). Each count holds
+            the previous ones, so the curve never rises.
         identifiable: Number of identifiable parameters.
         candidates: Number of candidates the choice was made from.
     """
@@ -104,6 +108,7 @@ def plan(
     margin: float = 0.05,
     collision=None,
     workspace: Workspace = Workspace(),
+    progress: Callable[[str], None] | None = None,
 ) -> Plan:
     """Choose ``n_poses`` configurations that identify the parameters best.
 
@@ -119,31 +124,35 @@ def plan(
         margin: Fraction of each joint range kept free at both ends.
         collision: A :class:`pincal.collision.SelfCollision` to reject colliding candidates.
         workspace: Where the marker must be (box, floor, cone of view).
+        progress: Called with a line of text at each step of a long run.
     """
+    say = progress or (lambda text: None)
     if criterion not in CRITERIA:
         raise PincalError(f"unknown criterion '{criterion}': use one of {', '.join(CRITERIA)}")
     if n_poses < 1 or n_candidates < n_poses:
         raise PincalError(f"need 1 <= --n <= --candidates, not {n_poses} and {n_candidates}")
     rng = np.random.default_rng(seed)
     param, phi = _nominal_problem(robot, measure, n_markers, rng)
-    candidates = _candidates(robot, param, phi, n_candidates, rng, margin, collision, workspace)
+    candidates = _candidates(robot, param, phi, n_candidates, rng, margin, collision, workspace, say)
     blocks, free, scale = _scaled_blocks(param, phi, candidates, measure)
     if n_poses * blocks.shape[1] <= int(free.sum()):
         raise PincalError(
             f"{n_poses} configurations give {n_poses * blocks.shape[1]} residuals for {int(free.sum())} "
             "identifiable parameters: plan more configurations"
         )
+    say(f"choosing {n_poses} of {len(candidates)} candidates by {criterion} ({int(free.sum())} parameters)")
     order = _greedy(blocks, n_poses, criterion)
-    chosen = _exchange(blocks, list(order), criterion)
+    chosen = _exchange(blocks, list(order), criterion, say=say)
+    ranked = [chosen[i] for i in _greedy(blocks[chosen], len(chosen), criterion)]  # the best first
     test = robot.random_joint_positions(500, np.random.default_rng(seed + 1), margin)
     predictor = _Predictor(param, phi, free, scale, test, noise, measure)
-    curve = tuple((k, predictor(blocks[order[:k]])) for k in _curve_counts(n_poses, int(free.sum()), blocks.shape[1]))
-    information = blocks[chosen].reshape(-1, blocks.shape[2])
+    curve = _curve(blocks[ranked], predictor)
+    information = blocks[ranked].reshape(-1, blocks.shape[2])
     return Plan(
-        joint_positions=candidates[chosen],
+        joint_positions=candidates[ranked],
         criterion=criterion,
-        indices=ObservabilityIndices.from_singular_values(np.linalg.svd(information, compute_uv=False), len(chosen)),
-        predicted_accuracy=predictor(blocks[chosen]),
+        indices=ObservabilityIndices.from_singular_values(np.linalg.svd(information, compute_uv=False), len(ranked)),
+        predicted_accuracy=curve[-1][1],
         curve=curve,
         identifiable=int(free.sum()),
         candidates=len(candidates),
@@ -163,17 +172,20 @@ def _nominal_problem(robot: Robot, measure: str, n_markers: int, rng) -> tuple[P
     return param, param.with_base_and_tool(param.nominal, pin.SE3.Identity(), points)
 
 
-def _candidates(robot, param, phi, n, rng, margin, collision, workspace) -> np.ndarray:
+def _candidates(robot, param, phi, n, rng, margin, collision, workspace, say) -> np.ndarray:
     """(n, joints) candidates inside the limits, the workspace and free of self-collision."""
     from pincal.result import predict_points
 
-    found = []
+    found, drawn = [], 0
     for _ in range(50):
         draw = robot.random_joint_positions(2 * n, rng, margin)
+        drawn += len(draw)
         draw = draw[workspace.contains(predict_points(param, phi, draw)[:, 0])]
         if collision is not None:
             draw = draw[collision.is_free(draw)]
         found.extend(draw)
+        say(f"candidates: {min(len(found), n)} of {n} found ({drawn} drawn"
+            + (", self-collision checked)" if collision is not None else ")"))
         if len(found) >= n:
             return np.array(found[:n])
     if not found:
@@ -194,11 +206,14 @@ def _scaled_blocks(param, phi, candidates, measure):
 def _greedy(blocks: np.ndarray, count: int, criterion: str) -> np.ndarray:
     """Candidate indices, chosen one at a time for the largest gain of the criterion."""
     size = blocks.shape[2]
-    information = 1e-6 * np.eye(size)  # regularised until the set has full rank
+    regularisation = 1e-6 * np.eye(size)  # until the set has full rank
+    information = np.zeros((size, size))
     chosen: list[int] = []
     available = np.ones(len(blocks), bool)
     for _ in range(count):
-        gains = _gains(blocks, information, criterion, chosen)
+        # O2-O5 are -inf for every candidate while the set is singular: grow it by O1 until it is not.
+        full = np.linalg.matrix_rank(information) == size
+        gains = _gains(blocks, information + regularisation, criterion if full else "O1", chosen)
         gains[~available] = -np.inf
         best = int(np.argmax(gains))
         chosen.append(best)
@@ -210,8 +225,10 @@ def _greedy(blocks: np.ndarray, count: int, criterion: str) -> np.ndarray:
 def _gains(blocks: np.ndarray, information: np.ndarray, criterion: str, chosen: list[int]) -> np.ndarray:
     """Value of adding each candidate: log det gain for O1, the index itself otherwise."""
     if criterion == "O1":
-        inverse = np.linalg.inv(information)
-        small = np.eye(blocks.shape[1]) + np.einsum("nri,ij,nsj->nrs", blocks, inverse, blocks)
+        # det(I + B M^-1 B^T) per candidate: two batched products, not one three-operand einsum (which
+        # loops over every index at once and made several markers many times slower than one).
+        projected = blocks @ np.linalg.inv(information)
+        small = np.eye(blocks.shape[1]) + projected @ blocks.transpose(0, 2, 1)
         return np.linalg.slogdet(small)[1]
     base = np.vstack([blocks[i] for i in chosen]) if chosen else np.zeros((0, blocks.shape[2]))
     return np.array([_index(np.vstack([base, block]), criterion) for block in blocks])
@@ -225,10 +242,12 @@ def _index(rows: np.ndarray, criterion: str) -> float:
     return {"O1": np.sum(np.log(s)), "O2": indices.o2, "O3": indices.o3, "O4": indices.o4, "O5": indices.o5}[criterion]
 
 
-def _exchange(blocks: np.ndarray, chosen: list[int], criterion: str, passes: int = 5) -> list[int]:
+def _exchange(blocks: np.ndarray, chosen: list[int], criterion: str, passes: int = 5, say=None) -> list[int]:
     """Swap chosen configurations for candidates while the criterion improves (DETMAX-style)."""
     current = _index(blocks[chosen].reshape(-1, blocks.shape[2]), criterion)
-    for _ in range(passes):
+    for number in range(1, passes + 1):
+        if say is not None:
+            say(f"exchange pass {number} of at most {passes}")
         improved = False
         for slot in range(len(chosen)):
             rest = chosen[:slot] + chosen[slot + 1 :]
@@ -255,12 +274,22 @@ class _Predictor:
 
     def __call__(self, chosen_blocks: np.ndarray) -> float:
         information = chosen_blocks.reshape(-1, chosen_blocks.shape[-1])
-        covariance = self.noise**2 * np.linalg.pinv(information.T @ information)
-        variance = np.einsum("nri,ij,nrj->n", self.rows, covariance, self.rows)
+        covariance = self.noise**2 * np.linalg.inv(information.T @ information)
+        variance = np.einsum("nri,nri->n", self.rows @ covariance, self.rows)
         return float(np.sqrt(np.mean(np.maximum(variance, 0.0))))
 
 
-def _curve_counts(n_poses: int, n_free: int, rows: int) -> list[int]:
-    start = n_free // rows + 1
-    counts = sorted({int(round(c)) for c in np.geomspace(start, n_poses, 8)} | {n_poses})
-    return [c for c in counts if c >= start]
+def _curve(ranked_blocks: np.ndarray, predictor: _Predictor, points: int = 8) -> tuple[tuple[int, float], ...]:
+    """Predicted accuracy of the first k ranked configurations, for k from the first that identifies everything.
+
+    Counts whose information matrix is singular (some parameter not yet
+    identified) are left out: a pseudo-inverse there would ignore the
+    unseen directions and predict too well.
+    """
+    n, size = len(ranked_blocks), ranked_blocks.shape[2]
+    information = np.cumsum(np.einsum("nri,nrj->nij", ranked_blocks, ranked_blocks), axis=0)
+    start = next((k + 1 for k in range(n) if np.linalg.matrix_rank(information[k]) == size), None)
+    if start is None:
+        raise PincalError(f"the {n} chosen configurations do not identify all {size} parameters: plan more of them")
+    counts = sorted({int(round(c)) for c in np.geomspace(start, n, points)} | {n})
+    return tuple((k, predictor(ranked_blocks[:k])) for k in counts)
