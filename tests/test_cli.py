@@ -140,6 +140,11 @@ def test_unknown_frame(campaign, tmp_path, capsys):
     code, _, err = run(capsys, "calibrate", "ur10", "--data", str(campaign / "data.csv"), "--tool", "no_frame",
                        "--out", str(tmp_path / "a.urdf"), "--report", str(tmp_path / "r.json"))
     assert code == EXIT_USER_ERROR and "no_frame" in err and not list(tmp_path.iterdir())
+    code, _, err = run(capsys, "calibrate", "ur10", "--data", str(campaign / "data.csv"), "--tool", "tool_0",
+                       "--out", str(tmp_path / "a.urdf"), "--report", str(tmp_path / "r.json"))
+    assert err == "error: ur10_robot.urdf: no frame or link named 'tool_0' (nearest: tool0)\n"
+    code, _, err = run(capsys, "identify", "ur10", "--tool", "xyzzy")
+    assert code == EXIT_USER_ERROR and "(links at the ends of the tree: base, ee_link, tool0)" in err
 
 
 @pytest.mark.parametrize("which", ["out", "report"])
@@ -283,6 +288,7 @@ def test_ur_yaml_needs_the_ur_layout(campaign, tmp_path, capsys):
                        "--out", str(tmp_path / "a.urdf"), "--report", str(tmp_path / "r.json"),
                        "--ur-yaml", str(tmp_path / "k.yaml"))
     assert code == EXIT_USER_ERROR and "axis 0 0 1" in err and not list(tmp_path.iterdir())
+    assert "ur10 (example-robot-data) is laid out differently: use ros_ur10" in err
 
 
 @pytest.mark.skipif(not UR_DATA.is_dir(), reason="shared UR calibrations not found")

@@ -20,9 +20,10 @@ import yaml
 
 from pincal.catalogue import catalogue_urdf
 from pincal.errors import DataError, OutputError, RobotError
-from pincal.io.urdf_export import write_corrected_urdf
+from pincal.io.urdf_export import read_joint_origins, write_corrected_urdf
 from pincal.robot import load_robot
 from pincal.ur_calibration import (
+    JOINTS,
     SEGMENTS,
     UR_DH,
     UR_DH_ALPHA,
@@ -488,3 +489,31 @@ def test_bad_calibration_conf(tmp_path, body, message):
 def test_missing_calibration_conf(tmp_path):
     with pytest.raises(DataError, match="nothing.conf: cannot read"):
         read_calibration_conf(tmp_path / "nothing.conf")
+
+
+def test_import_on_a_urdf_without_tool0(tmp_path):
+    """Any URDF with UR's six joints in ur_description's layout will do: no tool0 (or flange) frame needed."""
+    text = catalogue_urdf("ros_ur5").read_text()
+    stripped = text[: text.index("<!-- ROS-Industrial 'flange' frame")] + "</robot>\n"
+    urdf = tmp_path / "bare_ur5.urdf"
+    urdf.write_text(stripped)
+    assert "tool0" not in stripped and "flange" not in stripped
+    kinematics = model_kinematics("ur5")
+    moved = dict(kinematics.segments)
+    moved["forearm"] = moved["forearm"] * pin.SE3(np.eye(3), np.array([0.3e-3, 0.0, 0.0]))
+    calibration = tmp_path / "k.yaml"
+    write_ur_yaml(URKinematics(moved), calibration)
+    out = tmp_path / "cal.urdf"
+    result = import_ur(str(urdf), calibration, out, convention="urdf")
+    assert result.model == "ur5" and set(result.origins) == set(JOINTS.values())
+    calibrated = read_joint_origins(out)["elbow_joint"]
+    assert np.abs(calibrated.translation - moved["forearm"].translation).max() < 1e-12
+
+
+def test_import_names_what_is_missing(tmp_path):
+    with pytest.raises(RobotError, match=r"no joint 'shoulder_pan_joint', .*'wrist_3_joint': not a UR arm .*"
+                                         r"pincal ships UR arms in that layout: ros_ur3, ros_ur3e"):
+        import_ur("panda", tmp_path / "k.yaml", tmp_path / "o.urdf")
+    with pytest.raises(RobotError, match="use ros_ur10, UR's own description"):
+        import_ur("ur10", tmp_path / "k.yaml", tmp_path / "o.urdf")
+    assert list(tmp_path.iterdir()) == []

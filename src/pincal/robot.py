@@ -186,7 +186,7 @@ def load_robot(source: str | os.PathLike, tool_frame: str | None = None) -> Robo
             raise RobotError(f"no default tool frame for '{source}': name the frame that carries the markers (--tool)")
     model = _build_model(urdf_path)
     if not model.existFrame(tool_frame):
-        raise RobotError(f"{urdf_path.name}: no frame or link named '{tool_frame}'")
+        raise RobotError(f"{urdf_path.name}: no frame or link named '{tool_frame}' ({_nearest_frames(model, tool_frame)})")
     path = _chain_path(model, model.getFrameId(tool_frame), urdf_path)
     chain_model = _reduced_model(model, path)
     chain = tuple(_chain_joint(chain_model, k + 1, urdf_path) for k in range(len(path)))
@@ -199,6 +199,19 @@ def load_robot(source: str | os.PathLike, tool_frame: str | None = None) -> Robo
         tool_frame=tool_frame,
         tool_frame_id=chain_model.getFrameId(tool_frame),
     )
+
+
+def _nearest_frames(model: pin.Model, name: str, count: int = 5) -> str:
+    """The frame names closest in spelling to ``name``, or the chain ends (leaf links) when none is close."""
+    import difflib
+
+    names = list(dict.fromkeys(f.name for f in model.frames if f.name != "universe"))
+    close = difflib.get_close_matches(name, names, n=count, cutoff=0.5)
+    if close:
+        return "nearest: " + ", ".join(close)
+    parents = {f.parentFrame for f in model.frames}
+    leaves = [f.name for i, f in enumerate(model.frames) if i not in parents and f.type == pin.FrameType.BODY]
+    return "links at the ends of the tree: " + ", ".join(leaves[:count * 2]) + (" ..." if len(leaves) > count * 2 else "")
 
 
 def _build_model(urdf_path: Path) -> pin.Model:

@@ -57,6 +57,7 @@ __all__ = [
     "closest_ur_model",
     "flange_pose",
     "import_ur",
+    "load_ur_arm",
     "model_kinematics",
     "read_calibration_conf",
     "read_ur_yaml",
@@ -371,21 +372,55 @@ def check_ur_layout(robot: Robot) -> None:
     Raises:
         RobotError: Naming the URDF and the first joint that does not fit.
     """
-    model, where = robot.model, robot.urdf_path.name
+    problem = _layout_problem(robot)
+    if problem is not None:
+        raise RobotError(f"{robot.urdf_path.name}: {problem}{_layout_hint(robot.source)}")
+
+
+def _layout_problem(robot: Robot) -> str | None:
+    """Why ``robot`` is not in ur_description's layout, or None if it is."""
+    model = robot.model
     origins = read_joint_origins(robot.urdf_path)
     previous = None
     for name in JOINTS.values():
         if not model.existJointName(name):
-            raise RobotError(f"{where}: no joint '{name}': not ur_description's layout (tf_prefix \"\")")
+            return f"no joint '{name}': not ur_description's layout (tf_prefix \"\")"
         index = model.getJointId(name)
         if model.joints[index].shortname() not in ("JointModelRZ", "JointModelRUBZ"):
-            raise RobotError(f"{where}: joint '{name}' does not turn about its frame's z axis (axis 0 0 1)")
+            return f"joint '{name}' does not turn about its frame's z axis (axis 0 0 1), as in ur_description"
         if previous is not None:
             if model.names[model.parents[index]] != previous:
-                raise RobotError(f"{where}: joint '{name}' does not follow '{previous}' in the chain")
+                return f"joint '{name}' does not follow '{previous}' in the chain"
             if not model.jointPlacements[index].isApprox(origins[name], 1e-12):
-                raise RobotError(f"{where}: a fixed joint sits between '{previous}' and '{name}'")
+                return f"a fixed joint sits between '{previous}' and '{name}'"
         previous = name
+    return None
+
+
+def _layout_hint(source: str) -> str:
+    """Which shipped robot to use instead: ros_ur10 for example-robot-data's ur10, say."""
+    if catalogue_urdf(f"ros_{source}") is not None:
+        return (f"; {source} (example-robot-data) is laid out differently: use ros_{source}, UR's own "
+                "description shipped with pincal")
+    return "; pincal ships UR arms in that layout: " + ", ".join(f"ros_{m}" for m in UR_MODELS)
+
+
+def load_ur_arm(source: str) -> Robot:
+    """A UR arm in ur_description's layout, its chain ending at ``wrist_3_joint`` (whatever its tool frames).
+
+    Raises:
+        RobotError: The URDF lacks one of UR's six joints, or is not laid out as ur_description lays it out.
+    """
+    from pincal.robot import resolve_urdf
+
+    urdf = resolve_urdf(source)
+    missing = [name for name in JOINTS.values() if name not in read_joint_origins(urdf)]
+    if missing:
+        raise RobotError(f"{urdf.name}: no joint {', '.join(repr(m) for m in missing)}: not a UR arm in "
+                         f"ur_description's layout (tf_prefix \"\"){_layout_hint(source)}")
+    robot = load_robot(source, JOINTS["wrist_3"])  # the joint's own frame: no tool frame needed
+    check_ur_layout(robot)
+    return robot
 
 
 def apply_ur_calibration(robot: Robot, kinematics: URKinematics) -> dict[str, pin.SE3]:
@@ -452,7 +487,7 @@ def import_ur(
         OutputError: ``out_path`` is an input or cannot be written.
         RobotError, DataError: See :func:`ur_calibration_origins`; nothing is written then.
     """
-    robot = load_robot(robot_source, "tool0")
+    robot = load_ur_arm(robot_source)
     check_outputs([out_path], [robot.urdf_path, yaml_path])
     result = ur_calibration_origins(robot, yaml_path, convention)
     write_corrected_urdf(robot.urdf_path, out_path, result.origins)
