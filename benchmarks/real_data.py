@@ -1,14 +1,20 @@
-"""Held-out accuracy on the five real data sets: nominal, pincal, and the FD baseline.
+"""Held-out accuracy on the real data sets: nominal, pincal, and the FD baseline.
 
 Each set is split into the same K folds for every method (seeded); each fold
 is fitted on the other rows and judged on its own. Run by hand:
 
-    .venv/bin/python benchmarks/real_data.py [--folds 5] [--data ../shared/data]
+    .venv/bin/python benchmarks/real_data.py [--folds 5] [--sets tiago.csv ...]
+
+tiago, talos, ur10 and fr3 ship in the repository's data/ folder. fanuc.csv
+states no licence and is not shipped: it is used where a copy is present (in
+$PINCAL_SHARED_DATA, by default ../shared/data beside the repository), and
+the run says when it is not.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -22,7 +28,13 @@ from fd_baseline import fit_baseline  # noqa: E402
 from pincal.measurements.from_table import model_from_table  # noqa: E402
 from pincal.validation import cross_validate  # noqa: E402
 
-#: (file, robot, tool frame, position noise [m]) as ../shared/data/README.md describes them.
+REPO = Path(__file__).resolve().parents[1]
+#: Shipped with the repository (data/README.md: sources and licences).
+SHIPPED = REPO / "data"
+#: Where data that may not be shipped is looked for.
+SHARED = Path(os.environ.get("PINCAL_SHARED_DATA", REPO.parent / "shared" / "data"))
+
+#: (file, robot, tool frame, position noise [m]) as data/README.md describes them.
 SETS = [
     ("tiago.csv", "tiago", "wrist_ft_tool_link", 1e-3),
     ("talos.csv", "talos", "gripper_left_base_link", 1e-3),
@@ -30,6 +42,14 @@ SETS = [
     ("fr3.csv", "panda", "panda_link8", 1e-3),
     ("fanuc.csv", "fanuc_r2000ic_165f", "tool0", 5e-5),
 ]
+
+
+def locate(name: str) -> Path | None:
+    """The file in data/, else in the shared folder, else None."""
+    for folder in (SHIPPED, SHARED):
+        if (folder / name).is_file():
+            return folder / name
+    return None
 
 
 def baseline_cv(robot, measurements, folds: int, seed: int) -> float:
@@ -48,13 +68,21 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--folds", type=int, default=5)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--data", default=str(Path(__file__).resolve().parents[2] / "shared" / "data"))
+    parser.add_argument("--sets", nargs="+", choices=[s[0] for s in SETS], default=[s[0] for s in SETS],
+                        help="data sets to run (default: all that are present)")
     args = parser.parse_args()
     print(f"{args.folds}-fold cross-validated RMS position error [mm] (seed {args.seed})")
     print(f"{'data set':12s} {'rows':>5s} {'nominal':>9s} {'pincal':>9s} {'FD 6/joint':>11s} {'pincal s':>9s} {'FD s':>7s}")
     for name, robot_name, tool, noise in SETS:
+        if name not in args.sets:
+            continue
+        path = locate(name)
+        if path is None:
+            print(f"{name:12s} not here: it states no licence, so it is not shipped; it is read from {SHARED} "
+                  "(or $PINCAL_SHARED_DATA) where a copy is present")
+            continue
         robot = pincal.load_robot(robot_name, tool)
-        table = pincal.read_measurements(Path(args.data) / name, robot.joint_names)
+        table = pincal.read_measurements(path, robot.joint_names)
         measurements = model_from_table(table, noise)
         start = time.perf_counter()
         validation = cross_validate(robot, measurements, args.folds, args.seed)

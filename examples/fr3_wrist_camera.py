@@ -1,6 +1,6 @@
 """Franka Research 3 calibrated from real wrist-camera poses of a checkerboard.
 
-Data: ../shared/data/fr3.csv (PhilNad/robot-arm-kinematic-calibration, MIT): 114 camera
+Data: data/fr3.csv (PhilNad/robot-arm-kinematic-calibration, MIT): 114 camera
 poses in the board frame. The FR3 shares the Panda's geometry, so the Panda model is used;
 the camera's placement on the flange (panda_link8) and the board are estimated.
 
@@ -16,7 +16,7 @@ import pincal
 from pincal.measurements.from_table import model_from_table
 from pincal.validation import cross_validate
 
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
+DATA = Path(__file__).resolve().parents[1] / "data"  # shipped with the repository (data/README.md)
 
 
 def main(data_dir: Path) -> None:

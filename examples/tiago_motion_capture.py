@@ -1,6 +1,6 @@
 """TIAGo calibrated from real motion-capture data (3 markers on the hand), judged by cross-validation.
 
-Data: ../shared/data/tiago.csv (FIGAROH examples, Apache-2.0): torso lift + 7-DOF arm,
+Data: data/tiago.csv (FIGAROH examples, Apache-2.0): torso lift + 7-DOF arm,
 34 rows, Qualisys motion capture.
 
 Run: .venv/bin/python examples/tiago_motion_capture.py [DATA_DIR]
@@ -13,7 +13,7 @@ import pincal
 from pincal.measurements.from_table import model_from_table
 from pincal.validation import cross_validate
 
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
+DATA = Path(__file__).resolve().parents[1] / "data"  # shipped with the repository (data/README.md)
 
 
 def main(data_dir: Path) -> None:

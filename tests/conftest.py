@@ -2,11 +2,47 @@
 
 from __future__ import annotations
 
+import os
+import shutil
+import sys
+from pathlib import Path
+
 import numpy as np
 import pinocchio as pin
 import pytest
 
 from pincal.robot import Robot, load_robot
+
+REPO = Path(__file__).resolve().parents[1]
+#: Real data shipped with the repository (data/README.md: sources, licences).
+DATA = REPO / "data"
+#: Real data that states no licence and is not shipped (fanuc.csv, real UR calibrations): used where present.
+SHARED_DATA = Path(os.environ.get("PINCAL_SHARED_DATA", REPO.parent / "shared" / "data"))
+#: Set to a folder that does not exist, it hides the shared data from pincal's scripts and tests.
+HIDE_SHARED = {"PINCAL_SHARED_DATA": "/nonexistent/pincal-shared-data"}
+_NOT_COPIED = shutil.ignore_patterns(".git", ".venv", "out", "__pycache__", ".pytest_cache", ".hypothesis", "*.egg-info",
+                                     "build", "dist")
+
+
+@pytest.fixture(scope="session")
+def plain_clone(tmp_path_factory) -> Path:
+    """The repository as a fresh clone has it, in a folder with no ``../shared`` beside it.
+
+    Its ``.venv`` links to the running interpreter's environment, entry by
+    entry (the same install), and its ``.venv/.installed`` stamp is fresh, so that
+    ``make`` finds the environment set up and never touches it. Run things
+    in it with :data:`HIDE_SHARED` in the environment, so that no lookup of
+    the shared data finds it by another road either.
+    """
+    clone = tmp_path_factory.mktemp("plain") / "pincal"
+    shutil.copytree(REPO, clone, ignore=_NOT_COPIED, symlinks=True)
+    (clone / ".venv").mkdir()
+    for entry in Path(sys.prefix).iterdir():  # bin, lib, pyvenv.cfg...: the same environment
+        if entry.name != ".installed":
+            (clone / ".venv" / entry.name).symlink_to(entry)
+    (clone / ".venv" / ".installed").touch()
+    assert not (clone.parent / "shared").exists()
+    return clone
 
 #: (example-robot-data name, tool frame) of every arm the suite runs on.
 ARMS = [

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import DATA, SHARED_DATA
 from pincal.cli import EXIT_OK, EXIT_USER_ERROR, main
 
 
@@ -250,7 +251,7 @@ def test_robust_names_file_lines(campaign, tmp_path, capsys):
     assert report["rms_after_inliers"] < 50e-6
 
 
-UR_DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "ur_calibrations"
+UR_DATA = SHARED_DATA / "ur_calibrations"  # real calibrations state no licence: not shipped, used where present
 
 
 def test_calibrate_ur_yaml_rebuilds_the_calibrated_urdf(tmp_path, capsys):
@@ -333,9 +334,7 @@ def test_html_report_and_figures(campaign, tmp_path, capsys):
 
 
 def test_summary_quiet_verbose_and_warnings(tmp_path, capsys):
-    data = Path(__file__).resolve().parents[2] / "shared" / "data" / "talos.csv"
-    if not data.is_file():
-        pytest.skip("shared data not found")
+    data = DATA / "talos.csv"
     common = ["calibrate", "talos", "--data", str(data), "--tool", "gripper_left_base_link", "--noise", "1e-3",
               "--out", str(tmp_path / "a.urdf"), "--report", str(tmp_path / "r.json")]
     code, out, err = run(capsys, *common, "--verbose", "--cv", "3")

@@ -1,20 +1,20 @@
-"""Every script in examples/ runs (smoke tests)."""
+"""Every script in examples/ runs on a plain clone: shipped data only, no ../shared beside it."""
 
-import runpy
+import os
+import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
-EXAMPLES = sorted((Path(__file__).resolve().parents[1] / "examples").glob("*.py"))
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
+from conftest import HIDE_SHARED, REPO
+
+EXAMPLES = sorted((REPO / "examples").glob("*.py"))
 
 
 @pytest.mark.parametrize("script", EXAMPLES, ids=[p.stem for p in EXAMPLES])
-def test_example_runs(script, tmp_path, monkeypatch, capsys):
-    needs_data = "shared" in script.read_text()
-    if needs_data and not DATA.is_dir():
-        pytest.skip(f"real data not found at {DATA}")
-    monkeypatch.setattr(sys, "argv", [str(script), str(DATA if needs_data else tmp_path)])
-    runpy.run_path(str(script), run_name="__main__")
-    assert capsys.readouterr().out.strip()
+def test_example_runs(script, plain_clone):
+    done = subprocess.run([sys.executable, str(Path("examples") / script.name)], cwd=plain_clone,
+                          env={**os.environ, **HIDE_SHARED}, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() and "Traceback" not in done.stderr

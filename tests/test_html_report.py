@@ -133,3 +133,93 @@ def test_save_figures_writes_the_embedded_pngs(positions, tmp_path):
 def test_import_does_not_load_matplotlib():
     code = "import sys, pincal.io.html_report; assert 'matplotlib' not in sys.modules, 'matplotlib imported'"
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_verdict_and_every_warning(positions):
+    result, report, validation, page = positions
+    assert '<p class="verdict good" id="verdict"><strong>Verdict.</strong> RMS position error on held-out (3-fold)' in page
+    assert "at the instrument noise" in page and "√3 × 20 µm per coordinate" in page
+    warned = dict(report, warnings=["badly conditioned problem (condition number 44439): x < y", "second"])
+    other = html_report(result, warned, validation)
+    assert '<div class="box warning" id="warnings"><strong>2 warnings</strong><ul>' in other
+    assert "<li>badly conditioned problem (condition number 44439): x &lt; y</li><li>second</li>" in other
+    unvalidated = html_report(result, report)
+    assert 'class="verdict warning"' in unvalidated and "none held out: add --cv 5 to judge" in unvalidated
+
+
+def test_single_held_out_split_is_not_called_one_fold(panda, campaign):
+    from pincal.validation import held_out
+
+    rows = np.arange(0, 60, 5)
+    validation = held_out(panda, campaign, rows)
+    result = calibrate(panda, campaign)
+    page = html_report(result, report_dict(result, INPUTS, validation), validation)
+    assert "held-out RMS (12 rows held out, 12 points)" in page and "1-fold" not in page
+
+
+def test_robust_verdict_judges_without_the_outliers(panda, campaign):
+    points = campaign.points.copy()
+    points[OUTLIER_ROWS, 0] += 3e-3
+    data = replace(campaign, points=points)
+    result = calibrate(panda, data, robust=RobustLoss())
+    validation = cross_validate(panda, data, 3, robust=RobustLoss())
+    page = html_report(result, report_dict(result, INPUTS, validation), validation)
+    assert "without the 3 outlier rows among them" in page and 'class="verdict good"' in page
+
+
+def test_robust_limits_ignore_one_outlier():
+    from pincal.io.figure_style import robust_limits
+
+    values = np.random.default_rng(0).normal(0.0, 1.0, 300)
+    low, high = robust_limits(np.append(values, 1000.0))
+    assert -8.0 < low < -2.0 and 2.0 < high < 8.0
+    assert robust_limits(values) == pytest.approx((values.min() - 0.08 * np.ptp(values),
+                                                   values.max() + 0.08 * np.ptp(values)))
+
+
+def test_strongest_correlations_are_the_largest(positions):
+    from pincal.io.figures_fit import correlation_matrix, strongest_correlations
+
+    result, _, _, page = positions
+    names, correlation = correlation_matrix(result)
+    pairs = strongest_correlations(result, count=5)
+    off = np.abs(correlation - np.diag(np.diag(correlation)))
+    assert abs(pairs[0][2]) == pytest.approx(off.max())
+    assert [abs(r) for _, _, r in pairs] == sorted((abs(r) for _, _, r in pairs), reverse=True)
+    assert "<h3>Strongest correlations</h3>" in page and f"<code>{pairs[0][0]}</code>" in page
+
+
+def _categorical(labels) -> bool:
+    texts = [t.get_text() for t in labels if t.get_text()]
+    return bool(texts) and not all(t.replace("−", "-").replace(".", "").replace("-", "").isdigit() for t in texts)
+
+
+@pytest.mark.parametrize("kind", ["positions", "poses"])
+def test_every_axis_has_a_unit_and_every_per_axis_plot_a_frame(panda, positions, kind):
+    import matplotlib.style
+
+    from pincal.io.figure_style import RC
+    from pincal.io.report_figures import _drawings
+
+    if kind == "positions":
+        result, report, validation, _ = positions
+    else:
+        rng = np.random.default_rng(1)
+        result = calibrate(panda, simulate_pose_campaign(perturbed_truth(panda, rng), 40, 20e-6, 0.2e-3, rng))
+        report, validation = report_dict(result, INPUTS), None
+    drawings = _drawings(result, report, validation)
+    assert ("07_orientation_residuals" in [d.name for d in drawings]) == (kind == "poses")
+    with matplotlib.style.context("default"), matplotlib.rc_context(RC):
+        for drawing in drawings:
+            figure = drawing.draw()
+            for ax in figure.axes:
+                if not ax.axison or not (ax.lines or ax.images or ax.collections or ax.patches):
+                    continue
+                for which in "xy":  # a shared axis may carry its label on a sibling
+                    siblings = getattr(ax, f"get_shared_{which}_axes")().get_siblings(ax)
+                    labels = [getattr(a, f"get_{which}label")() for a in siblings]
+                    ticks = getattr(ax, f"get_{which}ticklabels")()
+                    assert any("[" in label for label in labels) or _categorical(ticks), (drawing.name, which, labels)
+            titles = " ".join([figure.get_suptitle()] + [ax.get_title() for ax in figure.axes])
+            if "residual" in titles.lower() and "per row" not in titles:
+                assert "frame" in titles, (drawing.name, titles)

@@ -18,6 +18,7 @@ import pinocchio as pin
 import pytest
 import yaml
 
+from conftest import SHARED_DATA
 from pincal.catalogue import catalogue_urdf
 from pincal.errors import DataError, OutputError, RobotError
 from pincal.io.urdf_export import read_joint_origins, write_corrected_urdf
@@ -44,7 +45,8 @@ from pincal.ur_calibration import (
 )
 
 REPO = Path(__file__).resolve().parents[1]
-UR_DATA = Path(os.environ.get("PINCAL_UR_CALIBRATIONS", "/work/shared/data/ur_calibrations"))
+#: The real calibrations state no licence: not shipped, used where present ($PINCAL_UR_CALIBRATIONS, else the shared data).
+UR_DATA = Path(os.environ.get("PINCAL_UR_CALIBRATIONS", SHARED_DATA / "ur_calibrations"))
 #: Real calibrations and the model their values say they are (cambel: UR3e, scorpion: UR10e).
 REAL = {
     "cambel_ur3": "ur3e",

@@ -1,15 +1,11 @@
 """The calibration report as one self-contained HTML page, with figures.
 
 The page needs nothing from the network: the CSS is inline and the figures
-are embedded as base64 PNG. It is deterministic (same result, same bytes):
-no dates, matplotlib's default style whatever the user's ``matplotlibrc``,
-and PNG files without a ``Software`` stamp.
-
-matplotlib is imported inside the functions, never at module import, so
-that ``pincal --help`` stays instant. The figures are drawn on
-``matplotlib.figure.Figure`` objects with the Agg canvas, without pyplot:
-no window opens, no global backend is switched, and nothing leaks between
-calls.
+are embedded as base64 PNG (drawn by :mod:`pincal.io.report_figures`). It is
+deterministic (same result, same bytes): no dates. It opens with a verdict
+line (the held-out error before and after, against the instrument noise)
+and every warning of the report, then the figures, the parameters, the
+strongest correlations and the run's settings.
 
 Usage::
 
@@ -23,34 +19,18 @@ from __future__ import annotations
 
 import base64
 import html
-import io
-import os
-from collections.abc import Callable
-from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
-#: Resolution of the figures [dots per inch].
-DPI = 100
-#: Above this many identifiable parameters the correlation image has no labels.
-MAX_LABELLED_PARAMETERS = 40
-#: Figure colours: nominal model (before) and calibrated model (after).
-BEFORE, AFTER, OUTLIER = "#d95f02", "#1f77b4", "#d62728"
-_FLOOR = 1e-12  # [m] norms are clipped to this on log axes (an exact zero has no logarithm)
+from pincal.io.figures_fit import strongest_correlations
+from pincal.io.figures_residuals import norms as _norms
+from pincal.io.figures_residuals import validation_label
+from pincal.io.report_figures import RenderedFigure, render_figures, save_figures
 
+__all__ = ["RenderedFigure", "html_report", "render_figures", "save_figures"]
 
-@dataclass(frozen=True)
-class RenderedFigure:
-    """One rendered figure: file stem, caption and PNG bytes."""
-
-    name: str
-    caption: str
-    png: bytes
-    wide: bool = False
-
-
-# ----------------------------------------------------------------------------- public API
+#: Calibrated error up to this many times the 3D noise (√3 σ) counts as "at the noise".
+AT_NOISE = 2.0
 
 
 def html_report(result, report: dict, validation=None, title: str | None = None) -> str:
@@ -59,12 +39,13 @@ def html_report(result, report: dict, validation=None, title: str | None = None)
     Args:
         result: The :class:`pincal.result.CalibrationResult`.
         report: :func:`pincal.io.report.report_dict` of that result.
-        validation: The :class:`pincal.validation.Validation`, if cross-validation ran.
+        validation: The :class:`pincal.validation.Validation`, if held-out rows were asked for.
         title: Page title (default: "pincal calibration: ROBOT").
     """
     title = title or f"pincal calibration: {report['robot']}"
     sections = [
         _header(result, report, title),
+        _verdict(result, report, validation),
         _warnings(report),
         _section("summary", "Summary", _summary_tables(result, report, validation)),
         _section("figures", "Figures", _figures_html(render_figures(result, report, validation))),
@@ -79,241 +60,36 @@ def html_report(result, report: dict, validation=None, title: str | None = None)
     )
 
 
-def save_figures(result, report: dict, validation, directory: str | os.PathLike) -> list[Path]:
-    """Write the report's figures as PNG files into ``directory`` (created if needed); return their paths."""
-    from pincal.errors import OutputError
-    from pincal.io.files import write_atomically
+def verdict_text(result, report: dict, validation) -> tuple[str, str]:
+    """(kind, sentence): the held-out error before and after, judged against the 3D noise √3 σ.
 
-    directory = Path(directory)
-    try:
-        directory.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise OutputError(f"{directory}: cannot create the figure folder: {exc.strerror or exc}") from None
-    paths = []
-    for figure in render_figures(result, report, validation):
-        path = directory / f"{figure.name}.png"
-        write_atomically(path, figure.png)
-        paths.append(path)
-    return paths
-
-
-def render_figures(result, report: dict, validation=None) -> list[RenderedFigure]:
-    """The report's figures, in page order, as PNG bytes."""
-    import matplotlib.style
-
-    drawings: list[tuple[str, bool, Callable]] = [  # (name, full width, draw)
-        ("01_residuals_per_row", True, lambda: _fig_residuals(result)),
-        ("02_error_distribution", False, lambda: _fig_distribution(result, validation)),
-        ("03_axis_residuals", False, lambda: _fig_axes(result)),
-        ("04_convergence", False, lambda: _fig_convergence(result)),
-        ("05_singular_values", False, lambda: _fig_singular_values(result, report)),
-        ("06_correlations", True, lambda: _fig_correlations(result)),
-    ]
-    with matplotlib.style.context("default"), matplotlib.rc_context(_RC):
-        return [RenderedFigure(name, _CAPTIONS[name], _png(draw()), wide) for name, wide, draw in drawings]
-
-
-# ----------------------------------------------------------------------------- figures
-
-
-_CAPTIONS = {
-    "01_residuals_per_row": "Position error norm of every measured point, nominal (best base and tool) and "
-    "calibrated; outliers circled.",
-    "02_error_distribution": "Empirical distribution of the position error norms: training rows, and held-out "
-    "rows when cross-validation ran.",
-    "03_axis_residuals": "Calibrated residual components (measured - predicted) per row and per axis.",
-    "04_convergence": "Cost (half the squared weighted residual) at each iteration of each stage.",
-    "05_singular_values": "Singular values of the identification Jacobian (unit-norm columns), identifiable "
-    "parameters of the last stage, with the observability indices.",
-    "06_correlations": "Correlation matrix of the identifiable parameters' estimates.",
-}
-
-_RC = {
-    "font.size": 9,
-    "axes.titlesize": 10,
-    "axes.grid": True,
-    "grid.alpha": 0.3,
-    "legend.fontsize": 8,
-    "legend.framealpha": 0.9,
-    "svg.hashsalt": "pincal",
-}
-
-
-def _new_figure(width: float, height: float):
-    """A pyplot-free figure on an Agg canvas, laid out by the constrained layout engine."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    figure = Figure(figsize=(width, height), dpi=DPI, layout="constrained")
-    FigureCanvasAgg(figure)
-    return figure
-
-
-def _png(figure) -> bytes:
-    """PNG bytes of ``figure``, without the "Software" stamp (it names matplotlib's version)."""
-    buffer = io.BytesIO()
-    figure.savefig(buffer, format="png", dpi=DPI, metadata={"Software": None})
-    return buffer.getvalue()
-
-
-def _fig_residuals(result):
-    """(1) Error norm per row before and after, log scale, outliers marked."""
-    rows, outliers = _point_rows(result), _outlier_mask(result)
-    before = _norms(result.errors_before)
-    after = _norms(result.errors_after)
-    figure = _new_figure(10.0, 3.6)
-    ax = figure.add_subplot()
-    ax.semilogy(rows, np.maximum(before, _FLOOR) * 1e3, "o", ms=3.5, color=BEFORE, label="nominal (best base/tool)")
-    ax.semilogy(rows, np.maximum(after, _FLOOR) * 1e3, "s", ms=3.5, color=AFTER, label="calibrated")
-    ax.axhline(result.rms_before * 1e3, color=BEFORE, ls=":", lw=1, label=f"RMS nominal {_length(result.rms_before)}")
-    if outliers.any():
-        inliers = result.rms_after_inliers
-        ax.axhline(inliers * 1e3, color=AFTER, ls=":", lw=1, label=f"RMS calibrated, inliers {_length(inliers)}")
-        ax.semilogy(rows[outliers], np.maximum(after[outliers], _FLOOR) * 1e3, "o", ms=9, mfc="none", mew=1.5,
-                    color=OUTLIER, label=f"outliers ({len(np.unique(rows[outliers]))} rows)")
-    else:
-        ax.axhline(result.rms_after * 1e3, color=AFTER, ls=":", lw=1, label=f"RMS calibrated {_length(result.rms_after)}")
-    ax.set_xlabel("data row")
-    ax.set_ylabel("position error norm [mm]")
-    ax.set_title("Residual norm per row")
-    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
-    return figure
-
-
-def _fig_distribution(result, validation):
-    """(2) Empirical CDF of the error norms, training and held-out, on a log axis."""
-    figure = _new_figure(6.0, 4.0)
-    ax = figure.add_subplot()
-    series = [("training, nominal", result.errors_before, BEFORE, "-"),
-              ("training, calibrated", result.errors_after, AFTER, "-")]
+    ``kind`` is ``"good"`` (at the noise), ``"warning"`` (above it: the
+    model misses effects, or no rows were held out) or ``"error"`` (not
+    converged, or no better than nominal).
+    """
+    sigma = result.problem.measurements[0].sigma
+    floor = np.sqrt(3.0) * sigma
     if validation is not None:
-        series += [(f"held-out ({validation.folds}-fold), nominal", validation.errors_nominal, BEFORE, "--"),
-                   (f"held-out ({validation.folds}-fold), calibrated", validation.errors_calibrated, AFTER, "--")]
-    for label, errors, colour, style in series:
-        norms = np.sort(np.maximum(_norms(errors), _FLOOR)) * 1e3
-        fraction = np.arange(1, norms.size + 1) / norms.size
-        ax.step(norms, fraction, where="post", color=colour, ls=style, lw=1.5, label=label)
-    ax.set_xscale("log")
-    ax.set_ylim(0.0, 1.02)
-    ax.set_xlabel("position error norm [mm]")
-    ax.set_ylabel("fraction of points below")
-    ax.set_title("Error distribution")
-    ax.legend(loc="lower right")
-    return figure
-
-
-def _fig_axes(result):
-    """(3) Calibrated residual components per row (left) and their spread per axis (right)."""
-    rows, errors = _point_rows(result), result.errors_after * 1e6
-    figure = _new_figure(6.0, 4.0)
-    row_axes, box_axes = figure.subplots(1, 2, sharey=True, width_ratios=[3, 1])
-    for k, (axis, colour) in enumerate(zip("xyz", ("#e41a1c", "#4daf4a", "#377eb8"))):
-        row_axes.plot(rows, errors[:, k], ".", ms=4, color=colour, label=axis)
-    row_axes.axhline(0.0, color="k", lw=0.8)
-    row_axes.set_xlabel("data row")
-    row_axes.set_ylabel("calibrated residual [µm]")
-    row_axes.set_title("Per-axis residuals after calibration")
-    row_axes.legend(loc="upper right", ncols=3)
-    box_axes.boxplot([errors[:, k] for k in range(3)], widths=0.6, flierprops={"marker": ".", "ms": 3})
-    box_axes.set_xticks([1, 2, 3], list("xyz"))
-    box_axes.set_title("per axis")
-    return figure
-
-
-def _fig_convergence(result):
-    """(4) Cost per iteration of each stage, one after the other, log scale."""
-    from matplotlib.ticker import MaxNLocator
-
-    figure = _new_figure(6.0, 4.0)
-    ax = figure.add_subplot()
-    start = 0
-    for k, stage in enumerate(result.stages):
-        costs = np.maximum(np.asarray(stage.solver.costs), 1e-300)
-        steps = np.arange(start, start + costs.size)
-        mark = "" if stage.solver.converged else " (NOT converged)"
-        ax.semilogy(steps, costs, "o-", ms=4, color=f"C{k}", label=f"{stage.name}{mark}")
-        start += costs.size - 1
-    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-    ax.set_xlabel("iteration (stages in sequence)")
-    ax.set_ylabel("cost")
-    ax.set_title("Convergence")
-    ax.legend(loc="best")
-    return figure
-
-
-def _fig_singular_values(result, report):
-    """(5) Singular values of the scaled Jacobian, log scale, with O1-O5 beside."""
-    s = result.identifiability.singular_values
-    figure = _new_figure(6.0, 4.0)
-    plot_area, text_area = figure.subplots(1, 2, width_ratios=[2.2, 1])
-    if s.size:
-        plot_area.semilogy(np.arange(1, s.size + 1), s, "o-", ms=4, color=AFTER)
-    plot_area.set_xlabel("index (largest first)")
-    plot_area.set_ylabel("singular value")
-    plot_area.set_title("Singular values, scaled Jacobian")
-    indices = report["uncertainty"]["observability"]
-    lines = [f"{name} = {value:.3g}" for name, value in indices.items()]
-    lines += ["", f"condition\nnumber = {result.identifiability.condition_number:.4g}",
-              f"{result.identifiability.n_identifiable} of {result.param.size}\nidentifiable"]
-    text_area.axis("off")
-    text_area.text(0.0, 1.0, "\n".join(lines), va="top", ha="left", family="monospace", fontsize=8.5,
-                   transform=text_area.transAxes)
-    return figure
-
-
-def _fig_correlations(result):
-    """(6) Correlation matrix of the identifiable parameters, with a colour bar."""
-    names, correlation = _correlation_matrix(result)
-    labelled = len(names) <= MAX_LABELLED_PARAMETERS
-    size = 8.0 if labelled else 6.5
-    figure = _new_figure(size + 1.0, size)
-    ax = figure.add_subplot()
-    image = ax.imshow(correlation, cmap="RdBu_r", vmin=-1.0, vmax=1.0, interpolation="nearest")
-    ax.grid(False)
-    if labelled:
-        ticks, fontsize = np.arange(len(names)), min(8.0, max(5.0, 200.0 / max(len(names), 1)))
-        ax.set_xticks(ticks, names, rotation=90, fontsize=fontsize)
-        ax.set_yticks(ticks, names, fontsize=fontsize)
+        before, after, where = validation.rms_nominal, validation.rms_calibrated, f"held-out ({validation_label(validation)})"
     else:
-        ax.set_xlabel(f"{len(names)} identifiable parameters (names omitted above {MAX_LABELLED_PARAMETERS})")
-    ax.set_title("Correlations of the identifiable parameters")
-    figure.colorbar(image, ax=ax, shrink=0.8, label="correlation")
-    return figure
-
-
-# ----------------------------------------------------------------------------- data helpers
-
-
-def _norms(errors: np.ndarray) -> np.ndarray:
-    return np.linalg.norm(np.asarray(errors, float).reshape(-1, 3), axis=1)
-
-
-def _point_rows(result) -> np.ndarray:
-    """Data row of each measured point (with several measurement models, their rows follow one another)."""
-    parts, offset = [], 0
-    for model in result.problem.measurements:
-        parts.append(np.asarray(model.group_rows()) + offset)
-        offset += model.n_rows
-    return np.concatenate(parts) if parts else np.zeros(0, int)
-
-
-def _outlier_mask(result) -> np.ndarray:
-    """True for each measured point whose row a robust loss named an outlier."""
-    masks = []
-    outliers = result.outliers or [()] * len(result.problem.measurements)
-    for model, rows in zip(result.problem.measurements, outliers):
-        masks.append(np.isin(model.group_rows(), np.asarray(rows, int)))
-    return np.concatenate(masks) if masks else np.zeros(0, bool)
-
-
-def _correlation_matrix(result) -> tuple[list[str], np.ndarray]:
-    """Names and correlation matrix of the identifiable parameters' estimates."""
-    free = result.identifiability.free
-    covariance = result.covariance[np.ix_(free, free)]
-    std = np.sqrt(np.maximum(np.diag(covariance), 0.0))
-    scale = np.where(std > 0, std, 1.0)
-    correlation = covariance / np.outer(scale, scale)
-    return [n for n, f in zip(result.param.names, free) if f], correlation
+        before, after, where = result.rms_before, result.rms_after, "fitted rows (none held out: add --cv 5 to judge)"
+    change = f"RMS position error on {where} {_length(before)} → {_length(after)}"
+    inliers = _without_outliers(result, validation)
+    if inliers is not None:  # judge on the rows the robust loss kept; say what the outliers do to the figure
+        before, after, count = inliers
+        change += f"; without the {count} outlier rows among them {_length(before)} → {_length(after)}"
+    noise = f"the stated noise gives {_length(floor)} (√3 × {_length(sigma)} per coordinate)"
+    if not report["converged"]:
+        return "error", f"Not usable: the fit did not converge. {change}."
+    if after >= before:
+        return "error", f"No better than nominal: {change}; keep the nominal model and check the data."
+    ratio = after / floor
+    if ratio <= AT_NOISE:
+        kind = "good" if validation is not None else "warning"
+        return kind, f"{change} ({before / after:.1f}× lower): at the instrument noise ({ratio:.2g}×; {noise})."
+    return "warning", (f"{change} ({before / after:.1f}× lower), {ratio:.1f}× what {noise}: the noise is larger "
+                       "than stated, or effects beyond the joint geometry remain (see the figures against the "
+                       "joints and the workspace).")
 
 
 # ----------------------------------------------------------------------------- formatting
@@ -409,9 +185,44 @@ _NAV = [("summary", "Summary"), ("figures", "Figures"), ("parameters", "Paramete
         ("identifiability", "Identifiability"), ("settings", "Settings")]
 
 
+def _without_outliers(result, validation) -> tuple[float, float, int] | None:
+    """(nominal RMS, calibrated RMS, outlier rows left out) of the judged rows less the robust loss's outliers.
+
+    None without outliers among them, or with several measurement models
+    (whose held-out points cannot be told apart by row here).
+    """
+    if not result.outliers or len(result.problem.measurements) != 1 or not len(result.outliers[0]):
+        return None
+    model, outliers = result.problem.measurements[0], np.asarray(result.outliers[0])
+    if validation is None:
+        rows, nominal, calibrated = np.asarray(model.group_rows()), result.errors_before, result.errors_after
+    else:
+        held = np.asarray(validation.held_out_rows)
+        rows = held[np.asarray(model.subset(held).group_rows())]
+        nominal, calibrated = validation.errors_nominal, validation.errors_calibrated
+    keep = ~np.isin(rows, outliers)
+    count = len(np.unique(rows[~keep]))
+    if not count or not keep.any():
+        return None
+    def rms(errors) -> float:
+        return float(np.sqrt(np.mean(np.sum(np.asarray(errors)[keep] ** 2, axis=1))))
+
+    return rms(nominal), rms(calibrated), count
+
+
+def _verdict(result, report: dict, validation) -> str:
+    kind, sentence = verdict_text(result, report, validation)
+    return f'<p class="verdict {kind}" id="verdict"><strong>Verdict.</strong> {_e(sentence)}</p>'
+
+
 def _warnings(report: dict) -> str:
-    """Boxes for what a reader must not miss: no convergence, unknown scale, outliers."""
+    """Every warning of the report, then boxes for no convergence, an unknown scale, outliers."""
     boxes = []
+    if report.get("warnings"):
+        items = "".join(f"<li>{_e(w)}</li>" for w in report["warnings"])
+        count = len(report["warnings"])
+        boxes.append(f'<div class="box warning" id="warnings"><strong>{count} warning{"s" if count > 1 else ""}'
+                     f'</strong><ul>{items}</ul></div>')
     if not report["converged"]:
         stages = "; ".join(f"{s['name']}: {s['message']}" for s in report["stages"] if not s["converged"])
         advice = "The parameters below are the last iterate, not a solution; raise the iteration cap or check the data."
@@ -422,7 +233,8 @@ def _warnings(report: dict) -> str:
         boxes.append(("warning", f"{len(report['outliers'])} outlier rows.", _outlier_text(report)
                       + ". They count less in the fit (robust loss) and are circled in the first figure."))
     return "\n".join(
-        f'<div class="box {kind}"><strong>{_e(head)}</strong> {_e(text)}</div>' for kind, head, text in boxes
+        box if isinstance(box, str) else f'<div class="box {box[0]}"><strong>{_e(box[1])}</strong> {_e(box[2])}</div>'
+        for box in boxes
     )
 
 
@@ -454,7 +266,7 @@ def _error_table(result, report: dict, validation) -> str:
     if "rms_after_inliers" in report:
         rows.append(["training RMS without outliers", "—", _length(report["rms_after_inliers"])])
     if validation is not None:
-        held = f"({validation.folds}-fold, {validation.errors_calibrated.shape[0]} points)"
+        held = f"({validation_label(validation)}, {validation.errors_calibrated.shape[0]} points)"
         for label, b, a in zip(("RMS", "mean", "max"), stats(validation.errors_nominal),
                                stats(validation.errors_calibrated)):
             rows.append([f"held-out {label} {held}", _length(b), _length(a)])
@@ -543,14 +355,27 @@ def _identifiability(result, report: dict) -> str:
     parts.append("<h3>Observability indices</h3>"
                  "<p class=\"note\">Of the identification Jacobian with unit-norm columns; larger is better.</p>"
                  + _table(["index", "value", "definition"], rows))
-    pairs = report["uncertainty"]["correlations_above_0.95"]
-    if pairs:
-        rows = [[f"<code>{_e(c['a'])}</code>", f"<code>{_e(c['b'])}</code>", _e(f"{c['correlation']:+.4f}")]
-                for c in pairs]
-        parts.append("<h3>Correlations above 0.95</h3>" + _table(["parameter", "parameter", "correlation"], rows))
-    else:
-        parts.append("<h3>Correlations above 0.95</h3><p>None.</p>")
+    parts.append(_correlation_list(result, report))
     return "\n".join(parts)
+
+
+def _correlation_list(result, report: dict) -> str:
+    """The strongest correlations as a list, |r| above 0.95 in bold, with a bar for |r|."""
+    pairs = strongest_correlations(result)
+    if not pairs:
+        return "<h3>Strongest correlations</h3><p>Fewer than two identifiable parameters.</p>"
+    rows, css = [], []
+    for a, b, r in pairs:
+        bar = f'<span class="bar" style="width:{abs(r) * 8:.2f}em"></span>'
+        rows.append([f"<code>{_e(a)}</code>", f"<code>{_e(b)}</code>", _e(f"{r:+.4f}"), bar])
+        css.append("strong" if abs(r) > 0.95 else "")
+    above = len(report["uncertainty"]["correlations_above_0.95"])
+    strong = (f"{above} pair{'s' if above != 1 else ''} above 0.95 (bold): the data barely tells them apart"
+              if above else "none above 0.95")
+    note = (f'<p class="note">The {len(pairs)} pairs of identifiable parameters whose estimates trade off most; '
+            f"{strong}.</p>")
+    return ("<h3>Strongest correlations</h3>" + note
+            + _table(["parameter", "parameter", "correlation", "|r|"], rows, css, cls="correlations"))
 
 
 def _settings(report: dict) -> str:
@@ -597,6 +422,14 @@ code{font:12px ui-monospace,"DejaVu Sans Mono",monospace}
 .box.error{background:#fdecea;border-color:#c62828}
 .box.warning{background:#fff6e0;border-color:#e0a800}
 .bad{color:#c62828;font-weight:600}
+.verdict{font-size:16px;padding:10px 14px;margin:12px 0;border-radius:4px;border-left:6px solid}
+.verdict.good{background:#e8f5e9;border-color:#2e7d32}
+.verdict.warning{background:#fff6e0;border-color:#e0a800}
+.verdict.error{background:#fdecea;border-color:#c62828}
+.box ul{margin:6px 0 0;padding-left:22px}
+table.correlations tr.strong td{font-weight:600}
+table.correlations td:nth-child(3){font-variant-numeric:tabular-nums;text-align:right}
+.bar{display:inline-block;height:10px;background:#1f77b4;vertical-align:middle}
 .note{color:#555;font-size:13px;margin:4px 0 8px}
 .figures{display:grid;grid-template-columns:repeat(2,minmax(0,1fr));gap:18px}
 figure{margin:0}
