@@ -2,7 +2,7 @@
 
 Data sets: a simulated UR5 (known perturbed geometry, 1,000 rows of one
 marker, 20 um noise), judged by the RMS error against the truth on 500 new
-configurations [um]; and FIGAROH's own recordings in ../shared/data
+configurations [um]; and FIGAROH's own recordings, shipped in data/
 (tiago.csv, talos.csv, ur10.csv), judged by the 5-fold cross-validated RMS
 position error on held-out rows [mm], with the folds of real_data.py.
 
@@ -217,7 +217,7 @@ def main() -> None:
     parser.add_argument("--figaroh-python", default="/tmp/fvenv/bin/python", help="python of FIGAROH's venv")
     parser.add_argument("--folds", type=int, default=5)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--data", default=str(Path(__file__).resolve().parents[2] / "shared" / "data"))
+    parser.add_argument("--data", default=str(Path(__file__).resolve().parents[1] / "data"))
     args = parser.parse_args()
     version = figaroh_version(args.figaroh_python)
     if version is None:
