@@ -135,10 +135,12 @@ def test_import_does_not_load_matplotlib():
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
-def test_verdict_and_every_warning(positions):
+def test_verdict_and_every_warning(panda, campaign, positions):
     result, report, validation, page = positions
     assert '<p class="verdict good" id="verdict"><strong>Verdict.</strong> RMS position error on held-out (3-fold)' in page
-    assert "at the instrument noise" in page and "√3 × 20 µm per coordinate" in page
+    assert "at the instrument noise" in page and "the noise estimated from the residuals gives" in page
+    stated = calibrate(panda, campaign, noise="stated")  # 20 um as the campaign states it
+    assert "the stated noise gives 34.64 µm (√3 × 20 µm per coordinate)" in html_report(stated, report_dict(stated))
     warned = dict(report, warnings=["badly conditioned problem (condition number 44439): x < y", "second"])
     other = html_report(result, warned, validation)
     assert '<div class="box warning" id="warnings"><strong>2 warnings</strong><ul>' in other

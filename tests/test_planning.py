@@ -1,5 +1,7 @@
 """Pose planning: chosen configurations identify better than random ones, inside limits and collision-free."""
 
+import sys
+
 import numpy as np
 import pytest
 
@@ -76,13 +78,14 @@ def test_planning_errors(robots):
         plan(robot, 20, n_candidates=200, workspace=Workspace(floor=50.0))
 
 
-def test_plan_command(tmp_path, capsys):
+def test_plan_command(tmp_path, capsys, monkeypatch):
     import json
 
     from pincal.cli import main
     from pincal.io.measurements_csv import read_measurements
     from pincal.robot import load_robot
 
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)  # progress is printed for a terminal
     assert main(["plan", "ur10", "--n", "15", "--out", str(tmp_path / "p.csv"), "--candidates", "400",
                  "--report", str(tmp_path / "p.json")]) == 0
     table = read_measurements(tmp_path / "p.csv", load_robot("ur10").joint_names)

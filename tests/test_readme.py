@@ -1,8 +1,9 @@
 """README.md: every command and Python block runs as written, top to bottom, on a plain clone.
 
 The steps are read from README.md itself, so that commands added later are
-run too: indented lines that start with ``.venv/bin/`` or ``make`` (``\\``
-continues a command on the next line) and fenced ``python`` blocks, each
+run too: indented lines that start with ``.venv/bin/``, ``make`` or ``cat``
+(``\\`` continues a command on the next line; a here-document is read to its
+end marker) and fenced ``python`` blocks, each
 in a fresh interpreter. ``make test`` is left out: it is this suite. The
 clone has no ``../shared`` beside it and the shared-data lookup points
 nowhere, so only what the repository ships is there.
@@ -41,16 +42,24 @@ def readme_steps(text: str) -> list[Step]:
                 steps.append(Step(i + 1, "python", "\n".join(lines[i + 1 : end]) + "\n"))
             i = end + 1
             continue
-        command = re.match(r" {4}((?:\.venv/bin/|make )\S.*)", lines[i])
+        command = re.match(r" {4}((?:\.venv/bin/|make |cat )\S.*)", lines[i])
         if command and (i == 0 or lines[i - 1].startswith("    ") or not lines[i - 1].strip()):
             start, words = i, [command[1]]
             while words[-1].endswith("\\"):
                 i += 1
                 words[-1] = words[-1][:-1].rstrip()
                 words.append(lines[i].strip())
-            for part in re.split(r"\s+#", " ".join(words), maxsplit=1)[:1]:  # a trailing comment is no argument
-                if part.strip() not in SKIPPED:
-                    steps.append(Step(start + 1, "command", part.strip()))
+            text = re.split(r"\s+#", " ".join(words), maxsplit=1)[0].strip()  # a trailing comment is no argument
+            heredoc = re.search(r"<<'?(\w+)'?", text)
+            if heredoc:  # the document's lines, as the shell reads them, up to its end marker
+                body = []
+                while lines[i + 1][4:] != heredoc[1]:
+                    i += 1
+                    body.append(lines[i][4:])
+                i += 1
+                text = "\n".join([text, *body, heredoc[1]])
+            if text not in SKIPPED:
+                steps.append(Step(start + 1, "command", text))
         i += 1
     return steps
 
@@ -63,6 +72,7 @@ def test_readme_parser_finds_the_steps():
     assert "make demo" in texts and not any(t.startswith("make test") for t in texts)
     assert any("import-bag out/run_mcap" in t for t in texts)  # reads the MCAP bag a Python block writes
     assert all("\\" not in s.text for s in steps if s.kind == "command")
+    assert any(t.startswith("cat > out/program.csv <<'EOF'\n") and t.endswith("\nEOF") for t in texts)
 
 
 def test_every_readme_step_runs_on_a_plain_clone(plain_clone):

@@ -445,8 +445,10 @@ def _run_plan(args) -> int:
     def progress(text: str) -> None:
         print(f"plan: {text}", file=sys.stderr, flush=True)
 
+    # Progress for a person at a terminal; a script's stderr keeps to the one error line of bad input.
     result = plan(robot, args.n, args.candidates, args.criterion, args.measure, args.markers, args.noise,
-                  args.seed, args.margin, collision, _workspace(args), progress=progress)
+                  args.seed, args.margin, collision, _workspace(args),
+                  progress=progress if sys.stderr.isatty() else None)
     n, empty = len(result.joint_positions), np.full((len(result.joint_positions), 1, 3), np.nan)
     markers = np.full((n, args.markers, 3), np.nan) if args.measure == "position" else empty
     orientations = np.full((n, 1, 4), np.nan) if args.measure == "pose" else None

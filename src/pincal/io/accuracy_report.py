@@ -109,9 +109,9 @@ def _figures_html(result: Accuracy) -> str:
 
     import matplotlib.style
 
-    from pincal.io.html_report import _RC
+    from pincal.io.figure_style import RC
 
-    with matplotlib.style.context("default"), matplotlib.rc_context(_RC):
+    with matplotlib.style.context("default"), matplotlib.rc_context(RC):
         figures = [("Distribution of the position error of every measured point.", _distribution(result)),
                    ("Position accuracy AP per target point, with the repeatability RP.", _per_target(result))]
     items = [f'<figure><img alt="{caption}" src="data:image/png;base64,{base64.b64encode(png).decode()}">'
@@ -120,9 +120,9 @@ def _figures_html(result: Accuracy) -> str:
 
 
 def _distribution(result: Accuracy) -> bytes:
-    from pincal.io.html_report import AFTER, BEFORE, _new_figure, _png
+    from pincal.io.figure_style import AFTER, BEFORE, new_figure, png
 
-    figure = _new_figure(5.6, 3.6)
+    figure = new_figure(5.6, 3.6)
     axes = figure.add_subplot()
     for errors, label, colour in ((result.errors_nominal, "nominal", BEFORE),
                                   (result.errors_calibrated, "calibrated", AFTER)):
@@ -132,13 +132,13 @@ def _distribution(result: Accuracy) -> bytes:
     axes.set_xlabel("position error [mm]")
     axes.set_ylabel("fraction of points")
     axes.legend()
-    return _png(figure)
+    return png(figure)
 
 
 def _per_target(result: Accuracy) -> bytes:
-    from pincal.io.html_report import AFTER, BEFORE, _new_figure, _png
+    from pincal.io.figure_style import AFTER, BEFORE, new_figure, png
 
-    figure = _new_figure(5.6, 3.6)
+    figure = new_figure(5.6, 3.6)
     axes = figure.add_subplot()
     index = np.arange(result.ap_nominal.size)
     axes.plot(index, result.ap_nominal * 1e3, "o", color=BEFORE, label="AP nominal", markersize=4)
@@ -150,4 +150,4 @@ def _per_target(result: Accuracy) -> bytes:
     axes.set_xlabel("target point")
     axes.set_ylabel("[mm]")
     axes.legend()
-    return _png(figure)
+    return png(figure)

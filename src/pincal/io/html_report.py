@@ -78,7 +78,8 @@ def verdict_text(result, report: dict, validation) -> tuple[str, str]:
     if inliers is not None:  # judge on the rows the robust loss kept; say what the outliers do to the figure
         before, after, count = inliers
         change += f"; without the {count} outlier rows among them {_length(before)} → {_length(after)}"
-    noise = f"the stated noise gives {_length(floor)} (√3 × {_length(sigma)} per coordinate)"
+    source = "the noise estimated from the residuals" if result.noise_mode == "estimate" else "the stated noise"
+    noise = f"{source} gives {_length(floor)} (√3 × {_length(sigma)} per coordinate)"
     if not report["converged"]:
         return "error", f"Not usable: the fit did not converge. {change}."
     if after >= before:
