@@ -136,37 +136,42 @@ def test_import_does_not_load_matplotlib():
 
 
 def test_verdict_and_every_warning(panda, campaign, positions):
+    from pincal.io.html_report import _warnings, verdict_text
+
     result, report, validation, page = positions
     assert '<p class="verdict good" id="verdict"><strong>Verdict.</strong> RMS position error on held-out (3-fold)' in page
     assert "at the instrument noise" in page and "the noise estimated from the residuals gives" in page
     stated = calibrate(panda, campaign, noise="stated")  # 20 um as the campaign states it
-    assert "the stated noise gives 34.64 µm (√3 × 20 µm per coordinate)" in html_report(stated, report_dict(stated))
-    warned = dict(report, warnings=["badly conditioned problem (condition number 44439): x < y", "second"])
-    other = html_report(result, warned, validation)
-    assert '<div class="box warning" id="warnings"><strong>2 warnings</strong><ul>' in other
-    assert "<li>badly conditioned problem (condition number 44439): x &lt; y</li><li>second</li>" in other
-    unvalidated = html_report(result, report)
-    assert 'class="verdict warning"' in unvalidated and "none held out: add --cv 5 to judge" in unvalidated
+    assert "the stated noise gives 34.64 µm (√3 × 20 µm per coordinate)" in verdict_text(stated, report_dict(stated),
+                                                                                         None)[1]
+    warned = _warnings(dict(report, warnings=["badly conditioned problem (condition number 44439): x < y", "second"]))
+    assert '<div class="box warning" id="warnings"><strong>2 warnings</strong><ul>' in warned
+    assert "<li>badly conditioned problem (condition number 44439): x &lt; y</li><li>second</li>" in warned
+    kind, sentence = verdict_text(result, report, None)
+    assert kind == "warning" and "none held out: add --cv 5 to judge" in sentence
 
 
-def test_single_held_out_split_is_not_called_one_fold(panda, campaign):
+def test_single_held_out_split_is_not_called_one_fold(panda, campaign, positions):
+    from pincal.io.html_report import _summary_tables
     from pincal.validation import held_out
 
-    rows = np.arange(0, 60, 5)
-    validation = held_out(panda, campaign, rows)
-    result = calibrate(panda, campaign)
-    page = html_report(result, report_dict(result, INPUTS, validation), validation)
-    assert "held-out RMS (12 rows held out, 12 points)" in page and "1-fold" not in page
+    result, report, _, _ = positions
+    validation = held_out(panda, campaign, np.arange(0, 60, 5))
+    tables = _summary_tables(result, report, validation)
+    assert "held-out RMS (12 rows held out, 12 points)" in tables and "1-fold" not in tables
 
 
 def test_robust_verdict_judges_without_the_outliers(panda, campaign):
+    from pincal.io.html_report import verdict_text
+    from pincal.validation import held_out
+
     points = campaign.points.copy()
     points[OUTLIER_ROWS, 0] += 3e-3
     data = replace(campaign, points=points)
     result = calibrate(panda, data, robust=RobustLoss())
-    validation = cross_validate(panda, data, 3, robust=RobustLoss())
-    page = html_report(result, report_dict(result, INPUTS, validation), validation)
-    assert "without the 3 outlier rows among them" in page and 'class="verdict good"' in page
+    validation = held_out(panda, data, np.array([3, 5, 17, 30, 40, 50]), robust=RobustLoss())
+    kind, sentence = verdict_text(result, report_dict(result, INPUTS, validation), validation)
+    assert kind == "good" and "without the 3 outlier rows among them" in sentence, sentence
 
 
 def test_robust_limits_ignore_one_outlier():
