@@ -67,7 +67,8 @@ def verdict_text(result, report: dict, validation) -> tuple[str, str]:
     model misses effects, or no rows were held out) or ``"error"`` (not
     converged, or no better than nominal).
     """
-    sigma = result.problem.measurements[0].sigma
+    estimated = result.noise_mode == "estimate"
+    sigma = report["noise_estimate"] if estimated else result.problem.measurements[0].sigma
     floor = np.sqrt(3.0) * sigma
     if validation is not None:
         before, after, where = validation.rms_nominal, validation.rms_calibrated, f"held-out ({validation_label(validation)})"
@@ -78,7 +79,7 @@ def verdict_text(result, report: dict, validation) -> tuple[str, str]:
     if inliers is not None:  # judge on the rows the robust loss kept; say what the outliers do to the figure
         before, after, count = inliers
         change += f"; without the {count} outlier rows among them {_length(before)} → {_length(after)}"
-    source = "the noise estimated from the residuals" if result.noise_mode == "estimate" else "the stated noise"
+    source = "the noise estimated from the residuals" if estimated else "the stated noise"
     noise = f"{source} gives {_length(floor)} (√3 × {_length(sigma)} per coordinate)"
     if not report["converged"]:
         return "error", f"Not usable: the fit did not converge. {change}."
@@ -288,8 +289,9 @@ def _fit_table(result, report: dict) -> str:
         ["predicted accuracy over the workspace",
          _e(f"{_length(accuracy['rms'])} RMS, {_length(accuracy['max'])} max "
             f"(1σ, {accuracy['configurations']} random configurations)")],
-        ["noise estimate", _e(f"{_length(report['noise_estimate'])} per coordinate "
-                              f"({report['noise_scale']:.3g} × the stated noise)")],
+        ["noise estimate", _e(f"{_length(report['noise_estimate'])} per coordinate ("
+                              + ("estimated from the residuals" if result.noise_mode == "estimate"
+                                 else f"{report['noise_scale']:.3g} × the stated noise") + ")")],
         ["overall scale", "observable" if report.get("scale_identifiable", True)
          else '<span class="bad">not observable: nominal scale kept</span>'],
     ]
