@@ -136,6 +136,8 @@ def _parser() -> argparse.ArgumentParser:
     imp.add_argument("--out", required=True, help="calibrated URDF to write")
     imp.set_defaults(run=_run_import_ur)
 
+    _import_bag_parser(commands)
+
     ide = commands.add_parser(
         "identify", help="list the parameters that measurements can identify",
         epilog="examples:\n  pincal identify ur10 --tool tool0\n  pincal identify panda --measure pose\n"
@@ -231,6 +233,34 @@ def _parser() -> argparse.ArgumentParser:
     demo.set_defaults(run=_run_demo)
     _use_commands(commands)
     return parser
+
+
+def _import_bag_parser(commands) -> None:
+    bag = commands.add_parser(
+        "import-bag", help="turn a ROS bag of a measurement run into a measurements CSV (still phases averaged)",
+        epilog="examples:\n  pincal import-bag run.bag --joints /joint_states --measure /tracker/point --out data.csv\n"
+        "  pincal import-bag run_ros2/ --measure /camera/board_pose --out poses.csv\n"
+        "  pincal import-bag run_ros2/ --measure tf:mocap->tool_body --out poses.csv\n",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    bag.add_argument("bag", metavar="BAG", help="ROS 1 .bag file, or ROS 2 bag folder (sqlite3 or MCAP)")
+    bag.add_argument("--joints", default="/joint_states", metavar="TOPIC",
+                     help="sensor_msgs/JointState topic (default /joint_states)")
+    bag.add_argument("--measure", action="append", required=True, metavar="TOPIC|tf:PARENT->CHILD",
+                     help="PointStamped topic (repeat for markers 1..K), or one PoseStamped / TransformStamped "
+                     "topic or tf edge")
+    bag.add_argument("--out", required=True, help="measurements CSV to write")
+    bag.add_argument("--still-speed", type=float, default=0.005, metavar="V",
+                     help="a joint is still below V rad/s (m/s) (default 0.005)")
+    bag.add_argument("--min-still", type=float, default=0.5, metavar="S",
+                     help="shortest still phase kept [s] (default 0.5)")
+    bag.add_argument("--settle", type=float, default=0.1, metavar="S",
+                     help="left out at both ends of a still phase [s] (default 0.1)")
+    bag.add_argument("--tolerance", type=float, default=0.02, metavar="S",
+                     help="largest offset between joint and measurement time stamps [s] (default 0.02)")
+    bag.add_argument("--max-spread", type=float, default=1e-3, metavar="M",
+                     help="drop a phase whose measurement spreads more than M metres (default 0.001)")
+    bag.set_defaults(run=_run_import_bag)
 
 
 def _use_commands(commands) -> None:
@@ -413,6 +443,17 @@ def _run_import_ur(args) -> int:
     return EXIT_OK
 
 
+def _run_import_bag(args) -> int:
+    from pincal.io.bag_import import import_bag, import_summary
+    from pincal.recording import StillSettings
+
+    settings = StillSettings(speed=args.still_speed, min_duration=args.min_still, settle=args.settle,
+                             tolerance=args.tolerance, max_spread=args.max_spread)
+    result = import_bag(args.bag, args.joints, args.measure, args.out, settings)
+    print("\n".join(import_summary(result, args.out)))
+    return EXIT_OK
+
+
 def _run_identify(args) -> int:
     import json
 
@@ -494,8 +535,13 @@ def _run_plan(args) -> int:
         write_measurements(args.out, robot.joint_names, result.joint_positions, np.full((n, 0, 3), np.nan),
                            extra_columns={"point": list(labels)})
     else:
+        def progress(text: str) -> None:
+            print(f"plan: {text}", file=sys.stderr, flush=True)
+
+        # Progress for a person at a terminal; a script's stderr keeps to the one error line of bad input.
         result = plan(robot, args.n, args.candidates, args.criterion, args.measure, args.markers, args.noise,
-                      args.seed, args.margin, collision, _workspace(args))
+                      args.seed, args.margin, collision, _workspace(args),
+                      progress=progress if sys.stderr.isatty() else None)
         n, empty = len(result.joint_positions), np.full((len(result.joint_positions), 1, 3), np.nan)
         markers = np.full((n, args.markers, 3), np.nan) if args.measure == "position" else empty
         orientations = np.full((n, 1, 4), np.nan) if args.measure == "pose" else None

@@ -21,7 +21,7 @@ from pincal.gauge import first_axis_turn
 from pincal.identifiability import identify
 from pincal.measurements import FixedPoints, PointDistance
 from pincal.parametrisation import parametrise
-from pincal.planning import CRITERIA, Plan, _curve_counts, _exchange, _greedy
+from pincal.planning import CRITERIA, Plan, _exchange, _greedy
 from pincal.reach import reach
 from pincal.robot import Robot
 from pincal.uncertainty import ObservabilityIndices
@@ -83,19 +83,31 @@ def plan_fixture(
     known_scaled = known_rows[:, free] * scale
     order = _greedy(blocks, n_poses, criterion, known_scaled)
     chosen = _exchange(blocks, list(order), criterion, known=known_scaled)
+    ranked = [chosen[i] for i in _greedy(blocks[chosen], len(chosen), criterion, known_scaled)]  # the best first
     predict = _predictor(robot, param, phi, free, scale, seed)
-    information = np.vstack([known_scaled, blocks[chosen].reshape(-1, f)])
+    curve = _curve(blocks[ranked], known_scaled, predict)
+    information = np.vstack([known_scaled, blocks[ranked].reshape(-1, f)])
     plan = Plan(
-        joint_positions=candidates[chosen],
+        joint_positions=candidates[ranked],
         criterion=criterion,
-        indices=ObservabilityIndices.from_singular_values(np.linalg.svd(information, compute_uv=False), len(chosen)),
-        predicted_accuracy=predict(np.vstack([known_scaled, blocks[chosen].reshape(-1, f)])),
-        curve=tuple((k, predict(np.vstack([known_scaled, blocks[order[:k]].reshape(-1, f)])))
-                    for k in _curve_counts(n_poses, f, 3)),
+        indices=ObservabilityIndices.from_singular_values(np.linalg.svd(information, compute_uv=False), len(ranked)),
+        predicted_accuracy=curve[-1][1],
+        curve=curve,
         identifiable=f,
         candidates=n,
     )
-    return plan, tuple(labels[i] for i in chosen)
+    return plan, tuple(labels[i] for i in ranked)
+
+
+def _curve(ranked_blocks: np.ndarray, known: np.ndarray, predict, points: int = 8) -> tuple[tuple[int, float], ...]:
+    """Predicted accuracy of the first k ranked configurations, from the first k that identifies everything."""
+    n, size = len(ranked_blocks), ranked_blocks.shape[2]
+    rows = [np.vstack([known, ranked_blocks[:k].reshape(-1, size)]) for k in range(1, n + 1)]
+    start = next((k + 1 for k in range(n) if np.linalg.matrix_rank(rows[k]) == size), None)
+    if start is None:
+        raise PincalError(f"the {n} chosen configurations do not identify all {size} parameters: plan more of them")
+    counts = sorted({int(round(c)) for c in np.geomspace(start, n, points)} | {n})
+    return tuple((k, predict(rows[k - 1])) for k in counts)
 
 
 def _candidates(robot, sockets, tool_point, count, rng, margin, collision, tries: int = 20):
@@ -133,7 +145,7 @@ def _predictor(robot, param, phi, free, scale, seed):
     rows = (jacobian[:, free] * scale).reshape(len(test), 3, -1)  # the ball in the root frame: geometry only
 
     def predict(information_rows: np.ndarray) -> float:
-        covariance = np.linalg.pinv(information_rows.T @ information_rows)
+        covariance = np.linalg.inv(information_rows.T @ information_rows)
         variance = np.einsum("nri,ij,nrj->n", rows, covariance, rows)
         return float(np.sqrt(np.mean(np.maximum(variance, 0.0))))
 

@@ -31,7 +31,8 @@ class CalibrationResult:
     Attributes:
         problem: The problem that was solved.
         phi: Calibrated parameter vector.
-        std: (P,) standard deviation of each parameter (0 where not identifiable).
+        std: (P,) standard deviation of each parameter; NaN where not
+            identifiable (the data says nothing of it: it is not "known to 0").
         covariance: (P, P) covariance of the parameters (local coordinates for the base).
         identifiability: Identifiable set of the last stage.
         stages: Per-stage outcomes, in order.
@@ -83,6 +84,7 @@ class CalibrationResult:
             rotation = _base_rotation(problem.param, phi, name)
             t = block[:3]
             std[t] = np.sqrt(np.diag(rotation @ covariance[np.ix_(t, t)] @ rotation.T))
+        std = np.where(identifiability.free, std, np.nan)
         return cls(
             problem=problem,
             phi=phi,
@@ -233,7 +235,7 @@ class CalibrationResult:
         return predict_points(self.param, self.phi, joint_positions)
 
     def parameter_table(self) -> list[dict]:
-        """Every parameter: name, unit, value, std, nominal, identifiable."""
+        """Every parameter: name, unit, value, std (None when not identifiable), nominal, identifiable."""
         rows = []
         for i, p in enumerate(self.param.parameters):
             value = self.phi[i]
@@ -242,7 +244,7 @@ class CalibrationResult:
                     "name": p.name,
                     "unit": p.unit,
                     "value": float(value),
-                    "std": float(self.std[i]),
+                    "std": float(self.std[i]) if self.identifiability.free[i] else None,
                     "nominal": float(self.param.nominal[i]) if p.block == "joint" else None,
                     "identifiable": bool(self.identifiability.identified[i]),
                 }

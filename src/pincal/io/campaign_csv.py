@@ -6,9 +6,9 @@ import os
 from collections.abc import Sequence
 
 import numpy as np
-import pinocchio as pin
 
 from pincal.io.csv_write import write_measurements
+from pincal.transforms import quaternion_xyzw
 from pincal.measurements import (
     BallBar, DistanceMeasurements, FixedPoints, PlaneContacts, PoseMeasurements, PositionMeasurements,
 )
@@ -51,7 +51,7 @@ def _rows(model, pose_direction: str) -> dict:
             if pose_direction == "instrument-in-frame":
                 rotations[r, k] = rotations[r, k].T
                 positions[r, k] = -rotations[r, k] @ positions[r, k]
-            quaternions[r, k] = _quaternion(rotations[r, k])
+            quaternions[r, k] = quaternion_xyzw(rotations[r, k])
         positions[~model.seen] = np.nan
         return {"q": model.joint_positions, "points": positions, "orientations": quaternions}
     if isinstance(model, PlaneContacts):
@@ -77,9 +77,3 @@ def _pad(values: np.ndarray | None, width: int, size: int, rows: int | None = No
     out = np.full((values.shape[0], width, size), np.nan)
     out[:, : values.shape[1]] = values
     return out
-
-
-def _quaternion(rotation: np.ndarray) -> np.ndarray:
-    """Unit quaternion (x, y, z, w), w >= 0."""
-    q = np.asarray(pin.Quaternion(rotation).coeffs())
-    return q * (1.0 if q[3] >= 0 else -1.0)
