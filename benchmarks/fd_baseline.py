@@ -135,7 +135,7 @@ def _tool_points(fit: BaselineFit, x: np.ndarray) -> np.ndarray:
 def _position_errors(fit: BaselineFit, x: np.ndarray, measurements) -> np.ndarray:
     _, predicted = _tool_frames(fit, x, measurements.joint_positions)
     if fit.tool_kind == "pose":
-        return measurements.positions[:, 0] - predicted[:, 0]  # one measured frame
+        return measurements.positions - predicted[:, 0]
     errors = measurements.points - predicted
     return errors[measurements.seen]
 
@@ -145,7 +145,7 @@ def _residual(fit: BaselineFit, x: np.ndarray, measurements, lever: float) -> np
         return _position_errors(fit, x, measurements).reshape(-1)
     _, tool = _split(fit, x)
     rotations, points = _tool_frames(fit, x, measurements.joint_positions)
-    position = (measurements.positions[:, 0] - points[:, 0]).reshape(-1)
+    position = (measurements.positions - points[:, 0]).reshape(-1)
     predicted = rotations @ pin.exp3(tool[3:])
-    orientation = np.array([pin.log3(p.T @ m) for p, m in zip(predicted, measurements.rotations[:, 0])])
+    orientation = np.array([pin.log3(p.T @ m) for p, m in zip(predicted, measurements.rotations)])
     return np.concatenate([position, lever * orientation.reshape(-1)])

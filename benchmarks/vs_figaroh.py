@@ -137,8 +137,8 @@ def run_pincal(robot, splits: list[Split]) -> Outcome:
 def write_figaroh_csv(path: Path, joint_names: tuple[str, ...], measurements) -> None:
     """Training rows in FIGAROH's layout: x1, y1, z1 (phix1, phiy1, phiz1 for poses), ..., then the joints."""
     if isinstance(measurements, PoseMeasurements):
-        rpy = np.array([pin.rpy.matrixToRpy(r) for r in measurements.rotations[:, 0]])  # one measured frame
-        values, header = np.hstack([measurements.positions[:, 0], rpy]), ["x1", "y1", "z1", "phix1", "phiy1", "phiz1"]
+        rpy = np.array([pin.rpy.matrixToRpy(r) for r in measurements.rotations])
+        values, header = np.hstack([measurements.positions, rpy]), ["x1", "y1", "z1", "phix1", "phiy1", "phiz1"]
     else:
         values = measurements.points.reshape(measurements.n_rows, -1)
         header = [f"{axis}{k + 1}" for k in range(measurements.n_markers) for axis in "xyz"]

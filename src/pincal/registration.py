@@ -109,7 +109,7 @@ def register(param: Parametrisation, models: Sequence) -> np.ndarray:
 def _frame_rotations(models: Sequence, k: int) -> tuple[np.ndarray, np.ndarray]:
     """Which pose rows saw measured frame ``k`` (over the models' rows), and its measured orientations there."""
     seen = [m.seen[:, k] if k < m.n_frames else np.zeros(m.n_rows, bool) for m in models]
-    measured = [m.rotations[s, k] for m, s in zip(models, seen) if s.any()]
+    measured = [m.frame_rotations[s, k] for m, s in zip(models, seen) if s.any()]
     return np.concatenate(seen), np.concatenate(measured)
 
 

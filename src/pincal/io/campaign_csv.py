@@ -45,7 +45,7 @@ def _rows(model, pose_direction: str) -> dict:
     if isinstance(model, PositionMeasurements):
         return {"q": model.joint_positions, "points": model.points, "orientations": None}
     if isinstance(model, PoseMeasurements):
-        positions, rotations = np.array(model.positions), np.array(model.rotations)
+        positions, rotations = np.array(model.frame_positions), np.array(model.frame_rotations)
         quaternions = np.full(positions.shape[:2] + (4,), np.nan)
         for r, k in np.argwhere(model.seen):
             if pose_direction == "instrument-in-frame":

@@ -181,6 +181,8 @@ def _poses(table, rows, options: ReadOptions, session: str) -> list[TablePart]:
         if options.pose_direction == "instrument-in-frame":  # the row is the instrument in the measured frame
             rotations[r, k] = rotations[r, k].T
             positions[r, k] = -rotations[r, k] @ positions[r, k]
+    if positions.shape[1] == 1:  # one measured frame: the (N, 3) arrays of a single-frame model
+        positions, rotations = positions[:, 0], rotations[:, 0]
     model = PoseMeasurements(table.joint_positions[rows], positions, rotations, options.sigma, options.lever,
                              session=session)
     return [_part(model, table, rows)]

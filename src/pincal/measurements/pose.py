@@ -27,10 +27,11 @@ class PoseMeasurements:
 
     Attributes:
         joint_positions: (N, n) joint readings in chain order [rad] / [m].
-        positions: (N, K, 3) measured frame origins in the measurement frame
-            [m], NaN where a frame was not seen ((N, 3) is taken as K = 1).
-        rotations: (N, K, 3, 3) measured frame orientations in the
-            measurement frame ((N, 3, 3) is taken as K = 1).
+        positions: (N, 3) measured frame origins in the measurement frame
+            [m] (one measured frame), or (N, K, 3) for K frames, NaN where a
+            frame was not seen.
+        rotations: (N, 3, 3) measured frame orientations in the measurement
+            frame, or (N, K, 3, 3).
         sigma: Standard deviation of one position coordinate [m].
         lever: Length [m] that converts orientation errors into position-like errors.
         session: The session (instrument placement) the rows belong to.
@@ -43,6 +44,7 @@ class PoseMeasurements:
     lever: float = 0.1
     session: str = ""
     _last: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+    _frames: tuple = field(default=(), init=False, repr=False, compare=False)
 
     #: The tool block this model needs: measured frames' placements.
     tool_kind = "pose"
@@ -54,19 +56,28 @@ class PoseMeasurements:
 
     def __post_init__(self) -> None:
         positions, rotations = np.asarray(self.positions, float), np.asarray(self.rotations, float)
-        if positions.ndim == 2:
+        if positions.ndim == 2:  # one measured frame: kept as given, read through the (N, 1, ...) views
             positions, rotations = positions[:, None], rotations[:, None]
-        object.__setattr__(self, "positions", positions)
-        object.__setattr__(self, "rotations", rotations)
+        object.__setattr__(self, "_frames", (positions, rotations))
+
+    @property
+    def frame_positions(self) -> np.ndarray:
+        """(N, K, 3) the measured origins, whatever the shape they were given in."""
+        return self._frames[0]
+
+    @property
+    def frame_rotations(self) -> np.ndarray:
+        """(N, K, 3, 3) the measured orientations."""
+        return self._frames[1]
 
     @property
     def n_frames(self) -> int:
-        return self.positions.shape[1]
+        return self.frame_positions.shape[1]
 
     @property
     def seen(self) -> np.ndarray:
         """(N, K) True where the frame was measured."""
-        return np.all(np.isfinite(self.positions), axis=2) & np.all(np.isfinite(self.rotations), axis=(2, 3))
+        return np.all(np.isfinite(self.frame_positions), axis=2) & np.all(np.isfinite(self.frame_rotations), axis=(2, 3))
 
     def group_rows(self) -> np.ndarray:
         """Row index of each residual group (seen frames, row-major)."""
@@ -78,13 +89,18 @@ class PoseMeasurements:
 
     @property
     def n_rows(self) -> int:
-        return self.positions.shape[0]
+        return self.frame_positions.shape[0]
 
     @property
     def n_residuals(self) -> int:
         return 6 * int(self.seen.sum())
 
     def predict(self, param: Parametrisation, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Predicted positions [m] and orientations in the measurement frame, shaped as the measured ones."""
+        positions, rotations = self.predict_frames(param, phi)
+        return (positions[:, 0], rotations[:, 0]) if np.ndim(self.positions) == 2 else (positions, rotations)
+
+    def predict_frames(self, param: Parametrisation, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Predicted (N, K, 3) positions [m] and (N, K, 3, 3) orientations in the measurement frame."""
         poses = [self._pose(param, phi, self._state(param, phi), k) for k in range(self.n_frames)]
         return np.stack([p for p, _ in poses], axis=1), np.stack([r for _, r in poses], axis=1)
@@ -94,16 +110,16 @@ class PoseMeasurements:
 
     def position_errors(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:
         """(R, 3) measured minus predicted origin of every seen frame [m]."""
-        return (self.positions - self.predict(param, phi)[0])[self.seen]
+        return (self.frame_positions - self.predict_frames(param, phi)[0])[self.seen]
 
     def orientation_errors(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:
         """(R, 3) rotation vectors log3(R_pred^T R_meas) [rad] of every seen frame, in the predicted frame."""
-        rotations = self.predict(param, phi)[1][self.seen]
-        return np.array([pin.log3(r.T @ m) for r, m in zip(rotations, self.rotations[self.seen])]).reshape(-1, 3)
+        rotations = self.predict_frames(param, phi)[1][self.seen]
+        return np.array([pin.log3(r.T @ m) for r, m in zip(rotations, self.frame_rotations[self.seen])]).reshape(-1, 3)
 
     def registration_targets(self) -> np.ndarray:
         """(N, K, 3) measured origins for the closed-form start (NaN where unseen)."""
-        return np.where(self.seen[:, :, None], self.positions, np.nan)
+        return np.where(self.seen[:, :, None], self.frame_positions, np.nan)
 
     def compute_error(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:
         """Weighted residual: position error and lever x orientation error, per seen frame."""
@@ -149,7 +165,7 @@ class PoseMeasurements:
         parts = np.zeros((self.n_rows, self.n_frames, 6))
         for k, (positions, rotations) in enumerate(poses):
             rows = seen[:, k] if not seen[:, k].all() else slice(None)  # no copies when every frame is seen
-            parts[rows, k, :3] = self.positions[rows, k] - positions[rows]
-            relative = np.einsum("nji,njk->nik", rotations[rows], self.rotations[rows, k])
+            parts[rows, k, :3] = self.frame_positions[rows, k] - positions[rows]
+            relative = np.einsum("nji,njk->nik", rotations[rows], self.frame_rotations[rows, k])
             parts[rows, k, 3:] = self.lever * np.array([pin.log3(r) for r in relative]).reshape(-1, 3)
         return (parts if seen.all() else parts[seen]).reshape(-1) / self.sigma
