@@ -48,7 +48,7 @@ def test_standard_deviations_are_honest(robots):
             exact = simulate_campaign(truth, 60, 0.0, rng)
             exact = type(exact)(joint_positions, truth.measure(joint_positions), 1e-5)
             noisy = type(exact)(joint_positions, truth.measure(joint_positions, 20e-6, rng), 20e-6)
-            reference = calibrate(robot, exact, prior=None)
+            reference = calibrate(robot, exact, prior=None, noise="known")  # noise-free: nothing to estimate
             result = calibrate(robot, noisy, prior=None)
             free = result.identifiability.free & reference.identifiability.free
             joint = np.array([p.block == "joint" for p in result.param.parameters]) & free
@@ -96,7 +96,7 @@ def test_pose_standard_deviations_are_honest(robots):
             noisy = simulate_pose_campaign(truth, 60, 20e-6, 0.2e-3, rng)
             exact = PoseMeasurements(noisy.joint_positions, *truth.measure_poses(noisy.joint_positions),
                                      sigma=noisy.sigma, lever=noisy.lever)
-            counts = _within_three_std(calibrate(robot, noisy, prior=None), calibrate(robot, exact, prior=None))
+            counts = _within_three_std(calibrate(robot, noisy, prior=None), calibrate(robot, exact, prior=None, noise="known"))
             inside, total = inside + counts[0], total + counts[1]
     print(f"poses: {inside} of {total} within 3 std")
     assert inside / total >= 0.99
@@ -114,7 +114,7 @@ def test_table_standard_deviations_are_honest(robots):
             truth = perturbed_truth(robot, rng)
             contacts = simulate_plane_contacts(truth, table_planes(truth, rng), 25, 10e-6, rng)
             holes = simulate_campaign(truth, 6, 10e-6, rng)
-            reference = calibrate(robot, simulate_campaign(truth, 150, 0.0, rng), prior=None)
+            reference = calibrate(robot, simulate_campaign(truth, 150, 0.0, rng), prior=None, noise="known")
             counts = _within_three_std(calibrate(robot, [contacts, holes], prior=None), reference)
             inside, total = inside + counts[0], total + counts[1]
     print(f"table: {inside} of {total} within 3 std")
@@ -133,7 +133,7 @@ def test_distance_standard_deviations_are_honest(robots):
             a, b = (robot.random_joint_positions(80, rng, 0.05) for _ in range(2))
             exact = np.linalg.norm(truth.measure(a)[:, 0] - truth.measure(b)[:, 0], axis=1)
             noisy = DistanceMeasurements(a, b, exact + rng.normal(0, 10e-6, 80), 10e-6)
-            reference = calibrate(robot, DistanceMeasurements(a, b, exact, 10e-6), prior=None)
+            reference = calibrate(robot, DistanceMeasurements(a, b, exact, 10e-6), prior=None, noise="known")
             counts = _within_three_std(calibrate(robot, noisy, prior=None), reference)
             inside, total = inside + counts[0], total + counts[1]
     print(f"distances: {inside} of {total} within 3 std")
