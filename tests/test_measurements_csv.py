@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 
 from pincal.errors import DataError, OutputError
 from pincal.io.measurements_csv import MeasurementTable, read_measurements, write_measurements
+from pincal.options import MAX_MAGNITUDE
 
 JOINTS = ("j1", "j2", "j3")
 
@@ -382,7 +383,8 @@ def test_fuzz_rows_after_valid_header(fuzz_dir, header, body):
     read_or_data_error(fuzz_dir, (header + "\n" + body).encode("utf-8"))
 
 
-finite = st.floats(allow_nan=False, allow_infinity=False)
+#: Every number a table may hold: finite, and no larger than any robot (MAX_MAGNITUDE, m or rad).
+finite = st.floats(min_value=-MAX_MAGNITUDE, max_value=MAX_MAGNITUDE, allow_nan=False)
 
 
 @st.composite
@@ -417,3 +419,23 @@ def test_fuzz_round_trip(fuzz_dir, table):
     else:
         np.testing.assert_array_equal(back.orientations, o)
     assert back.rows_without_measurement == int(np.isnan(p).all(axis=(1, 2)).sum())
+
+
+@pytest.mark.parametrize("cell, column", [("1e300", "y"), ("-2e6", "j2"), ("1000000.5", "x")])
+@pytest.mark.parametrize("plane", [False, True])  # the fast parse and the row-by-row parse
+def test_magnitudes_beyond_any_robot_name_their_line(tmp_path, cell, column, plane):
+    header = "j1,j2,x,y,z" + (",plane" if plane else "")
+    rows = ["0.1,0.2,1.0,2.0,3.0" + (",A" if plane else "")] * 6
+    cells = rows[4].split(",")
+    cells[header.split(",").index(column)] = cell
+    rows[4] = ",".join(cells)
+    path = tmp_path / "big.csv"
+    path.write_text("\n".join([header, *rows, ""]))
+    with pytest.raises(DataError, match=rf"big\.csv, line 6, column '{column}': {cell} is beyond any robot"):
+        read_measurements(path, ["j1", "j2"])
+
+
+def test_ignored_columns_may_be_large(tmp_path):
+    path = tmp_path / "stamped.csv"
+    path.write_text("time,j1,x,y,z\n1.7e18,0.1,1,2,3\n")
+    assert read_measurements(path, ["j1"]).ignored_columns == ("time",)

@@ -9,7 +9,7 @@ from pincal.errors import PincalError
 from pincal.identifiability import Identifiability, identify
 from pincal.measurements import unmeasured
 from pincal.parametrisation import parametrise
-from pincal.robot import Robot, load_robot
+from pincal.robot import Robot
 
 
 def generic_identifiability(
@@ -47,13 +47,12 @@ def generic_identifiability(
     return identify(jacobian, param)
 
 
-def identify_report(source: str, tool_frame: str, measure: str, n_markers: int, n_rows: int, seed: int) -> dict:
+def identify_report(robot: Robot, measure: str, n_markers: int, n_rows: int, seed: int) -> dict:
     """The JSON answer of ``pincal identify``."""
-    robot = load_robot(source, tool_frame)
     result = generic_identifiability(robot, measure, n_markers, n_rows, seed)
     return {
-        "robot": source,
-        "tool_frame": tool_frame,
+        "robot": robot.source,
+        "tool_frame": robot.tool_frame,
         "measure": measure,
         "markers": n_markers,
         "identifiable_parameters": result.n_identifiable,

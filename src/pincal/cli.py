@@ -1,16 +1,28 @@
 """The ``pincal`` command line: a thin layer over the Python API.
 
-Exit status: 0 success; 1 the fit did not converge; 2 bad input or an
-output that cannot be written (one ``error:`` line on stderr, no traceback).
+Exit status: 0 success, every output complete and in place; 1 the fit did
+not converge (outputs written, see the report); 2 bad input or an output
+that cannot be written (one ``error:`` line on stderr, no traceback, no
+output); 128 + N killed by signal N (SIGTERM: 143, Ctrl-C: 130), no output
+unless all of them were already in place.
+
+Every option is checked before any work (:mod:`pincal.options`), and the
+outputs of a run are one transaction (:class:`pincal.io.outputs.Outputs`).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
 EXIT_OK, EXIT_NOT_CONVERGED, EXIT_USER_ERROR = 0, 1, 2
+
+#: BLAS on one thread: its reductions (dot products, J^T r, QR panels) then always add in one order, so
+#: the outputs do not depend on OPENBLAS_NUM_THREADS; on pincal's sizes more threads were slower anyway
+#: (20,000 rows: 3.4 s on one thread, 5.6 s on two).
+_ONE_BLAS_THREAD = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "BLIS_NUM_THREADS")
 
 _EPILOG_CALIBRATE = """examples:
   pincal calibrate ur10 --data tracker.csv --tool tool0 --out ur10_cal.urdf --report report.json
@@ -20,15 +32,23 @@ _EPILOG_CALIBRATE = """examples:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; return the exit status."""
+    if "numpy" not in sys.modules:  # (a caller that loaded numpy already keeps its BLAS threads)
+        os.environ.update({name: "1" for name in _ONE_BLAS_THREAD})
     parser = _parser()
     args = parser.parse_args(argv)
     from pincal.errors import PincalError
+    from pincal.io.outputs import Terminated
+    from pincal.options import check_options
 
     try:
+        check_options(args.command, args)
         return args.run(args)
     except PincalError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_USER_ERROR
+    except Terminated as exc:
+        print(f"error: terminated by {exc}", file=sys.stderr)
+        return 128 + exc.signum
     except BrokenPipeError:  # output piped into `head`: not an error of ours
         sys.stderr.close()
         return EXIT_OK
@@ -37,13 +57,21 @@ def main(argv: list[str] | None = None) -> int:
         return 130
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, with a usage mistake reported like every other error: one ``error:`` line."""
+
+    def error(self, message: str):
+        self.exit(EXIT_USER_ERROR, f"error: {self.prog}: {message} (see {self.prog} --help)\n")
+
+
 def _parser() -> argparse.ArgumentParser:
     from pincal import __version__
 
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="pincal",
         description="Kinematic calibration of robot arms: measured tool positions in, corrected URDF out.",
-        epilog="start with: pincal demo; then pincal COMMAND --help. Exit status: 0 ok, 1 not converged, 2 bad input.",
+        epilog="start with: pincal demo; then pincal COMMAND --help. Exit status: 0 ok (all outputs written), "
+        "1 not converged, 2 bad input (nothing written), 143 terminated (nothing written).",
     )
     parser.add_argument("--version", action="version", version=f"pincal {__version__}")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -189,71 +217,79 @@ def _robot_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _run_calibrate(args) -> int:
-    import json
-
     from pincal.calibration import calibrate
-    from pincal.io.files import check_outputs, write_atomically
     from pincal.errors import PincalError
     from pincal.io.checks import data_warnings
     from pincal.io.measurements_csv import read_measurements
+    from pincal.io.outputs import Outputs
     from pincal.io.report import report_dict
-    from pincal.io.urdf_export import corrected_urdf_bytes
+    from pincal.io.strict_json import strict_json
     from pincal.measurements.from_table import model_from_table
+    from pincal.options import check_fit_size
+    from pincal.parametrisation import parametrise
     from pincal.robot import load_robot
-    from pincal.solver import SolverOptions
     from pincal.robust import RobustLoss
+    from pincal.solver import SolverOptions
 
     # Optional outputs import their modules (YAML, UR, matplotlib) only when asked for.
-    if args.offsets_file or args.parameters or args.ur_yaml:
-        from pincal.io.parameters import check_document_path, offsets_document, parameters_document, write_document
+    if args.offsets_file or args.parameters:
+        from pincal.io.parameters import document_bytes, offsets_document, parameters_document
     if args.ur_yaml:
-        from pincal.ur_calibration import check_ur_layout, ur_kinematics_of, write_ur_yaml
+        from pincal.ur_calibration import check_ur_layout, ur_kinematics_of, ur_yaml_bytes
+    if args.html or args.figures:
+        from pincal.io.html_report import figure_names, html_report, render_figures
 
     robot = load_robot(args.robot, args.tool)
-    extra = [p for p in (args.offsets_file, args.parameters, args.ur_yaml) if p]
-    check_outputs([args.out, args.report, *extra, *([args.html] if args.html else [])], [str(robot.urdf_path), args.data])
-    if args.offsets == "separate" and not args.offsets_file:
-        raise PincalError("--offsets separate needs --offsets-file, where the offsets go")
-    for path in extra:
-        check_document_path(path)
-    if args.ur_yaml:
-        check_ur_layout(robot)
-    table = read_measurements(args.data, robot.joint_names)
-    if table.ignored_columns:
-        print(f"note: ignoring columns {', '.join(table.ignored_columns)} of {args.data}", file=sys.stderr)
-    suspicious = data_warnings(robot, table)
-    for warning in suspicious:
-        print(f"warning: {warning}", file=sys.stderr)
-    measurements = model_from_table(table, args.noise, args.lever)
-    options = {
-        "options": SolverOptions(max_iterations=args.max_iterations),
-        "prior": _prior(args.prior),
-        "robust": RobustLoss(args.robust, args.robust_factor) if args.robust else None,
-        "noise_known": args.noise_known,
-    }
-    if args.verbose:
-        print(f"calibrating {robot.source} from {table.n_rows} rows of {args.data}", file=sys.stderr, flush=True)
-    result = calibrate(robot, measurements, **options)
-    validation = _validation(robot, measurements, args, options)
-    origins = result.joint_origins(fold_offsets=args.offsets == "folded")
-    urdf = corrected_urdf_bytes(robot.urdf_path, origins)
-    inputs = {"robot": args.robot, "data": args.data, "tool": args.tool, "offsets": args.offsets}
-    write_atomically(args.out, urdf)
-    report = report_dict(result, inputs, validation, table.lines)
-    report["warnings"] = suspicious + report["warnings"]
-    write_atomically(args.report, (json.dumps(report, indent=2) + "\n").encode())
-    if args.offsets_file:
-        write_document(offsets_document(result), args.offsets_file)
-    if args.parameters:
-        write_document(parameters_document(result), args.parameters)
-    if args.ur_yaml:
-        write_ur_yaml(ur_kinematics_of(robot, origins), args.ur_yaml)
-    if args.html or args.figures:
-        from pincal.io.html_report import html_report, save_figures
-    if args.html:
-        write_atomically(args.html, html_report(result, report, validation).encode("utf-8"))
-    if args.figures:
-        save_figures(result, report, validation, args.figures)
+    with Outputs(inputs=[robot.urdf_path, args.data]) as outputs:
+        out, report_path = outputs.file(args.out, "--out"), outputs.file(args.report, "--report")
+        optional = {
+            flag: outputs.file(path, flag)
+            for flag, path in (("--offsets-file", args.offsets_file), ("--parameters", args.parameters),
+                               ("--ur-yaml", args.ur_yaml), ("--html", args.html))
+            if path
+        }
+        figures = outputs.folder(args.figures, [f"{n}.png" for n in figure_names()], "--figures") if args.figures else None
+        if args.ur_yaml:
+            check_ur_layout(robot)
+        table = read_measurements(args.data, robot.joint_names)
+        if table.ignored_columns:
+            print(f"note: ignoring columns {', '.join(table.ignored_columns)} of {args.data}", file=sys.stderr)
+        suspicious = data_warnings(robot, table)
+        for warning in suspicious:
+            print(f"warning: {warning}", file=sys.stderr)
+        planes = sorted({p for p in table.planes or () if p})
+        check_fit_size(table, parametrise(robot, table.n_markers, "points", planes, table.orientations is not None).size)
+        measurements = model_from_table(table, args.noise, args.lever)
+        if args.holdout and isinstance(measurements, list):
+            raise PincalError("--holdout works on one kind of rows; use --cv for tables of several kinds")
+        options = {
+            "options": SolverOptions(max_iterations=args.max_iterations),
+            "prior": _prior(args.prior),
+            "robust": RobustLoss(args.robust, args.robust_factor) if args.robust else None,
+            "noise_known": args.noise_known,
+        }
+        if args.verbose:
+            print(f"calibrating {robot.source} from {table.n_rows} rows of {args.data}", file=sys.stderr, flush=True)
+        result = calibrate(robot, measurements, **options)
+        validation = _validation(robot, measurements, args, options)
+        origins = result.joint_origins(fold_offsets=args.offsets == "folded")
+        outputs.write(out, robot.urdf.patched(origins))
+        inputs = {"robot": args.robot, "data": args.data, "tool": args.tool, "offsets": args.offsets}
+        report = report_dict(result, inputs, validation, table.lines)
+        report["warnings"] = suspicious + report["warnings"]
+        outputs.write(report_path, strict_json(report).encode())
+        if args.offsets_file:
+            outputs.write(optional["--offsets-file"], document_bytes(offsets_document(result), args.offsets_file))
+        if args.parameters:
+            outputs.write(optional["--parameters"], document_bytes(parameters_document(result), args.parameters))
+        if args.ur_yaml:
+            outputs.write(optional["--ur-yaml"], ur_yaml_bytes(ur_kinematics_of(robot, origins), args.ur_yaml))
+        if args.html:
+            outputs.write(optional["--html"], html_report(result, report, validation).encode("utf-8"))
+        if figures is not None:
+            for figure in render_figures(result, report, validation):
+                outputs.write(figures / f"{figure.name}.png", figure.png)
+        outputs.commit()
     if not args.quiet:
         from pincal.io.summary import summary_text
 
@@ -268,11 +304,8 @@ def _validation(robot, measurements, args, options):
     """Cross-validation (--cv K) or a held-out fraction (--holdout F), if asked for."""
     import numpy as np
 
-    from pincal.errors import PincalError
     from pincal.validation import cross_validate, held_out
 
-    if args.cv and args.holdout:
-        raise PincalError("give --cv or --holdout, not both")
     if args.cv:
         def progress(done: int, total: int) -> None:
             print(f"cross-validation: fold {done} of {total} done", file=sys.stderr, flush=True)
@@ -280,45 +313,46 @@ def _validation(robot, measurements, args, options):
         return cross_validate(robot, measurements, args.cv, progress=progress if args.verbose else None, **options)
     if not args.holdout:
         return None
-    if isinstance(measurements, list) or not 0.0 < args.holdout < 1.0:
-        raise PincalError("--holdout takes a fraction between 0 and 1, on one kind of rows (use --cv for tables)")
     count = max(1, int(round(args.holdout * measurements.n_rows)))
     rows = np.sort(np.random.default_rng(0).choice(measurements.n_rows, count, replace=False))
     return held_out(robot, measurements, rows, **options)
 
 
 def _prior(text: str):
-    from pincal.errors import PincalError
+    from pincal.options import prior_values
     from pincal.prior import DEFAULT_PRIOR, Prior
 
+    values = prior_values(text)
     if text == "default":
         return DEFAULT_PRIOR
-    if text == "none":
-        return None
-    try:
-        values = [float(v) for v in text.split(",")]
-    except ValueError:
-        values = []
-    if len(values) != 3 or not all(v > 0 for v in values):
-        raise PincalError(f"--prior takes default, none or three positive numbers L,A,O, not '{text}'")
-    return Prior(*values)
+    return None if values is None else Prior(*values)
 
 
 def _run_import_ur(args) -> int:
-    from pincal.ur_calibration import import_ur
+    from pincal.io.outputs import Outputs
+    from pincal.robot import load_robot
+    from pincal.ur_calibration import ur_calibration_origins
 
-    result = import_ur(args.robot, args.calibration, args.out)
+    robot = load_robot(args.robot, "tool0")
+    with Outputs(inputs=[robot.urdf_path, args.calibration]) as outputs:
+        out = outputs.file(args.out, "--out")
+        result = ur_calibration_origins(robot, args.calibration)
+        outputs.write(out, robot.urdf.patched(result.origins))
+        outputs.commit()
     label = f" ({result.hash})" if result.hash else ""
     print(f"applied the {result.model} calibration {args.calibration}{label}: {len(result.origins)} joint origins -> {args.out}")
     return EXIT_OK
 
 
 def _run_identify(args) -> int:
-    import json
-
     from pincal.analysis import identify_report
+    from pincal.io.strict_json import strict_json
+    from pincal.options import check_sizes
+    from pincal.robot import load_robot
 
-    print(json.dumps(identify_report(args.robot, args.tool, args.measure, args.markers, args.rows, args.seed), indent=2))
+    robot = load_robot(args.robot, args.tool)
+    check_sizes("identify", args, robot)
+    print(strict_json(identify_report(robot, args.measure, args.markers, args.rows, args.seed)), end="")
     return EXIT_OK
 
 
@@ -326,32 +360,34 @@ def _run_simulate(args) -> int:
     import numpy as np
 
     from pincal.collision import self_collision
-    from pincal.io.files import check_outputs
-    from pincal.io.measurements_csv import write_measurements
+    from pincal.io.measurements_csv import measurements_bytes
+    from pincal.io.outputs import Outputs
+    from pincal.options import check_sizes
     from pincal.robot import load_robot
     from pincal.simulate import INSTRUMENTS, perturbed_truth, simulate_campaign, simulate_pose_campaign
 
     robot = load_robot(args.robot, args.tool)
-    outputs = [args.out] + ([args.truth] if args.truth else [])
-    check_outputs(outputs, [str(robot.urdf_path)])
-    _check_positive("--n", args.n)
-    _check_positive("--markers", args.markers)
-    instrument = INSTRUMENTS[args.instrument]
-    noise = instrument.noise if args.noise is None else args.noise
-    collision = None if args.no_collision_check else self_collision(robot, args.srdf, args.package_dir)
-    rng = np.random.default_rng(args.seed)
-    truth = perturbed_truth(robot, rng, n_markers=args.markers)
-    if instrument.rotation_noise is not None:
-        rotation_noise = instrument.rotation_noise if args.rotation_noise is None else args.rotation_noise
-        poses = simulate_pose_campaign(truth, args.n, noise, rotation_noise, rng, collision=collision)
-        quaternions = np.array([_quaternion(r) for r in poses.rotations])[:, None, :]
-        rows = (poses.joint_positions, poses.positions[:, None, :], quaternions)
-    else:
-        campaign = simulate_campaign(truth, args.n, noise, rng, collision=collision)
-        rows = (campaign.joint_positions, campaign.points, None)
-    if args.truth:
-        truth.write_urdf(args.truth)
-    write_measurements(args.out, robot.joint_names, *rows)
+    check_sizes("simulate", args, robot)
+    with Outputs(inputs=[robot.urdf_path, args.srdf]) as outputs:
+        out = outputs.file(args.out, "--out")
+        truth_path = outputs.file(args.truth, "--truth") if args.truth else None
+        instrument = INSTRUMENTS[args.instrument]
+        noise = instrument.noise if args.noise is None else args.noise
+        collision = None if args.no_collision_check else self_collision(robot, args.srdf, args.package_dir)
+        rng = np.random.default_rng(args.seed)
+        truth = perturbed_truth(robot, rng, n_markers=args.markers)
+        if instrument.rotation_noise is not None:
+            rotation_noise = instrument.rotation_noise if args.rotation_noise is None else args.rotation_noise
+            poses = simulate_pose_campaign(truth, args.n, noise, rotation_noise, rng, collision=collision)
+            quaternions = np.array([_quaternion(r) for r in poses.rotations])[:, None, :]
+            rows = (poses.joint_positions, poses.positions[:, None, :], quaternions)
+        else:
+            campaign = simulate_campaign(truth, args.n, noise, rng, collision=collision)
+            rows = (campaign.joint_positions, campaign.points, None)
+        if truth_path is not None:
+            outputs.write(truth_path, robot.urdf.patched(truth.joint_origins()))
+        outputs.write(out, measurements_bytes(robot.joint_names, *rows))
+        outputs.commit()
     checked = "no collision check" if collision is None else "collision-free"
     print(f"wrote {args.n} rows ({instrument.name}, noise {noise:g} m, {checked}) to {args.out}"
           + (f" and the true robot to {args.truth}" if args.truth else ""))
@@ -367,35 +403,38 @@ def _quaternion(rotation):
 
 
 def _run_plan(args) -> int:
-    import json
-
     import numpy as np
 
     from pincal.collision import self_collision
-    from pincal.io.files import check_outputs, write_atomically
-    from pincal.io.measurements_csv import write_measurements
+    from pincal.io.measurements_csv import measurements_bytes
+    from pincal.io.outputs import Outputs
+    from pincal.io.strict_json import strict_json
+    from pincal.options import check_sizes
     from pincal.planning import plan
     from pincal.robot import load_robot
 
     robot = load_robot(args.robot, args.tool)
-    check_outputs([args.out, *([args.report] if args.report else [])], [str(robot.urdf_path)])
-    _check_positive("--n", args.n)
-    collision = None if args.no_collision_check else self_collision(robot, args.srdf, args.package_dir)
-    result = plan(robot, args.n, args.candidates, args.criterion, args.measure, args.markers, args.noise,
-                  args.seed, args.margin, collision, _workspace(args))
-    n, empty = len(result.joint_positions), np.full((len(result.joint_positions), 1, 3), np.nan)
-    markers = np.full((n, args.markers, 3), np.nan) if args.measure == "position" else empty
-    orientations = np.full((n, 1, 4), np.nan) if args.measure == "pose" else None
-    write_measurements(args.out, robot.joint_names, result.joint_positions, markers, orientations)
-    summary = {
-        "configurations": n, "candidates": result.candidates, "criterion": result.criterion,
-        "identifiable_parameters": result.identifiable, "observability": result.indices.as_dict(),
-        "predicted_accuracy": result.predicted_accuracy,
-        "accuracy_curve": [{"configurations": k, "predicted_accuracy": a} for k, a in result.curve],
-        "collision_check": collision.pairs_from if collision else "none",
-    }
-    if args.report:
-        write_atomically(args.report, (json.dumps(summary, indent=2) + "\n").encode())
+    check_sizes("plan", args, robot)
+    with Outputs(inputs=[robot.urdf_path, args.srdf]) as outputs:
+        out = outputs.file(args.out, "--out")
+        report = outputs.file(args.report, "--report") if args.report else None
+        collision = None if args.no_collision_check else self_collision(robot, args.srdf, args.package_dir)
+        result = plan(robot, args.n, args.candidates, args.criterion, args.measure, args.markers, args.noise,
+                      args.seed, args.margin, collision, _workspace(args))
+        n, empty = len(result.joint_positions), np.full((len(result.joint_positions), 1, 3), np.nan)
+        markers = np.full((n, args.markers, 3), np.nan) if args.measure == "position" else empty
+        orientations = np.full((n, 1, 4), np.nan) if args.measure == "pose" else None
+        outputs.write(out, measurements_bytes(robot.joint_names, result.joint_positions, markers, orientations))
+        summary = {
+            "configurations": n, "candidates": result.candidates, "criterion": result.criterion,
+            "identifiable_parameters": result.identifiable, "observability": result.indices.as_dict(),
+            "predicted_accuracy": result.predicted_accuracy,
+            "accuracy_curve": [{"configurations": k, "predicted_accuracy": a} for k, a in result.curve],
+            "collision_check": collision.pairs_from if collision else "none",
+        }
+        if report is not None:
+            outputs.write(report, strict_json(summary).encode())
+        outputs.commit()
     print(f"chose {n} of {result.candidates} candidates by {result.criterion} "
           f"({result.identifiable} identifiable parameters) -> {args.out}")
     print(f"predicted accuracy after calibration ({args.noise:g} m noise): {result.predicted_accuracy * 1e3:.4f} mm RMS")
@@ -408,20 +447,11 @@ def _run_plan(args) -> int:
 def _workspace(args):
     import numpy as np
 
-    from pincal.errors import PincalError
+    from pincal.options import numbers
     from pincal.planning import Workspace
 
-    def numbers(text: str, count: int, flag: str) -> np.ndarray:
-        try:
-            values = np.array([float(v) for v in text.split(",")])
-        except ValueError:
-            values = np.zeros(0)
-        if values.size != count or not np.all(np.isfinite(values)):
-            raise PincalError(f"{flag} takes {count} comma-separated numbers, not '{text}'")
-        return values
-
-    box = numbers(args.box, 6, "--box") if args.box else None
-    cone = numbers(args.cone, 7, "--cone") if args.cone else None
+    box = np.array(numbers(args.box, 6, "--box")) if args.box else None
+    cone = np.array(numbers(args.cone, 7, "--cone")) if args.cone else None
     return Workspace(
         box_min=box[:3] if box is not None else None,
         box_max=box[3:] if box is not None else None,
@@ -430,13 +460,6 @@ def _workspace(args):
         cone_axis=cone[3:6] / np.linalg.norm(cone[3:6]) if cone is not None else None,
         cone_angle=float(cone[6]) if cone is not None else np.pi / 4,
     )
-
-
-def _check_positive(flag: str, value: int) -> None:
-    from pincal.errors import PincalError
-
-    if value <= 0:
-        raise PincalError(f"{flag} must be positive, not {value}")
 
 
 def _run_demo(args) -> int:

@@ -16,34 +16,40 @@ import numpy as np
 ROBOT, TOOL, ROWS, NOISE, HELD_OUT = "ur10", "tool0", 60, 20e-6, 200
 
 
+FILES = ("ur10_calibrated.urdf", "report.json", "measurements.csv", "ur10_true.urdf", "errors.png")
+
+
 def run_demo(out_dir: Path, seed: int = 0) -> bool:
-    """Run the demo, write its files into ``out_dir``; True if the fit converged."""
+    """Run the demo, write its files into ``out_dir`` (all of them, or none); True if the fit converged."""
     from pincal.calibration import calibrate
-    from pincal.io.measurements_csv import write_measurements
+    from pincal.io.measurements_csv import measurements_bytes
+    from pincal.io.outputs import Outputs
     from pincal.io.report import report_json
-    from pincal.io.files import write_atomically
     from pincal.result import predict_points
     from pincal.robot import load_robot
     from pincal.simulate import perturbed_truth, simulate_campaign
 
-    out_dir.mkdir(parents=True, exist_ok=True)
-    robot = load_robot(ROBOT, TOOL)
-    rng = np.random.default_rng(seed)
-    truth = perturbed_truth(robot, rng)
-    campaign = simulate_campaign(truth, ROWS, NOISE, rng)
-    result = calibrate(robot, campaign)
+    with Outputs() as outputs:
+        folder = outputs.folder(out_dir, FILES, "--out-dir")
+        robot = load_robot(ROBOT, TOOL)
+        rng = np.random.default_rng(seed)
+        truth = perturbed_truth(robot, rng)
+        campaign = simulate_campaign(truth, ROWS, NOISE, rng)
+        result = calibrate(robot, campaign)
 
-    write_measurements(out_dir / "measurements.csv", robot.joint_names, campaign.joint_positions, campaign.points)
-    truth.write_urdf(out_dir / "ur10_true.urdf")
-    result.write_urdf(out_dir / "ur10_calibrated.urdf")
-    write_atomically(out_dir / "report.json", report_json(result, {"robot": ROBOT, "tool": TOOL}).encode())
+        held_out = robot.random_joint_positions(HELD_OUT, rng, margin=0.05)
+        measured = truth.measure(held_out)
+        after = np.linalg.norm(result.predict(held_out) - measured, axis=-1).ravel()
+        nominal_fit = result.stages[0].solver.phi
+        before = np.linalg.norm(predict_points(result.param, nominal_fit, held_out) - measured, axis=-1).ravel()
 
-    held_out = robot.random_joint_positions(HELD_OUT, rng, margin=0.05)
-    measured = truth.measure(held_out)
-    after = np.linalg.norm(result.predict(held_out) - measured, axis=-1).ravel()
-    nominal_fit = result.stages[0].solver.phi
-    before = np.linalg.norm(predict_points(result.param, nominal_fit, held_out) - measured, axis=-1).ravel()
-    figure = _figure(result, before, after, out_dir / "errors.png")
+        outputs.write(folder / "measurements.csv",
+                      measurements_bytes(robot.joint_names, campaign.joint_positions, campaign.points))
+        outputs.write(folder / "ur10_true.urdf", robot.urdf.patched(truth.joint_origins()))
+        outputs.write(folder / "ur10_calibrated.urdf", robot.urdf.patched(result.joint_origins()))
+        outputs.write(folder / "report.json", report_json(result, {"robot": ROBOT, "tool": TOOL}).encode())
+        outputs.write(folder / "errors.png", _figure(result, before, after))
+        outputs.commit()
 
     rms = lambda e: float(np.sqrt(np.mean(e**2)))  # noqa: E731
     print(f"pincal demo: simulated {ROBOT}, {ROWS} rows, tracker noise {NOISE * 1e6:.0f} um, seed {seed}")
@@ -53,11 +59,14 @@ def run_demo(out_dir: Path, seed: int = 0) -> bool:
     print(f"    on the {ROWS} rows         {result.rms_before * 1e3:9.3f} mm      {result.rms_after * 1e6:9.1f} um")
     print(f"    on {HELD_OUT} new configs     {rms(before) * 1e3:9.3f} mm      {rms(after) * 1e6:9.1f} um")
     print(f"  max error on new configs {before.max() * 1e3:9.3f} mm      {after.max() * 1e6:9.1f} um")
-    print(f"  wrote {out_dir}/: ur10_calibrated.urdf report.json measurements.csv ur10_true.urdf {figure.name}")
+    print(f"  wrote {out_dir}/: {' '.join(FILES)}")
     return result.converged
 
 
-def _figure(result, before: np.ndarray, after: np.ndarray, path: Path) -> Path:
+def _figure(result, before: np.ndarray, after: np.ndarray) -> bytes:
+    """The demo's figure as PNG bytes."""
+    import io
+
     import matplotlib
 
     matplotlib.use("Agg")
@@ -77,6 +86,7 @@ def _figure(result, before: np.ndarray, after: np.ndarray, path: Path) -> Path:
     hist.set(xscale="log", xlabel="position error [mm]", ylabel="configurations", title="Error on new configurations")
     hist.legend()
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=110)
     plt.close(fig)
-    return path
+    return buffer.getvalue()

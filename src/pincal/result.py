@@ -174,9 +174,7 @@ class CalibrationResult:
         Joints whose placement stays exactly nominal are not listed, so that
         their URDF text is kept as it was.
         """
-        from pincal.io.urdf_export import read_joint_origins
-
-        nominal_origins = read_joint_origins(self.param.robot.urdf_path)
+        nominal_origins = self.param.robot.urdf.joint_origins
         nominal = self.param.robot.chain_model.jointPlacements
         placements = self.param.joint_placements(self.phi, fold_offsets)
         unchanged = self.param.joint_placements(self.param.nominal)
@@ -189,9 +187,9 @@ class CalibrationResult:
 
     def write_urdf(self, path: str | os.PathLike, fold_offsets: bool = True) -> None:
         """Write the corrected URDF: the input with only chain joint origins changed."""
-        from pincal.io.urdf_export import write_corrected_urdf
+        from pincal.io.urdf_export import write_patched_urdf
 
-        write_corrected_urdf(self.param.robot.urdf_path, path, self.joint_origins(fold_offsets))
+        write_patched_urdf(self.param.robot.urdf, path, self.joint_origins(fold_offsets))
 
     def predict(self, joint_positions: np.ndarray) -> np.ndarray:
         """(N, K, 3) marker positions (pose rows: frame origins) in the measurement frame [m]."""

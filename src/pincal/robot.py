@@ -19,6 +19,7 @@ import pinocchio as pin
 
 from pincal.catalogue import catalogue_urdf, default_tool_frame
 from pincal.errors import RobotError
+from pincal.io.urdf_document import UrdfDocument, check_robot_description
 
 _REVOLUTE = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"}
 _CONTINUOUS = {
@@ -64,6 +65,8 @@ class Robot:
     Attributes:
         source: The URDF path (or robot name) as the user gave it.
         urdf_path: The URDF file the model was built from.
+        urdf: That file as read, once: the model was built from these bytes,
+            and exports splice into them.
         model: Full Pinocchio model of the URDF (every joint).
         chain_model: Pinocchio model holding only the chain joints, in chain
             order (joint ``k + 1`` is ``chain[k]``); off-chain joints locked at
@@ -75,6 +78,7 @@ class Robot:
 
     source: str
     urdf_path: Path
+    urdf: UrdfDocument
     model: pin.Model
     chain_model: pin.Model
     chain: tuple[ChainJoint, ...]
@@ -142,13 +146,28 @@ class Robot:
 
 
 def resolve_urdf(source: str) -> Path:
-    """The URDF file for a path or an example-robot-data robot name."""
+    """The URDF file for a path or an example-robot-data robot name.
+
+    ``source`` is a path if it looks like one (a ``.urdf`` / ``.xml`` suffix,
+    a directory separator) or names an existing file; otherwise it is a
+    robot name, even if a folder of that name is in the working directory.
+    """
     path = Path(source)
-    if path.suffix.lower() in (".urdf", ".xml") or os.sep in source or path.exists():
+    if path.suffix.lower() in (".urdf", ".xml") or os.sep in source or path.is_file():
+        if path.is_dir():
+            raise RobotError(f"robot file '{source}' is a directory, not a URDF file")
         if not path.is_file():
             raise RobotError(f"robot file '{source}' does not exist")
         return path
-    return catalogue_urdf(source) or _example_robot_data_urdf(source)
+    found = catalogue_urdf(source)
+    if found is not None:
+        return found
+    try:
+        return _example_robot_data_urdf(source)
+    except RobotError as exc:
+        if path.is_dir():
+            raise RobotError(f"{exc} ('{source}' here is a directory, not a URDF file)") from None
+        raise
 
 
 def _example_robot_data_urdf(name: str) -> Path:
@@ -184,7 +203,9 @@ def load_robot(source: str | os.PathLike, tool_frame: str | None = None) -> Robo
         tool_frame = default_tool_frame(source)
         if tool_frame is None:
             raise RobotError(f"no default tool frame for '{source}': name the frame that carries the markers (--tool)")
-    model = _build_model(urdf_path)
+    document = UrdfDocument.read(urdf_path)
+    check_robot_description(document)
+    model = _build_model(document)
     if not model.existFrame(tool_frame):
         raise RobotError(f"{urdf_path.name}: no frame or link named '{tool_frame}'")
     path = _chain_path(model, model.getFrameId(tool_frame), urdf_path)
@@ -193,6 +214,7 @@ def load_robot(source: str | os.PathLike, tool_frame: str | None = None) -> Robo
     return Robot(
         source=source,
         urdf_path=urdf_path,
+        urdf=document,
         model=model,
         chain_model=chain_model,
         chain=chain,
@@ -201,12 +223,20 @@ def load_robot(source: str | os.PathLike, tool_frame: str | None = None) -> Robo
     )
 
 
-def _build_model(urdf_path: Path) -> pin.Model:
-    try:
-        return pin.buildModelFromUrdf(str(urdf_path))
-    except Exception as exc:  # Pinocchio raises ValueError / RuntimeError with multi-line text
-        reason = " ".join(str(exc).split()) or type(exc).__name__
-        raise RobotError(f"{urdf_path}: cannot build a robot model: {reason}") from None
+def _build_model(document: UrdfDocument) -> pin.Model:
+    """Pinocchio's model of the document's bytes; the C++ parser's own messages go into the error."""
+    from pincal.native_stderr import captured_stderr
+
+    failure = None
+    with captured_stderr() as printed:
+        try:
+            model = pin.buildModelFromXML(document.text)
+        except Exception as exc:  # Pinocchio raises ValueError / RuntimeError with multi-line text
+            failure = exc
+    if failure is not None:
+        reason = printed.first_error() or " ".join(str(failure).split()) or type(failure).__name__
+        raise RobotError(f"{document.source}: cannot build a robot model: {reason}")
+    return model
 
 
 def _chain_path(model: pin.Model, frame_id: int, urdf_path: Path) -> list[int]:

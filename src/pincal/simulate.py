@@ -112,9 +112,7 @@ class Truth:
 
     def joint_origins(self) -> dict[str, pin.SE3]:
         """True URDF ``<origin>`` of each chain joint (offsets folded in)."""
-        from pincal.io.urdf_export import read_joint_origins
-
-        nominal = read_joint_origins(self.robot.urdf_path)
+        nominal = self.robot.urdf.joint_origins
         return {
             j.name: nominal[j.name] * self.origin_errors[j.name] * joint_motion(j.axis, self.offsets[j.name], j.prismatic)
             for j in self.robot.chain
@@ -122,9 +120,9 @@ class Truth:
 
     def write_urdf(self, path: str | os.PathLike) -> None:
         """The true robot as a URDF (the nominal file with chain joint origins changed)."""
-        from pincal.io.urdf_export import write_corrected_urdf
+        from pincal.io.urdf_export import write_patched_urdf
 
-        write_corrected_urdf(self.robot.urdf_path, path, self.joint_origins())
+        write_patched_urdf(self.robot.urdf, path, self.joint_origins())
 
 
 def perturbed_truth(

@@ -18,6 +18,8 @@ from pincal.result import CalibrationResult
 
 #: Pairs of parameters whose estimates correlate more than this are named.
 CORRELATION_THRESHOLD = 0.95
+#: Largest Jacobian of the accuracy prediction held at once [bytes].
+PREDICTION_CHUNK_BYTES = 64 * 2**20
 
 
 @dataclass(frozen=True)
@@ -102,8 +104,15 @@ def _predicted_std(result: CalibrationResult, n: int, seed: int) -> np.ndarray:
     """(n,) predicted 3D standard deviation of the first tool point at random configurations [m]."""
     robot = result.param.robot
     joint_positions = robot.random_joint_positions(n, np.random.default_rng(seed), margin=0.05)
-    points = result.param.tool_points(result.phi)
-    _, jacobian = unmeasured_points(joint_positions, points.shape[0]).linearize(result.param, result.phi)
-    jacobian = jacobian.reshape(n, points.shape[0], 3, -1)[:, 0]  # first point, (n, 3, P)
-    variance = np.einsum("nip,nip->n", jacobian @ result.covariance, jacobian)
-    return np.sqrt(np.maximum(variance, 0.0))
+    markers = result.param.tool_points(result.phi).shape[0]
+    # The Jacobian of every marker at once is (n, K, 3, P): for many markers, configurations go in
+    # chunks of at most PREDICTION_CHUNK_BYTES, so that this never needs more memory than the fit.
+    per_configuration = 8 * markers * 3 * result.param.size
+    step = max(1, PREDICTION_CHUNK_BYTES // per_configuration)
+    variances = []
+    for start in range(0, n, step):
+        chunk = joint_positions[start : start + step]
+        _, jacobian = unmeasured_points(chunk, markers).linearize(result.param, result.phi)
+        jacobian = jacobian.reshape(len(chunk), markers, 3, -1)[:, 0]  # first point, (n, 3, P)
+        variances.append(np.einsum("nip,nip->n", jacobian @ result.covariance, jacobian))
+    return np.sqrt(np.maximum(np.concatenate(variances), 0.0))

@@ -33,13 +33,14 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
-import yaml
 
 from pincal.catalogue import catalogue_urdf
 from pincal.catalogue import ur_model as catalogue_ur_model
 from pincal.errors import DataError, RobotError
 from pincal.io.files import check_outputs, write_atomically
-from pincal.io.urdf_export import read_joint_origins, rotation_to_rpy, write_corrected_urdf
+from pincal.io.safe_yaml import shown
+from pincal.io.urdf_export import read_joint_origins, rotation_to_rpy, write_patched_urdf
+from pincal.options import MAX_MAGNITUDE
 from pincal.robot import Robot, load_robot
 from pincal.transforms import rot_x, rot_y, rot_z
 
@@ -63,6 +64,7 @@ __all__ = [
     "ur_calibration_origins",
     "ur_dh_kinematics",
     "ur_model_of",
+    "ur_yaml_bytes",
     "write_ur_yaml",
 ]
 
@@ -169,17 +171,9 @@ def read_ur_yaml(path: str | Path, convention: str = "as_written") -> URKinemati
 
 
 def _load_yaml(path: Path):
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise DataError(f"{path}: cannot read the kinematics file: {getattr(exc, 'strerror', None) or exc}") from None
-    try:
-        return yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" (line {mark.line + 1})" if mark is not None else ""
-        problem = getattr(exc, "problem", None) or type(exc).__name__
-        raise DataError(f"{path}: not valid YAML{where}: {problem}") from None
+    from pincal.io.safe_yaml import load_yaml
+
+    return load_yaml(path, "kinematics file")
 
 
 def _segment_values(kinematics: dict, name: str, path) -> list[float]:
@@ -197,36 +191,43 @@ def _segment_values(kinematics: dict, name: str, path) -> list[float]:
 def _number(value, where: str) -> float:
     # PyYAML reads "1e-05" (no dot) as a string, though ur_calibration means a number.
     number = None
-    if isinstance(value, (int, float)) and not isinstance(value, bool):
-        number = float(value)
-    elif isinstance(value, str):
-        try:
+    try:
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
             number = float(value)
-        except ValueError:
-            pass
+        elif isinstance(value, str):
+            number = float(value)
+    except (ValueError, OverflowError):
+        pass
     if number is None or not math.isfinite(number):
-        raise DataError(f"{where} = {value!r} is not a finite number")
+        raise DataError(f"{where} = {shown(value)} is not a finite number")
+    if abs(number) > MAX_MAGNITUDE:
+        raise DataError(f"{where} = {shown(value)} is beyond any robot (magnitudes above {MAX_MAGNITUDE:g} are refused)")
     return number
 
 
 def write_ur_yaml(kinematics: URKinematics, path: str | Path) -> None:
-    """Write ``kinematics`` as a kinematics YAML that ur_description turns into exactly these placements.
+    """Write :func:`ur_yaml_bytes` of ``kinematics`` to ``path``, atomically."""
+    write_atomically(path, ur_yaml_bytes(kinematics, str(path)))
+
+
+def ur_yaml_bytes(kinematics: URKinematics, where: str = "kinematics YAML") -> bytes:
+    """``kinematics`` as a kinematics YAML that ur_description turns into exactly these placements.
 
     The angles are each rotation's URDF rpy (``R = Rz(yaw) Ry(pitch) Rx(roll)``),
     as ur_description reads them, at full precision; read the file back with
     ``read_ur_yaml(path, convention="urdf")``. The key order is ur_calibration's;
-    ``hash`` is ``calib_`` and a decimal digest of the values. Written atomically.
+    ``hash`` is ``calib_`` and a decimal digest of the values. ``where`` names the file in messages.
 
     Raises:
         DataError: A segment is missing, or the kinematics has a flange correction
             (a6 / alpha6 of a calibration.conf), which the format cannot hold.
     """
     if "flange" in kinematics.segments:
-        raise DataError(f"{path}: a flange correction (calibration.conf a6/alpha6) has no place in a kinematics YAML")
+        raise DataError(f"{where}: a flange correction (calibration.conf a6/alpha6) has no place in a kinematics YAML")
     rows, values = [], []
     for name in SEGMENTS:
         if name not in kinematics.segments:
-            raise DataError(f"{path}: cannot write kinematics without segment '{name}'")
+            raise DataError(f"{where}: cannot write kinematics without segment '{name}'")
         placement = kinematics.segments[name]
         numbers = [*np.asarray(placement.translation, float), *rotation_to_rpy(placement.rotation)]
         values += numbers
@@ -235,7 +236,7 @@ def write_ur_yaml(kinematics: URKinematics, path: str | Path) -> None:
         "# Written by pincal for ur_description: roll, pitch, yaw are URDF rpy, R = Rz(yaw) Ry(pitch) Rx(roll).\n"
         "kinematics:\n" + "\n".join(rows) + f"\n  hash: {_digest(values)}\n"
     )
-    write_atomically(path, text.encode("utf-8"))
+    return text.encode("utf-8")
 
 
 def _yaml_float(value: float) -> str:
@@ -296,7 +297,7 @@ def ur_model_of(robot: Robot) -> str | None:
     if named is not None:
         return named
     try:
-        origins = read_joint_origins(robot.urdf_path)
+        origins = robot.urdf.joint_origins
         kinematics = URKinematics({s: origins[JOINTS[s]] for s in SEGMENTS})
     except (KeyError, RobotError):
         return None
@@ -372,7 +373,7 @@ def check_ur_layout(robot: Robot) -> None:
         RobotError: Naming the URDF and the first joint that does not fit.
     """
     model, where = robot.model, robot.urdf_path.name
-    origins = read_joint_origins(robot.urdf_path)
+    origins = robot.urdf.joint_origins
     previous = None
     for name in JOINTS.values():
         if not model.existJointName(name):
@@ -431,9 +432,7 @@ def ur_calibration_origins(robot: Robot, yaml_path: str | Path, convention: str 
 
 def ur_kinematics_of(robot: Robot, origins: Mapping[str, pin.SE3]) -> URKinematics:
     """The six segments of a ur_description-layout robot: ``origins`` where given, else its URDF's."""
-    from pincal.io.urdf_export import read_joint_origins
-
-    nominal = read_joint_origins(robot.urdf_path)
+    nominal = robot.urdf.joint_origins
     return URKinematics({seg: origins.get(joint, nominal[joint]) for seg, joint in JOINTS.items()})
 
 
@@ -455,7 +454,7 @@ def import_ur(
     robot = load_robot(robot_source, "tool0")
     check_outputs([out_path], [robot.urdf_path, yaml_path])
     result = ur_calibration_origins(robot, yaml_path, convention)
-    write_corrected_urdf(robot.urdf_path, out_path, result.origins)
+    write_patched_urdf(robot.urdf, out_path, result.origins)
     return result
 
 

@@ -1,12 +1,26 @@
-"""Output files: written whole or not at all, never over an input."""
+"""Output files: written whole or not at all, never over an input, never over a device.
+
+:class:`pincal.io.outputs.Outputs` writes the outputs of a command-line run
+as one transaction; :func:`write_atomically` writes one file for the Python
+API. Both check each path with :func:`check_output_path` first.
+"""
 
 from __future__ import annotations
 
 import os
+import stat
 from collections.abc import Iterable
 from pathlib import Path
 
 from pincal.errors import OutputError
+
+_KINDS = (
+    (stat.S_ISDIR, "a directory"),
+    (stat.S_ISCHR, "a character device"),
+    (stat.S_ISBLK, "a block device"),
+    (stat.S_ISFIFO, "a FIFO"),
+    (stat.S_ISSOCK, "a socket"),
+)
 
 
 def same_file(a: str | os.PathLike, b: str | os.PathLike) -> bool:
@@ -17,18 +31,52 @@ def same_file(a: str | os.PathLike, b: str | os.PathLike) -> bool:
         return Path(a).resolve() == Path(b).resolve()
 
 
+def normalised(path: str | os.PathLike) -> Path:
+    """``path`` made absolute without following links (the link itself is what an output replaces)."""
+    return Path(os.path.abspath(os.fspath(path)))
+
+
+def temporary_name(name: str) -> str:
+    """A hidden, unique name for the temporary file of the output ``name`` (beside it)."""
+    return f".{name}.{os.urandom(4).hex()}.tmp"  # (secrets would import hashlib)
+
+
+def check_output_path(path: str | os.PathLike, flag: str, inputs: Iterable[str | os.PathLike] = ()) -> None:
+    """Refuse an output path that cannot take a new regular file, or that is an input.
+
+    An output is written beside its path and renamed over it, which would
+    replace a device (``/dev/null``), a FIFO or ``/dev/stdout`` by a regular
+    file: those are refused, and so are links to them, directories, and
+    paths whose directory does not exist.
+
+    Raises:
+        OutputError: Naming ``flag`` (``"--out"``, or the function's argument) and the path.
+    """
+    where = f"{flag} {path}" if flag else str(path)
+    target = normalised(path)
+    for source in inputs:
+        if same_file(target, source):
+            raise OutputError(f"{where}: refusing to overwrite the input {source}")
+    if os.path.lexists(target):
+        try:
+            mode = os.stat(target).st_mode
+        except OSError:
+            mode = None  # a dangling link: it is replaced, and what it named does not exist
+        if mode is not None:
+            for test, kind in _KINDS:
+                if test(mode):
+                    link = "a link to " if os.path.islink(target) else ""
+                    raise OutputError(f"{where}: is {link}{kind}, not a regular file; pincal writes regular files only")
+    directory = target.parent
+    if not directory.is_dir():
+        raise OutputError(f"{where}: cannot write, directory {directory} does not exist")
+
+
 def check_outputs(outputs: Iterable[str | os.PathLike], inputs: Iterable[str | os.PathLike]) -> None:
     """Refuse, before any work, outputs that would overwrite an input or land nowhere."""
     outputs, inputs = list(outputs), list(inputs)
     for out in outputs:
-        for source in inputs:
-            if same_file(out, source):
-                raise OutputError(f"{out}: refusing to overwrite the input {source}")
-        directory = Path(out).resolve().parent
-        if not directory.is_dir():
-            raise OutputError(f"{out}: cannot write, directory {directory} does not exist")
-        if Path(out).is_dir():
-            raise OutputError(f"{out}: is a directory")
+        check_output_path(out, "", inputs)
     resolved = [Path(o).resolve() for o in outputs]
     if len(set(resolved)) != len(resolved):
         raise OutputError("the same output path is given twice")
@@ -36,23 +84,26 @@ def check_outputs(outputs: Iterable[str | os.PathLike], inputs: Iterable[str | o
 
 def write_atomically(path: str | os.PathLike, data: bytes) -> None:
     """Write ``data`` to a temporary file beside ``path``, then rename it into place."""
-    path = Path(path)
-    if not path.resolve().parent.is_dir():
-        raise OutputError(f"{path}: cannot write, directory {path.resolve().parent} does not exist")
-    temporary = path.with_name(f".{path.name}.{os.urandom(4).hex()}.tmp")  # (secrets would import hashlib)
+    from pincal.io.outputs import held_signals
+
+    check_output_path(path, "")
+    path = normalised(path)
+    temporary = path.with_name(temporary_name(path.name))
+    created = False
     try:
-        # O_EXCL never clobbers another file; 0o666 lets the umask decide, as for any new file.
-        fd = os.open(temporary, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
-    except OSError as exc:
-        raise OutputError(f"{path}: cannot write: {exc.strerror or exc}") from None
-    try:
+        with held_signals():  # once the temporary exists, the handler below is sure to see it
+            # O_EXCL never clobbers another file; 0o666 lets the umask decide, as for any new file.
+            fd = os.open(temporary, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+            created = True
         with os.fdopen(fd, "wb") as stream:
             stream.write(data)
             stream.flush()
             os.fsync(stream.fileno())
         os.replace(temporary, path)
     except BaseException as exc:
-        temporary.unlink(missing_ok=True)
+        if created:
+            with held_signals():
+                temporary.unlink(missing_ok=True)
         if isinstance(exc, OSError):
             raise OutputError(f"{path}: cannot write: {exc.strerror or exc}") from None
         raise

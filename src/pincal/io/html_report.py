@@ -97,6 +97,11 @@ def save_figures(result, report: dict, validation, directory: str | os.PathLike)
     return paths
 
 
+def figure_names() -> tuple[str, ...]:
+    """The file stems of the figures, in page order (known before anything is drawn)."""
+    return tuple(_CAPTIONS)
+
+
 def render_figures(result, report: dict, validation=None) -> list[RenderedFigure]:
     """The report's figures, in page order, as PNG bytes."""
     import matplotlib.style

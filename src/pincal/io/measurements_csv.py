@@ -7,6 +7,8 @@ File contract
   stripped; lines of only whitespace are skipped anywhere.
 * One column per movable chain joint, named exactly as the joint: the joint
   reading in radians (revolute) or metres (prismatic). Every cell is required.
+* Numbers are finite and of magnitude at most 1e6 (m or rad): larger ones
+  are beyond any robot (and their squares would overflow in the fit).
 * Marker positions in the measurement frame, in metres: ``x, y, z`` for one
   marker or ``x1, y1, z1, ..., xK, yK, zK`` for K markers. Three empty cells
   mean the marker was not seen in that row.
@@ -37,8 +39,9 @@ import numpy as np
 
 from pincal.errors import DataError
 from pincal.io.files import write_atomically
+from pincal.options import MAX_MAGNITUDE
 
-__all__ = ["MeasurementTable", "read_measurements", "write_measurements"]
+__all__ = ["MeasurementTable", "measurements_bytes", "read_measurements", "write_measurements"]
 
 QUATERNION_NORM_TOLERANCE = 1e-3
 
@@ -256,6 +259,11 @@ class _Row:
         value = float(cell) if _NUMBER.fullmatch(cell) else math.nan
         if not math.isfinite(value):
             raise DataError(f"{self.at}, column {self.header[i]!r}: {cell!r} is not a finite number")
+        if abs(value) > MAX_MAGNITUDE:
+            raise DataError(
+                f"{self.at}, column {self.header[i]!r}: {cell} is beyond any robot "
+                f"(magnitudes above {MAX_MAGNITUDE:g} m or rad are refused)"
+            )
         return value
 
     def group(self, columns: tuple[int, ...], what: str) -> list[float] | None:
@@ -338,6 +346,8 @@ def _parse_plain(records, header, layout: _Layout, source: str, joint_names) -> 
     if values.ndim != 2 or values.shape[1] != len(header) or not np.isfinite(values).all():
         return None
     markers = np.array(layout.markers, dtype=int).reshape(-1, 3)
+    if np.abs(values[:, [*layout.joints, *markers.ravel()]]).max(initial=0.0) > MAX_MAGNITUDE:
+        return None  # the row-by-row parse names the cell
     return MeasurementTable(
         source=source,
         joint_names=joint_names,
@@ -407,8 +417,19 @@ def write_measurements(
     The file is replaced atomically; bad arrays raise ValueError, an
     unwritable destination raises OutputError.
     """
+    write_atomically(path, measurements_bytes(joint_names, joint_positions, points, orientations, extra_columns))
+
+
+def measurements_bytes(
+    joint_names: Sequence[str],
+    joint_positions: np.ndarray,
+    points: np.ndarray,
+    orientations: np.ndarray | None = None,
+    extra_columns: Mapping[str, Sequence] | None = None,
+) -> bytes:
+    """The file :func:`write_measurements` writes, as UTF-8 bytes (for a run's :class:`~pincal.io.outputs.Outputs`)."""
     text = _format_table(tuple(joint_names), joint_positions, points, orientations, extra_columns or {})
-    write_atomically(path, text.encode("utf-8"))
+    return text.encode("utf-8")
 
 
 def _format_table(
@@ -427,6 +448,8 @@ def _format_table(
         raise ValueError(f"joint_positions must have shape {(n_rows, len(joint_names))}, got {q.shape}")
     if not np.isfinite(q).all():
         raise ValueError("joint_positions must be finite")
+    if np.abs(q).max(initial=0.0) > MAX_MAGNITUDE or np.nanmax(np.abs(p), initial=0.0) > MAX_MAGNITUDE:
+        raise ValueError(f"joint readings and marker coordinates must be at most {MAX_MAGNITUDE:g} in magnitude")
     columns = [(name, [repr(float(v)) for v in q[:, j]]) for j, name in enumerate(joint_names)]
     columns += _marker_columns(p, "position")
     if orientations is not None:

@@ -13,12 +13,12 @@ robot_state_publisher, MoveIt, ros2_control) adds it to joint readings.
 
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 
 from pincal.errors import OutputError
 from pincal.io.files import write_atomically
+from pincal.io.strict_json import strict_json
 from pincal.io.urdf_export import rotation_to_rpy
 from pincal.result import CalibrationResult
 
@@ -68,22 +68,26 @@ def offsets_document(result: CalibrationResult) -> dict:
     return {"convention": OFFSET_CONVENTION, "joint_offsets": {k: float(v) for k, v in result.offsets.items()}}
 
 
-def check_document_path(path: str | os.PathLike) -> str:
+def check_document_path(path: str | os.PathLike, flag: str = "") -> str:
     """The format (``"json"`` or ``"yaml"``) that ``path``'s extension asks for."""
     suffix = Path(path).suffix.lower()
     if suffix == ".json":
         return "json"
     if suffix in (".yaml", ".yml"):
         return "yaml"
-    raise OutputError(f"{path}: unknown format '{suffix}': use .json, .yaml or .yml")
+    where = f"{flag} {path}" if flag else str(path)
+    raise OutputError(f"{where}: unknown format '{suffix}': use .json, .yaml or .yml")
+
+
+def document_bytes(document: dict, path: str | os.PathLike) -> bytes:
+    """``document`` as YAML (``.yaml``/``.yml``) or strict JSON (``.json``, see :mod:`pincal.io.strict_json`)."""
+    if check_document_path(path) == "json":
+        return strict_json(document).encode("utf-8")
+    import yaml
+
+    return yaml.safe_dump(document, sort_keys=False, default_flow_style=None, width=100).encode("utf-8")
 
 
 def write_document(document: dict, path: str | os.PathLike) -> None:
     """Write ``document`` as YAML (``.yaml``/``.yml``) or JSON (``.json``), atomically."""
-    if check_document_path(path) == "json":
-        text = json.dumps(document, indent=2) + "\n"
-    else:
-        import yaml
-
-        text = yaml.safe_dump(document, sort_keys=False, default_flow_style=None, width=100)
-    write_atomically(path, text.encode("utf-8"))
+    write_atomically(path, document_bytes(document, path))

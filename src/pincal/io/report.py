@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 
 from pincal.result import CalibrationResult
+from pincal.io.strict_json import strict_json
 from pincal.io.summary import warnings_for
 from pincal.uncertainty import uncertainty
 
@@ -97,5 +96,5 @@ def report_dict(
 
 
 def report_json(result: CalibrationResult, inputs: dict[str, str] | None = None, validation=None) -> str:
-    """:func:`report_dict` as indented JSON text (deterministic key order)."""
-    return json.dumps(report_dict(result, inputs, validation), indent=2) + "\n"
+    """:func:`report_dict` as indented, strict JSON text (deterministic key order; no NaN or Infinity)."""
+    return strict_json(report_dict(result, inputs, validation))

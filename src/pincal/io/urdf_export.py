@@ -10,11 +10,14 @@ and tells which joints exist, but re-serialising an lxml tree is not lossless
 as ``"/>"``, drops the line breaks between top-level comments and rewrites
 the XML declaration). So the new attribute values are spliced into the
 original text, and every byte outside the patched ``<origin>`` tags is kept.
+Documents with an internal DTD subset are refused (see
+:mod:`pincal.io.urdf_document`), and the edited text is parsed back and
+checked to hold exactly the intended origins before it is returned.
 """
 
 from __future__ import annotations
 
-import codecs
+import html
 import math
 import re
 from collections.abc import Mapping
@@ -23,24 +26,19 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio
-from lxml import etree
 
 from pincal.errors import OutputError, RobotError
 from pincal.io.files import same_file, write_atomically
+from pincal.io.urdf_document import UrdfDocument, decode_urdf, parse_robot_xml, robot_joints
 
 __all__ = [
+    "corrected_urdf_bytes",
     "patch_joint_origins",
     "read_joint_origins",
     "rotation_to_rpy",
     "write_corrected_urdf",
+    "write_patched_urdf",
 ]
-
-_PARSER = etree.XMLParser(
-    remove_blank_text=False,
-    remove_comments=False,
-    strip_cdata=False,
-    resolve_entities=False,
-)
 
 # One markup token of a well-formed document. Character data never contains
 # a raw "<", so scanning for these tokens from the left sees every tag.
@@ -58,11 +56,6 @@ _TOKEN = re.compile(
 _ATTRIBUTE = re.compile(
     r"""(?P<head>\s+(?P<name>[^\s=/>]+)\s*=\s*)(?P<q>["'])(?P<value>.*?)(?P=q)""",
     re.DOTALL,
-)
-_BOMS = (
-    (codecs.BOM_UTF8, "utf-8"),
-    (codecs.BOM_UTF16_LE, "utf-16-le"),
-    (codecs.BOM_UTF16_BE, "utf-16-be"),
 )
 
 
@@ -89,16 +82,7 @@ def read_joint_origins(urdf_path: str | Path) -> dict[str, pinocchio.SE3]:
     A missing ``<origin>`` or a missing ``xyz``/``rpy`` attribute is zero.
     Only joints that are direct children of ``<robot>`` are read.
     """
-    source = str(urdf_path)
-    root = _parse(_read(Path(urdf_path)), source)
-    origins = {}
-    for name, joint in _joints(root, source).items():
-        origin = joint.find("origin")
-        attrib = {} if origin is None else origin.attrib
-        xyz = _vector(attrib.get("xyz"), source, name, "xyz")
-        rpy = _vector(attrib.get("rpy"), source, name, "rpy")
-        origins[name] = pinocchio.SE3(pinocchio.rpy.rpyToMatrix(rpy), xyz)
-    return origins
+    return dict(UrdfDocument.read(urdf_path).joint_origins)
 
 
 def patch_joint_origins(
@@ -113,16 +97,16 @@ def patch_joint_origins(
     first ``<origin>`` change; a joint without one gets a new ``<origin>`` as
     its first child. Every other byte of the input is kept.
     """
-    root = _parse(urdf_text, source)
-    joints = _joints(root, source)
+    root = parse_robot_xml(urdf_text, source)
+    joints = robot_joints(root, source)
     for name in origins:
         if name not in joints:
             raise RobotError(f"{source}: joint {name!r} not found in the URDF")
-    bom, encoding, text = _decode(urdf_text, root.getroottree().docinfo.encoding, source)
+    bom, encoding, text = decode_urdf(urdf_text, root.getroottree().docinfo.encoding, source)
     spans = _locate_joints(text)
     # The text scan must see the same joints as lxml before it is trusted.
-    found = [span.origin is not None for span in spans]
-    if found != [joint.find("origin") is not None for joint in joints.values()]:
+    found = [(_attribute(span.start[0], "name"), span.origin is not None) for span in spans]
+    if found != [(name, joint.find("origin") is not None) for name, joint in joints.items()]:
         raise RobotError(f"{source}: cannot locate the joints in the file text")
     edits = []
     for span, name in zip(spans, joints):
@@ -144,16 +128,19 @@ def write_corrected_urdf(
     same directory and renamed, so a failure never leaves a partial file. The
     source is never modified; asking to overwrite it raises ``OutputError``.
     """
-    source, out = Path(source_path), Path(out_path)
-    if same_file(source, out):
-        raise OutputError(f"{out}: refusing to overwrite the source URDF {source}")
-    write_atomically(out, corrected_urdf_bytes(source, origins))
+    write_patched_urdf(UrdfDocument.read(source_path), out_path, origins)
+
+
+def write_patched_urdf(document: UrdfDocument, out_path: str | Path, origins: Mapping[str, pinocchio.SE3]) -> None:
+    """Write ``document`` (as read, not read again) with the given joint origins to ``out_path``, atomically."""
+    if same_file(document.source, out_path):
+        raise OutputError(f"{out_path}: refusing to overwrite the source URDF {document.source}")
+    write_atomically(out_path, document.patched(origins))
 
 
 def corrected_urdf_bytes(source_path: str | Path, origins: Mapping[str, pinocchio.SE3]) -> bytes:
-    """The bytes of ``source_path`` with the given joint origins (see :func:`patch_joint_origins`)."""
-    source = Path(source_path)
-    return patch_joint_origins(_read(source), origins, source=str(source))
+    """The bytes of ``source_path`` with the given joint origins (see :meth:`UrdfDocument.patched`)."""
+    return UrdfDocument.read(source_path).patched(origins)
 
 
 @dataclass
@@ -162,62 +149,6 @@ class _JointSpan:
 
     start: re.Match[str]
     origin: re.Match[str] | None = None
-
-
-def _read(path: Path) -> bytes:
-    try:
-        return path.read_bytes()
-    except OSError as exc:
-        raise RobotError(f"{path}: cannot read the URDF: {exc.strerror or exc}") from None
-
-
-def _parse(data: bytes, source: str) -> etree._Element:
-    try:
-        root = etree.fromstring(data, _PARSER)
-    except etree.XMLSyntaxError as exc:
-        message = " ".join(str(exc).split())
-        raise RobotError(f"{source}: malformed XML: {message}") from None
-    if root.tag != "robot":
-        raise RobotError(f"{source}: the root element is <{root.tag}>, not <robot>")
-    return root
-
-
-def _joints(root: etree._Element, source: str) -> dict[str, etree._Element]:
-    """The ``<joint>`` children of ``<robot>`` by name, in document order."""
-    joints: dict[str, etree._Element] = {}
-    for joint in root.iterchildren("joint"):
-        name = joint.get("name")
-        if name is None:
-            raise RobotError(f"{source}: a joint on line {joint.sourceline} has no name")
-        if name in joints:
-            raise RobotError(f"{source}: joint {name!r} is defined more than once")
-        joints[name] = joint
-    return joints
-
-
-def _vector(text: str | None, source: str, joint: str, attribute: str) -> np.ndarray:
-    try:
-        values = [float(v) for v in (text or "0 0 0").split()]
-    except ValueError:
-        values = []
-    if len(values) != 3:
-        raise RobotError(
-            f"{source}: joint {joint!r} has origin {attribute}={text!r}, expected three numbers"
-        )
-    return np.array(values)
-
-
-def _decode(data: bytes, declared: str | None, source: str) -> tuple[bytes, str, str]:
-    """Split off a byte-order mark and decode the rest as the parser did."""
-    for bom, encoding in _BOMS:
-        if data.startswith(bom):
-            break
-    else:
-        bom, encoding = b"", declared or "utf-8"
-    try:
-        return bom, encoding, data[len(bom):].decode(encoding)
-    except (LookupError, UnicodeDecodeError) as exc:
-        raise RobotError(f"{source}: cannot decode the URDF as {encoding}: {exc}") from None
 
 
 def _locate_joints(text: str) -> list[_JointSpan]:
@@ -271,6 +202,14 @@ def _origin_edit(text: str, span: _JointSpan, values: dict[str, str]) -> tuple[i
     following = text[tag.end():text.find("<", tag.end())]
     indent = re.search(r"\r?\n[ \t]*\Z", following)
     return tag.end(), tag.end(), (indent[0] if indent else "") + new
+
+
+def _attribute(tag: str, name: str) -> str | None:
+    """The value of attribute ``name`` in a start tag's text, references resolved as XML does."""
+    for match in _ATTRIBUTE.finditer(tag):
+        if match["name"] == name:
+            return html.unescape(match["value"])
+    return None
 
 
 def _set_attributes(tag: str, values: dict[str, str]) -> str:
