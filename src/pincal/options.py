@@ -66,16 +66,21 @@ class Range:
     def describe(self, integer: bool) -> str:
         kind = "an integer" if integer else "a finite number"
         unit = f" {self.unit}" if self.unit else ""
+        low, high = _number_text(self.low), _number_text(self.high)
         if self.low is not None and self.high is not None:
             left, right = "(" if self.low_open else "[", ")" if self.high_open else "]"
-            text = f"{kind} in {left}{self.low:g}, {self.high:g}{right}{unit}"
+            text = f"{kind} in {left}{low}, {high}{right}{unit}"
         elif self.low is not None:
-            text = f"{kind} {'above' if self.low_open else 'of at least'} {self.low:g}{unit}"
+            text = f"{kind} {'above' if self.low_open else 'of at least'} {low}{unit}"
         elif self.high is not None:
-            text = f"{kind} {'below' if self.high_open else 'of at most'} {self.high:g}{unit}"
+            text = f"{kind} {'below' if self.high_open else 'of at most'} {high}{unit}"
         else:
             text = kind
-        return text + (f" (or {self.off:g}: off)" if self.off is not None else "")
+        return text + (f" (or {_number_text(self.off)}: off)" if self.off is not None else "")
+
+
+def _number_text(value: float | None) -> str:
+    return "" if value is None else str(value) if isinstance(value, int) else f"{value:g}"
 
 
 _SEED = Range("--seed", 0, 2**63 - 1)

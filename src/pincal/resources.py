@@ -42,28 +42,34 @@ def simulation_bytes(rows: int, cells_per_row: int) -> int:
     return SIMULATED_CELL_BYTES * rows * cells_per_row
 
 
-def machine_memory() -> int:
-    """Memory this process can have [bytes]: the physical memory, or a lower cgroup limit."""
-    physical = os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+def machine_memory() -> tuple[int, str]:
+    """Memory this process can have [bytes], and what sets it: physical memory, a cgroup or ``ulimit -v``."""
+    import resource
+
+    limits = [(os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"), "physical memory")]
     for limit_file in ("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory/memory.limit_in_bytes"):
         try:
             text = Path(limit_file).read_text().strip()
         except OSError:
             continue
         if text.isdigit():
-            physical = min(physical, int(text))
-    return physical
+            limits.append((int(text), "the cgroup's memory limit"))
+    for which, name in ((resource.RLIMIT_AS, "ulimit -v"), (resource.RLIMIT_DATA, "ulimit -d")):
+        soft = resource.getrlimit(which)[0]
+        if soft != resource.RLIM_INFINITY:
+            limits.append((soft, name))
+    return min(limits)
 
 
 def check_memory(what: str, needed: int) -> None:
-    """Refuse a run that needs more memory than the machine has.
+    """Refuse a run that needs more memory than the process can have.
 
     Raises:
-        PincalError: ``"{what} needs about N GiB of memory; this machine has M GiB"``.
+        PincalError: ``"{what} needs about N GiB of memory; this process can have M GiB (physical memory)"``.
     """
-    available = machine_memory()
+    available, limit = machine_memory()
     if needed > available:
-        raise PincalError(f"{what} needs about {_size(needed)} of memory; this machine has {_size(available)}")
+        raise PincalError(f"{what} needs about {_size(needed)} of memory; this process can have {_size(available)} ({limit})")
 
 
 def _size(count: float) -> str:

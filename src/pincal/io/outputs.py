@@ -66,6 +66,7 @@ class _Pending:
 
     target: Path
     flag: str
+    shown: str  # the path as the user gave it, for messages
     temporary: Path
     descriptor: int | None
     complete: bool = False
@@ -112,9 +113,9 @@ class Outputs:
             OutputError: The path cannot take the output (naming ``flag``).
         """
         target = normalised(path)
-        check_output_path(target, flag, self._inputs)
+        check_output_path(path, flag, self._inputs)
         self._check_new(target, flag)
-        self._create(target, flag, target.parent)
+        self._create(target, os.fspath(path), flag, target.parent)
         return target
 
     def folder(self, path: str | os.PathLike, names: Iterable[str], flag: str) -> Path:
@@ -134,7 +135,7 @@ class Outputs:
             self._folders.append(folder)
             return target
         parent = target.parent
-        check_output_path(target, flag, self._inputs)
+        check_output_path(path, flag, self._inputs)
         self._check_new(target, flag)
         staging = parent / temporary_name(target.name)
         with held_signals():
@@ -147,23 +148,23 @@ class Outputs:
         for name in names:
             member = target / name
             self._check_new(member, flag)
-            self._create(member, flag, staging)
+            self._create(member, os.path.join(os.fspath(path), name), flag, staging)
         return target
 
     def _check_new(self, target: Path, flag: str) -> None:
         for other in self._pending.values():
             if other.target == target or _same_existing(other.target, target):
-                raise OutputError(f"{flag} {target}: the same file is also the output of {other.flag}")
+                raise OutputError(f"{flag} {other.shown}: the same file is also the output of {other.flag}")
 
-    def _create(self, target: Path, flag: str, directory: Path) -> None:
+    def _create(self, target: Path, shown: str, flag: str, directory: Path) -> None:
         temporary = directory / (temporary_name(target.name) if directory == target.parent else target.name)
         with held_signals():  # a temporary that exists is always registered, so always removed
             try:
                 # O_EXCL never clobbers another file; 0o666 lets the umask decide, as for any new file.
                 descriptor = os.open(temporary, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
             except OSError as exc:
-                raise OutputError(f"{flag} {target}: cannot create a file in {directory}: {_reason(exc)}") from None
-            self._pending[target] = _Pending(target, flag, temporary, descriptor)
+                raise OutputError(f"{flag} {shown}: cannot create a file in {directory}: {_reason(exc)}") from None
+            self._pending[target] = _Pending(target, flag, shown, temporary, descriptor)
 
     # ------------------------------------------------------------------ writing
 
@@ -178,7 +179,7 @@ class Outputs:
                 view = view[os.write(pending.descriptor, view):]
             os.fsync(pending.descriptor)
         except OSError as exc:
-            raise OutputError(f"{pending.flag} {pending.target}: cannot write: {_reason(exc)}") from None
+            raise OutputError(f"{pending.flag} {pending.shown}: cannot write: {_reason(exc)}") from None
         self._close(pending)
         pending.complete = True
 
