@@ -410,9 +410,9 @@ def test_reports_are_strict_json(work):
 
 #: A process that imports pincal once and forks one child per run, each running ``pincal.cli.main`` as the
 #: console script does: the runs skip the interpreter's start and the imports (which open no output), so that
-#: 50 of them take seconds. Protocol: a JSON line [folder, stderr file, argv] in; "pid" out, then "status" out.
+#: 50 of them take seconds. Protocol: a JSON line [folder, stderr file, argv] in; "pid" out, then "status seconds".
 _FORK_SERVER = """
-import json, os, sys
+import json, os, sys, time
 os.environ["OPENBLAS_NUM_THREADS"] = "1"  # no BLAS threads: forking is safe
 import numpy, pinocchio, scipy.linalg, yaml  # noqa: F401  (what a calibrate run loads)
 from pincal.cli import main
@@ -427,8 +427,9 @@ for line in sys.stdin:
         os.dup2(os.open(os.devnull, os.O_WRONLY), 1)
         os._exit(main(argv))
     print(pid, flush=True)
+    began = time.monotonic()
     _, status = os.waitpid(pid, 0)
-    print(os.waitstatus_to_exitcode(status), flush=True)
+    print(os.waitstatus_to_exitcode(status), time.monotonic() - began, flush=True)
 """
 
 
@@ -450,31 +451,37 @@ def test_sigterm_at_random_moments_leaves_all_outputs_or_none(work):
         server.stdin.flush()
         return int(server.stdout.readline())
 
+    def finish() -> tuple[int, float]:
+        code, seconds = server.stdout.readline().split()
+        return int(code), float(seconds)
+
     try:
-        for name in ("warm-up", "reference"):  # the second run's duration is a warm run's
-            began = time.monotonic()
+        for name in ("warm-up", "reference"):
             start(work / name, work / f"{name}.err")
-            assert int(server.stdout.readline()) == 0, (work / f"{name}.err").read_text()
-            duration = time.monotonic() - began
+            code, seconds = finish()
+            assert code == 0, (work / f"{name}.err").read_text()
+        durations = [seconds]  # of runs that were not cut: the moments follow the machine's current speed
         expected = {name: (work / "reference" / name).read_bytes() for name in names}
         assert set(expected) == set(os.listdir(work / "reference"))
         rng = random.Random(18)
-        outcomes = {"complete": 0, "none": 0}
+        outcomes = {"complete": 0, "none": 0, "cut while staged": 0}
         for k in range(50):
             folder, stderr = work / f"run{k}", work / f"run{k}.err"
             pid = start(folder, stderr)
+            typical = sorted(durations)[len(durations) // 2]
             if k % 2:  # every other run: a moment while the temporaries exist, the window that matters
-                deadline = time.monotonic() + 10 * duration
+                deadline = time.monotonic() + 10 * typical
                 while not os.listdir(folder) and time.monotonic() < deadline:
                     time.sleep(0.001)
-                time.sleep(rng.uniform(0.0, 0.5 * duration))
+                time.sleep(rng.uniform(0.0, 0.5 * typical))
             else:
-                time.sleep(rng.uniform(0.0, 1.1 * duration))
+                time.sleep(rng.uniform(0.0, 1.5 * typical))
+            staged = bool(_temporaries(folder))
             try:
                 os.kill(pid, signal.SIGTERM)
             except ProcessLookupError:
                 pass  # the run ended first
-            code = int(server.stdout.readline())
+            code, seconds = finish()
             present = set(os.listdir(folder))
             assert not _temporaries(folder), (k, present)
             assert present in (set(), names), (k, present)
@@ -482,12 +489,16 @@ def test_sigterm_at_random_moments_leaves_all_outputs_or_none(work):
                 outcomes["complete"] += 1
                 assert {name: (folder / name).read_bytes() for name in names} == expected, k
                 assert code in (0, 128 + signal.SIGTERM, -signal.SIGTERM), k
+                if code == 0:
+                    durations.append(seconds)
             else:
                 outcomes["none"] += 1
+                outcomes["cut while staged"] += staged
                 assert code in (128 + signal.SIGTERM, -signal.SIGTERM), (k, code, stderr.read_text())
             if code == 128 + signal.SIGTERM:
                 assert_one_error_line(stderr.read_bytes(), "terminated by SIGTERM")
     finally:
         server.stdin.close()
         server.wait(timeout=60)
-    assert outcomes["complete"] >= 5 and outcomes["none"] >= 5, outcomes
+    # The test could not fail if no kill landed while outputs were staged, or none after they were complete.
+    assert outcomes["cut while staged"] >= 5 and outcomes["complete"] >= 1, outcomes

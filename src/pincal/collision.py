@@ -19,6 +19,7 @@ import numpy as np
 import pinocchio as pin
 
 from pincal.errors import RobotError
+from pincal.native_stderr import captured_stderr
 from pincal.robot import Robot
 
 
@@ -51,20 +52,30 @@ def self_collision(robot: Robot, srdf: str | os.PathLike | None = None, package_
     Raises:
         RobotError: The collision meshes cannot be loaded, or the SRDF cannot be read.
     """
-    dirs = [*map(str, package_dirs), *_example_robot_data_dirs()]
-    try:
-        geometry = pin.buildGeomFromUrdf(robot.model, str(robot.urdf_path), pin.GeometryType.COLLISION, package_dirs=dirs)
-    except Exception as exc:
-        reason = " ".join(str(exc).split())
+    # Meshes named by relative paths are found beside the URDF, as when Pinocchio reads the file itself.
+    dirs = [*map(str, package_dirs), str(robot.urdf_path.resolve().parent), *_example_robot_data_dirs()]
+    failure = None
+    with captured_stderr() as printed:  # the URDF's bytes as read once, not the file again
+        try:
+            geometry = pin.buildGeomFromUrdfString(robot.model, robot.urdf.text, pin.GeometryType.COLLISION,
+                                                   package_dirs=dirs)
+        except Exception as exc:
+            failure = exc
+    if failure is not None:
+        reason = printed.first_error() or " ".join(str(failure).split())
         raise RobotError(f"{robot.urdf_path.name}: cannot load its collision meshes ({reason}); "
-                         "give the folder holding its packages (--package-dir)") from None
+                         "give the folder holding its packages (--package-dir)")
     geometry.addAllCollisionPairs()
     srdf_path = Path(srdf) if srdf else _find_srdf(robot)
     if srdf_path is not None:
-        try:
-            pin.removeCollisionPairs(robot.model, geometry, str(srdf_path))
-        except Exception as exc:
-            raise RobotError(f"{srdf_path}: cannot read the SRDF: {' '.join(str(exc).split())}") from None
+        with captured_stderr() as printed:
+            try:
+                pin.removeCollisionPairs(robot.model, geometry, str(srdf_path))
+            except Exception as exc:
+                failure = exc
+        if failure is not None:
+            reason = printed.first_error() or " ".join(str(failure).split())
+            raise RobotError(f"{srdf_path}: cannot read the SRDF: {reason}")
     _remove_adjacent_and_touching(robot.model, geometry)
     source = f"SRDF {srdf_path}" if srdf_path else "no SRDF"
     return SelfCollision(robot, geometry, f"{source}; same or adjacent links and pairs touching at neutral left out")
