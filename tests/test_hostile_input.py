@@ -190,6 +190,32 @@ def test_demo_out_dir_must_be_a_folder(work, target):
     assert_refused(pincal("demo", "--out-dir", path.relative_to(work), cwd=work), work, before, {}, *expected)
 
 
+@pytest.fixture(scope="module")
+def calibration(data) -> Path:
+    """A report of pincal calibrate on the small campaign (the CALIBRATION of compensate, dh, validate)."""
+    folder = data.parent
+    assert main(["calibrate", "ur10", "--data", str(data), "--tool", "tool0", "--out", str(folder / "cal.urdf"),
+                 "--report", str(folder / "cal.json"), "--quiet"]) == 0
+    return folder / "cal.json"
+
+
+@pytest.mark.parametrize("args, expected", [
+    (["compensate", "CAL", "--targets", "t.csv", "--out", "c.csv", "--report", "/proc/s.json"], "--report /proc/s.json"),
+    (["dh", "CAL", "--out", "fifo.yaml"], "--out fifo.yaml: is a FIFO"),
+    (["validate", "CAL", "--data", "good.csv", "--report", "a.json", "--html", "missing/a.html"], "--html missing/a.html"),
+    (["validate", "CAL", "--data", "good.csv", "--report", "good.csv"], "refusing to overwrite the input"),
+    (["validate", "huge.json", "--data", "good.csv"], "huge.json: not a calibration report"),
+])
+def test_commands_that_use_a_calibration_keep_the_contract(work, calibration, args, expected):
+    lines = (work / "good.csv").read_text().splitlines()
+    (work / "t.csv").write_text("\n".join(",".join(line.split(",")[:6]) for line in lines) + "\n")
+    os.mkfifo(work / "fifo.yaml")
+    (work / "huge.json").write_text('{"model": ' + "1" * 5000 + "}")
+    before, inputs = listing(work), digests([work / "good.csv", work / "t.csv", calibration])
+    args = [str(calibration) if a == "CAL" else a for a in args]
+    assert_refused(pincal(*args, cwd=work), work, before, inputs, expected)
+
+
 # ----------------------------------------------------------------------------- 2, 8: the URDF parser
 
 

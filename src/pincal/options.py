@@ -116,6 +116,9 @@ RANGES: dict[str, tuple[Range, ...]] = {
     ),
     "demo": (_SEED,),
     "import-ur": (),
+    "compensate": (),
+    "dh": (),
+    "validate": (Range("--same-target", 0.0, 1.0, "rad or m"),),
 }
 
 

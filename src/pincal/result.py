@@ -45,6 +45,9 @@ class CalibrationResult:
         scale_observable: False if the measurements cannot tell the overall
             scale (plane contacts alone): the lengths then keep the nominal
             model's scale, which is an assumption, not a finding.
+        noise_mode: How the noise level was taken (``"estimate"``, ``"stated"``
+            or ``"known"``, see :func:`pincal.calibrate`); when estimated, the
+            models' ``sigma`` are the estimate.
     """
 
     problem: CalibrationProblem
@@ -59,6 +62,7 @@ class CalibrationResult:
     outliers: tuple[np.ndarray, ...] = ()
     robust_threshold: float | None = None
     scale_observable: bool = True
+    noise_mode: str = "stated"
 
     @classmethod
     def from_solution(cls, target, phi, identifiability, stages, noise_known: bool = False) -> "CalibrationResult":
@@ -72,7 +76,7 @@ class CalibrationResult:
         problem = target.problem if robust else target
         residual, jacobian = target.linearize(phi)
         residual = residual[: problem.n_residuals]  # the prior's rows are not measurements
-        covariance, noise = _covariance(residual, jacobian, identifiability.free, noise_known)
+        covariance, noise = _covariance(residual, jacobian, identifiability.identified, noise_known)
         std = np.sqrt(np.diag(covariance))
         base = problem.param.base_placement(phi).rotation
         b = problem.param.base_slice
@@ -191,6 +195,35 @@ class CalibrationResult:
 
         write_patched_urdf(self.param.robot.urdf, path, self.joint_origins(fold_offsets))
 
+    def calibrated_robot(self):
+        """The :class:`~pincal.calibrated.CalibratedRobot`: calibrated and nominal models, for use on the robot."""
+        from pincal.calibrated import CalibratedRobot
+
+        return CalibratedRobot.from_result(self)
+
+    def compensate(self, joint_targets: np.ndarray):
+        """Commands that make the calibrated robot put the tool where the nominal model puts it at each row.
+
+        Args:
+            joint_targets: (N, n) joint targets of the nominal model [rad] / [m], chain order.
+
+        Returns:
+            A :class:`~pincal.compensation.Compensation` (commands, corrections, residuals, unreached rows).
+        """
+        from pincal.compensation import compensate
+
+        return compensate(self.calibrated_robot(), joint_targets)
+
+    def solve_pose(self, poses: np.ndarray, seed: np.ndarray, frame: str = "base", continuity: bool = False):
+        """Commands that put the calibrated robot's tool frame at (N, 4, 4) ``poses``, nearest to ``seed``.
+
+        See :func:`pincal.compensation.solve_pose` (``frame`` ``"base"`` or
+        ``"measurement"``; ``continuity`` seeds each row with the previous row's command).
+        """
+        from pincal.compensation import solve_pose
+
+        return solve_pose(self.calibrated_robot(), poses, seed, frame, continuity)
+
     def predict(self, joint_positions: np.ndarray) -> np.ndarray:
         """(N, K, 3) marker positions (pose rows: frame origins) in the measurement frame [m]."""
         return predict_points(self.param, self.phi, joint_positions)
@@ -208,7 +241,7 @@ class CalibrationResult:
                     "value": float(value),
                     "std": float(self.std[i]),
                     "nominal": float(self.param.nominal[i]) if p.block == "joint" else None,
-                    "identifiable": bool(self.identifiability.free[i]),
+                    "identifiable": bool(self.identifiability.identified[i]),
                 }
             )
         return rows
