@@ -94,7 +94,7 @@ def test_urdf_problems(tmp_path, capsys, case):
     (["identify", "no_such_robot", "--tool", "x"], "unknown robot 'no_such_robot'"),
     (["identify", "ur10", "--tool", "no_frame"], "no_frame"),
     (["identify", "ur10", "--tool", "base_link"], "fixed to the root"),
-    (["simulate", "ur10", "--tool", "tool0", "--n", "0", "--out", "OUT/d.csv"], "--n must be positive"),
+    (["simulate", "ur10", "--tool", "tool0", "--n", "0", "--out", "OUT/d.csv"], "--n must be a positive integer"),
     (["simulate", "ur10", "--tool", "tool0", "--n", "5", "--out", "OUT/missing/d.csv"], "does not exist"),
     (["plan", "ur10", "--tool", "tool0", "--n", "3", "--out", "OUT/p.csv", "--candidates", "50",
       "--no-collision-check"], "plan more configurations"),

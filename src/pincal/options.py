@@ -67,7 +67,9 @@ class Range:
         kind = "an integer" if integer else "a finite number"
         unit = f" {self.unit}" if self.unit else ""
         low, high = _number_text(self.low), _number_text(self.high)
-        if self.low is not None and self.high is not None:
+        if integer and self.low == 1 and self.high is None:
+            text = "a positive integer"
+        elif self.low is not None and self.high is not None:
             left, right = "(" if self.low_open else "[", ")" if self.high_open else "]"
             text = f"{kind} in {left}{low}, {high}{right}{unit}"
         elif self.low is not None:
