@@ -105,3 +105,14 @@ except Terminated as exc:
     result = subprocess.run([sys.executable, "-c", script], capture_output=True, timeout=60)
     assert result.returncode == 100 + signal.SIGTERM, result.stderr
     assert everything(tmp_path) == set()
+
+
+@pytest.mark.parametrize("exists", [False, True])
+def test_a_folders_files_that_a_run_does_not_draw_are_left_out(tmp_path, exists):
+    if exists:
+        (tmp_path / "figs").mkdir()
+    with Outputs() as outputs:
+        folder = outputs.folder(tmp_path / "figs", ["1.png", "2.png", "3.png"], "--figures")
+        outputs.write(folder / "2.png", b"2")
+        outputs.commit()
+    assert everything(tmp_path) == {"figs", "figs/2.png"}

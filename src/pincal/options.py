@@ -121,6 +121,13 @@ RANGES: dict[str, tuple[Range, ...]] = {
     "compensate": (),
     "dh": (),
     "validate": (Range("--same-target", 0.0, 1.0, "rad or m"),),
+    "import-bag": (
+        Range("--still-speed", 0.0, 10.0, "rad/s or m/s", low_open=True),
+        Range("--min-still", 0.0, 3600.0, "s", low_open=True),
+        Range("--settle", 0.0, 3600.0, "s"),
+        Range("--tolerance", 0.0, 60.0, "s", low_open=True),
+        Range("--max-spread", 0.0, 1.0, "m", low_open=True),
+    ),
 }
 
 

@@ -69,6 +69,7 @@ class _Pending:
     shown: str  # the path as the user gave it, for messages
     temporary: Path
     descriptor: int | None
+    required: bool = True  # a folder's files may go unwritten (left out at commit)
     complete: bool = False
 
 
@@ -119,10 +120,12 @@ class Outputs:
         return target
 
     def folder(self, path: str | os.PathLike, names: Iterable[str], flag: str) -> Path:
-        """Declare a folder that receives the files ``names``; return it (write ``folder / name``).
+        """Declare a folder that may receive the files ``names``; return it (write ``folder / name``).
 
-        The folder may exist (its other files are left alone) or not (then
-        its parent must exist, and it appears with all its files at once).
+        ``names`` is every file the run may write there (each is checked now);
+        those not written are left out at :meth:`commit`. The folder may exist
+        (its other files are left alone) or not (then its parent must exist,
+        and it appears with all its files at once).
         """
         target = normalised(path)
         names = tuple(names)
@@ -131,7 +134,10 @@ class Outputs:
         if target.is_dir():
             folder = _Folder(target, flag, None, names)
             for name in names:
-                self.file(target / name, flag)
+                member = target / name
+                check_output_path(os.path.join(os.fspath(path), name), flag, self._inputs)
+                self._check_new(member, flag)
+                self._create(member, os.path.join(os.fspath(path), name), flag, target, required=False)
             self._folders.append(folder)
             return target
         parent = target.parent
@@ -148,7 +154,7 @@ class Outputs:
         for name in names:
             member = target / name
             self._check_new(member, flag)
-            self._create(member, os.path.join(os.fspath(path), name), flag, staging)
+            self._create(member, os.path.join(os.fspath(path), name), flag, staging, required=False)
         return target
 
     def _check_new(self, target: Path, flag: str) -> None:
@@ -156,7 +162,7 @@ class Outputs:
             if other.target == target or _same_existing(other.target, target):
                 raise OutputError(f"{flag} {other.shown}: the same file is also the output of {other.flag}")
 
-    def _create(self, target: Path, shown: str, flag: str, directory: Path) -> None:
+    def _create(self, target: Path, shown: str, flag: str, directory: Path, required: bool = True) -> None:
         temporary = directory / (temporary_name(target.name) if directory == target.parent else target.name)
         with held_signals():  # a temporary that exists is always registered, so always removed
             try:
@@ -164,7 +170,7 @@ class Outputs:
                 descriptor = os.open(temporary, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
             except OSError as exc:
                 raise OutputError(f"{flag} {shown}: cannot create a file in {directory}: {_reason(exc)}") from None
-            self._pending[target] = _Pending(target, flag, shown, temporary, descriptor)
+            self._pending[target] = _Pending(target, flag, shown, temporary, descriptor, required)
 
     # ------------------------------------------------------------------ writing
 
@@ -185,11 +191,16 @@ class Outputs:
 
     def commit(self) -> None:
         """Move every output into place; all must be complete."""
-        missing = [p.flag for p in self._pending.values() if not p.complete]
+        missing = [p.flag for p in self._pending.values() if p.required and not p.complete]
         if missing:
             raise RuntimeError(f"outputs not written: {', '.join(missing)}")
         staged_in_new_folders = {f.staging for f in self._folders if f.staging is not None}
         with held_signals():
+            for target, pending in list(self._pending.items()):
+                if not pending.complete:  # a folder's file this run did not draw
+                    self._close(pending)
+                    os.unlink(pending.temporary)
+                    del self._pending[target]
             for folder in self._folders:
                 if folder.staging is not None and os.path.lexists(folder.target):
                     raise OutputError(f"{folder.flag} {folder.target}: appeared while pincal ran; nothing written")
