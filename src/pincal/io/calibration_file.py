@@ -54,7 +54,7 @@ def calibration_document(calibrated: CalibratedRobot) -> dict:
         "format": FORMAT,
         "robot": robot.source,
         "urdf": str(Path(robot.urdf_path).resolve()),
-        "urdf_sha256": file_sha256(robot.urdf_path),
+        "urdf_sha256": hashlib.sha256(robot.urdf.data).hexdigest(),  # the bytes the model was built from
         "tool_frame": robot.tool_frame,
         "chain": list(robot.joint_names),
         "joint_placements": [p.homogeneous.tolist() for p in calibrated.joint_placements],
@@ -85,13 +85,14 @@ def read_calibration(path: str | os.PathLike, urdf: str | os.PathLike | None = N
     urdf_path = Path(urdf) if urdf is not None else Path(_field(document, "urdf", str, where))
     if not urdf_path.is_file():
         raise DataError(f"{where}: the nominal URDF {urdf_path} does not exist (give its new place with --urdf)")
-    if file_sha256(urdf_path) != _field(document, "urdf_sha256", str, where):
-        raise DataError(f"{where}: the nominal URDF {urdf_path} is not the file the calibration started from "
-                        "(its SHA-256 differs)")
+    sha256 = _field(document, "urdf_sha256", str, where)
     try:
         robot = load_robot(urdf_path, _field(document, "tool_frame", str, where))
     except PincalError as exc:
         raise DataError(f"{where}: {exc}") from None
+    if hashlib.sha256(robot.urdf.data).hexdigest() != sha256:  # the bytes the model was built from
+        raise DataError(f"{where}: the nominal URDF {urdf_path} is not the file the calibration started from "
+                        "(its SHA-256 differs)")
     robot = _as_given(robot, document)
     chain = _field(document, "chain", list, where)
     if tuple(chain) != robot.joint_names:
@@ -141,6 +142,9 @@ def _read_json(source: str) -> dict:
         document = json.loads(text)
     except json.JSONDecodeError as exc:
         raise DataError(f"{source}, line {exc.lineno}: not a calibration report (invalid JSON: {exc.msg})") from None
+    except (ValueError, RecursionError) as exc:  # a 5,000-digit integer, arrays nested thousands deep
+        reason = "nested too deeply" if isinstance(exc, RecursionError) else str(exc).split(";")[0][:80]
+        raise DataError(f"{source}: not a calibration report ({reason})") from None
     if not isinstance(document, dict):
         raise DataError(f"{source}: not a calibration report (a JSON object is expected)")
     return document

@@ -34,6 +34,13 @@ class _Drawing:
     draw: Callable
 
 
+def figure_names() -> tuple[str, ...]:
+    """Every figure a report may hold, in page order: a run draws these or a part of them (known before the fit)."""
+    return ("01_residuals_per_row", "02_error_distribution", "03_axis_residuals", "04_parameter_changes",
+            "05_residuals_against_joints", "06_residuals_in_workspace", "07_orientation_residuals", "08_convergence",
+            "09_singular_values", "10_correlations")
+
+
 def _drawings(result, report: dict, validation) -> list[_Drawing]:
     has_poses = any(m.tool_kind == "pose" for m in result.problem.measurements)
     matrix = result.identifiability.n_identifiable <= fit.MAX_MATRIX_PARAMETERS
