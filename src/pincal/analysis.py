@@ -9,7 +9,7 @@ from pincal.errors import PincalError
 from pincal.identifiability import RANK_TOLERANCE, Identifiability, identify
 from pincal.measurements import unmeasured
 from pincal.parametrisation import Parametrisation, parametrise
-from pincal.robot import Robot, load_robot
+from pincal.robot import Robot
 
 
 def generic_identifiability(
@@ -98,11 +98,10 @@ def campaign_identifiability(
 
 
 def identify_report(
-    source: str, tool_frame: str, measure: str, n_markers: int, n_rows: int, seed: int, sessions: int = 1,
+    robot: Robot, measure: str, n_markers: int, n_rows: int, seed: int, sessions: int = 1,
     remounted: bool = False, frames: int = 1, known_distance: bool = True,
 ) -> dict:
     """The JSON answer of ``pincal identify``."""
-    robot = load_robot(source, tool_frame)
     campaign = measure not in ("position", "pose") or sessions > 1 or frames > 1
     if campaign:
         result, scale, param = campaign_identifiability(robot, measure, n_markers, n_rows, seed, sessions, remounted,
@@ -110,8 +109,8 @@ def identify_report(
     else:
         result = generic_identifiability(robot, measure, n_markers, n_rows, seed)
     report = {
-        "robot": source,
-        "tool_frame": tool_frame,
+        "robot": robot.source,
+        "tool_frame": robot.tool_frame,
         "measure": measure,
         "markers": n_markers,
         "identifiable_parameters": result.n_identifiable,

@@ -1,16 +1,28 @@
 """The ``pincal`` command line: a thin layer over the Python API.
 
-Exit status: 0 success; 1 the fit did not converge; 2 bad input or an
-output that cannot be written (one ``error:`` line on stderr, no traceback).
+Exit status: 0 success, every output complete and in place; 1 the fit did
+not converge (outputs written, see the report); 2 bad input or an output
+that cannot be written (one ``error:`` line on stderr, no traceback, no
+output); 128 + N killed by signal N (SIGTERM: 143, Ctrl-C: 130), no output
+unless all of them were already in place.
+
+Every option is checked before any work (:mod:`pincal.options`), and the
+outputs of a run are one transaction (:class:`pincal.io.outputs.Outputs`).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
 EXIT_OK, EXIT_NOT_CONVERGED, EXIT_USER_ERROR = 0, 1, 2
+
+#: BLAS on one thread: its reductions (dot products, J^T r, QR panels) then always add in one order, so
+#: the outputs do not depend on OPENBLAS_NUM_THREADS; on pincal's sizes more threads were slower anyway
+#: (20,000 rows: 3.4 s on one thread, 5.6 s on two).
+_ONE_BLAS_THREAD = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "BLIS_NUM_THREADS")
 
 _EPILOG_CALIBRATE = """examples:
   pincal calibrate ur10 --data tracker.csv --tool tool0 --out ur10_cal.urdf --report report.json
@@ -26,15 +38,23 @@ angles=rad|deg, pose-direction=frame-in-instrument|instrument-in-frame: each fil
 
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; return the exit status."""
+    if "numpy" not in sys.modules:  # (a caller that loaded numpy already keeps its BLAS threads)
+        os.environ.update({name: "1" for name in _ONE_BLAS_THREAD})
     parser = _parser()
     args = parser.parse_args(argv)
     from pincal.errors import PincalError
+    from pincal.io.outputs import Terminated
+    from pincal.options import check_options
 
     try:
+        check_options(args.command, args)
         return args.run(args)
     except PincalError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_USER_ERROR
+    except Terminated as exc:
+        print(f"error: terminated by {exc}", file=sys.stderr)
+        return 128 + exc.signum
     except BrokenPipeError:  # output piped into `head`: not an error of ours
         sys.stderr.close()
         return EXIT_OK
@@ -43,13 +63,21 @@ def main(argv: list[str] | None = None) -> int:
         return 130
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, with a usage mistake reported like every other error: one ``error:`` line."""
+
+    def error(self, message: str):
+        self.exit(EXIT_USER_ERROR, f"error: {self.prog}: {message} (see {self.prog} --help)\n")
+
+
 def _parser() -> argparse.ArgumentParser:
     from pincal import __version__
 
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="pincal",
         description="Kinematic calibration of robot arms: measured tool positions in, corrected URDF out.",
-        epilog="start with: pincal demo; then pincal COMMAND --help. Exit status: 0 ok, 1 not converged, 2 bad input.",
+        epilog="start with: pincal demo; then pincal COMMAND --help. Exit status: 0 ok (all outputs written), "
+        "1 not converged, 2 bad input (nothing written), 143 terminated (nothing written).",
     )
     parser.add_argument("--version", action="version", version=f"pincal {__version__}")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -284,87 +312,95 @@ def _robot_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _run_calibrate(args) -> int:
-    import json
-
     from pincal.calibration import calibrate
-    from pincal.io.files import check_outputs, write_atomically
     from pincal.errors import PincalError
     from pincal.io.data_files import load_campaign, parse_data_argument
     from pincal.io.units import Units
     from pincal.verdict import refusals
+    from pincal.io.outputs import Outputs
     from pincal.io.report import report_dict
-    from pincal.io.urdf_export import corrected_urdf_bytes
+    from pincal.io.strict_json import strict_json
+    from pincal.options import check_fit_size
+    from pincal.sessions import campaign_parametrisation
     from pincal.robot import load_robot
-    from pincal.solver import SolverOptions
     from pincal.robust import RobustLoss
+    from pincal.solver import SolverOptions
 
     # Optional outputs import their modules (YAML, UR, matplotlib) only when asked for.
-    if args.offsets_file or args.parameters or args.ur_yaml:
-        from pincal.io.parameters import check_document_path, offsets_document, parameters_document, write_document
+    if args.offsets_file or args.parameters:
+        from pincal.io.parameters import document_bytes, offsets_document, parameters_document
     if args.ur_yaml:
-        from pincal.ur_calibration import check_ur_layout, ur_kinematics_of, write_ur_yaml
+        from pincal.ur_calibration import check_ur_layout, ur_kinematics_of, ur_yaml_bytes
+    if args.html or args.figures:
+        from pincal.io.html_report import html_report
+        from pincal.io.report_figures import figure_names, render_figures
 
     robot = load_robot(args.robot, args.tool)
-    extra = [p for p in (args.offsets_file, args.parameters, args.ur_yaml) if p]
     noise = 1e-5 if args.noise is None else args.noise  # estimated: only the files' relative weights matter
     units = Units(args.units, args.angles)
     files = [parse_data_argument(d, noise, args.lever, args.pose_direction, units) for d in args.data]
-    check_outputs([args.out, args.report, *extra, *([args.html] if args.html else [])],
-                  [str(robot.urdf_path), *(f.path for f in files)])
-    if args.offsets == "separate" and not args.offsets_file:
-        raise PincalError("--offsets separate needs --offsets-file, where the offsets go")
-    for path in extra:
-        check_document_path(path)
-    if args.ur_yaml:
-        check_ur_layout(robot)
-    known = [_point_distance(text) for text in args.point_distance]
-    campaign = load_campaign(robot, files, {f"--point-distance {k.a},{k.b}": k.length for k in known}, args.force)
-    for note in campaign.notes:
-        print(f"note: {note}", file=sys.stderr)
-    for warning in campaign.warnings:
-        print(f"warning: {warning}", file=sys.stderr)
-    models = campaign.models
-    measurements = models[0] if len(models) == 1 else models
-    options = {
-        "options": SolverOptions(max_iterations=args.max_iterations),
-        "prior": _prior(args.prior),
-        "robust": RobustLoss(args.robust, args.robust_factor) if args.robust else None,
-        "noise": "estimate" if args.noise is None else "known" if args.noise_known else "stated",
-        "remounted": args.remounted,
-        "known_distances": tuple(known),
-    }
-    if args.verbose:
-        rows = sum(t.n_rows for t in campaign.tables)
-        print(f"calibrating {robot.source} from {rows} rows of {', '.join(f.path for f in files)}", file=sys.stderr,
-              flush=True)
-    result = calibrate(robot, measurements, **options)
-    validation = _validation(robot, measurements, args, options)
-    data = [f.path for f in files]
-    inputs = {"robot": args.robot, "data": data[0] if len(data) == 1 else data, "tool": args.tool, "offsets": args.offsets}
-    report = report_dict(result, inputs, validation, parts=campaign.parts)
-    reasons = refusals(result, report["uncertainty"]["predicted_accuracy"]["rms"], validation)
-    if reasons and not args.force:
-        more = f" (and {len(reasons) - 1} more reason(s) in the report of a --force run)" if len(reasons) > 1 else ""
-        raise PincalError(f"refusing to write the calibration: {reasons[0]}{more}; --force writes it anyway")
-    for reason in reasons:
-        print(f"warning: {reason} (written because of --force)", file=sys.stderr)
-    report["warnings"] = list(campaign.warnings) + reasons + report["warnings"]
-    origins = result.joint_origins(fold_offsets=args.offsets == "folded")
-    urdf = corrected_urdf_bytes(robot.urdf_path, origins)
-    write_atomically(args.out, urdf)
-    write_atomically(args.report, (json.dumps(report, indent=2) + "\n").encode())
-    if args.offsets_file:
-        write_document(offsets_document(result), args.offsets_file)
-    if args.parameters:
-        write_document(parameters_document(result), args.parameters)
-    if args.ur_yaml:
-        write_ur_yaml(ur_kinematics_of(robot, origins), args.ur_yaml)
-    if args.html or args.figures:
-        from pincal.io.html_report import html_report, save_figures
-    if args.html:
-        write_atomically(args.html, html_report(result, report, validation).encode("utf-8"))
-    if args.figures:
-        save_figures(result, report, validation, args.figures)
+    with Outputs(inputs=[robot.urdf_path, *(f.path for f in files)]) as outputs:
+        out, report_path = outputs.file(args.out, "--out"), outputs.file(args.report, "--report")
+        optional = {
+            flag: outputs.file(path, flag)
+            for flag, path in (("--offsets-file", args.offsets_file), ("--parameters", args.parameters),
+                               ("--ur-yaml", args.ur_yaml), ("--html", args.html))
+            if path
+        }
+        figures = outputs.folder(args.figures, [f"{n}.png" for n in figure_names()], "--figures") if args.figures else None
+        if args.ur_yaml:
+            check_ur_layout(robot)
+        known = [_point_distance(text) for text in args.point_distance]
+        campaign = load_campaign(robot, files, {f"--point-distance {k.a},{k.b}": k.length for k in known}, args.force)
+        for note in campaign.notes:
+            print(f"note: {note}", file=sys.stderr)
+        for warning in campaign.warnings:
+            print(f"warning: {warning}", file=sys.stderr)
+        models = campaign.models
+        size = campaign_parametrisation(robot, models, args.remounted).size
+        for table in campaign.tables:
+            check_fit_size(table, size)
+        measurements = models[0] if len(models) == 1 else models
+        options = {
+            "options": SolverOptions(max_iterations=args.max_iterations),
+            "prior": _prior(args.prior),
+            "robust": RobustLoss(args.robust, args.robust_factor) if args.robust else None,
+            "noise": "estimate" if args.noise is None else "known" if args.noise_known else "stated",
+            "remounted": args.remounted,
+            "known_distances": tuple(known),
+        }
+        if args.verbose:
+            rows = sum(t.n_rows for t in campaign.tables)
+            print(f"calibrating {robot.source} from {rows} rows of {', '.join(f.path for f in files)}", file=sys.stderr,
+                  flush=True)
+        result = calibrate(robot, measurements, **options)
+        validation = _validation(robot, measurements, args, options)
+        data = [f.path for f in files]
+        inputs = {"robot": args.robot, "data": data[0] if len(data) == 1 else data, "tool": args.tool,
+                  "offsets": args.offsets}
+        report = report_dict(result, inputs, validation, parts=campaign.parts)
+        reasons = refusals(result, report["uncertainty"]["predicted_accuracy"]["rms"], validation)
+        if reasons and not args.force:
+            more = f" (and {len(reasons) - 1} more reason(s) in the report of a --force run)" if len(reasons) > 1 else ""
+            raise PincalError(f"refusing to write the calibration: {reasons[0]}{more}; --force writes it anyway")
+        for reason in reasons:
+            print(f"warning: {reason} (written because of --force)", file=sys.stderr)
+        report["warnings"] = list(campaign.warnings) + reasons + report["warnings"]
+        origins = result.joint_origins(fold_offsets=args.offsets == "folded")
+        outputs.write(out, robot.urdf.patched(origins))
+        outputs.write(report_path, strict_json(report).encode())
+        if args.offsets_file:
+            outputs.write(optional["--offsets-file"], document_bytes(offsets_document(result), args.offsets_file))
+        if args.parameters:
+            outputs.write(optional["--parameters"], document_bytes(parameters_document(result), args.parameters))
+        if args.ur_yaml:
+            outputs.write(optional["--ur-yaml"], ur_yaml_bytes(ur_kinematics_of(robot, origins), args.ur_yaml))
+        if args.html:
+            outputs.write(optional["--html"], html_report(result, report, validation).encode("utf-8"))
+        if figures is not None:
+            for figure in render_figures(result, report, validation):
+                outputs.write(figures / f"{figure.name}.png", figure.png)
+        outputs.commit()
     if not args.quiet:
         from pincal.io.summary import summary_text
 
@@ -382,8 +418,6 @@ def _validation(robot, measurements, args, options):
     from pincal.errors import PincalError
     from pincal.validation import cross_validate, held_out
 
-    if args.cv and args.holdout:
-        raise PincalError("give --cv or --holdout, not both")
     if args.cv:
         def progress(done: int, total: int) -> None:
             print(f"cross-validation: fold {done} of {total} done", file=sys.stderr, flush=True)
@@ -418,53 +452,58 @@ def _point_distance(text: str):
 
 
 def _prior(text: str):
-    from pincal.errors import PincalError
+    from pincal.options import prior_values
     from pincal.prior import DEFAULT_PRIOR, Prior
 
+    values = prior_values(text)
     if text == "default":
         return DEFAULT_PRIOR
-    if text == "none":
-        return None
-    try:
-        values = [float(v) for v in text.split(",")]
-    except ValueError:
-        values = []
-    if len(values) != 3 or not all(v > 0 for v in values):
-        raise PincalError(f"--prior takes default, none or three positive numbers L,A,O, not '{text}'")
-    return Prior(*values)
+    return None if values is None else Prior(*values)
 
 
 def _run_import_ur(args) -> int:
-    from pincal.ur_calibration import import_ur
+    from pincal.io.outputs import Outputs
+    from pincal.ur_calibration import load_ur_arm, ur_calibration_origins
 
-    result = import_ur(args.robot, args.calibration, args.out)
+    robot = load_ur_arm(args.robot)
+    with Outputs(inputs=[robot.urdf_path, args.calibration]) as outputs:
+        out = outputs.file(args.out, "--out")
+        result = ur_calibration_origins(robot, args.calibration)
+        outputs.write(out, robot.urdf.patched(result.origins))
+        outputs.commit()
     label = f" ({result.hash})" if result.hash else ""
     print(f"applied the {result.model} calibration {args.calibration}{label}: {len(result.origins)} joint origins -> {args.out}")
     return EXIT_OK
 
 
 def _run_import_bag(args) -> int:
-    from pincal.io.bag_import import import_bag, import_summary
+    from pincal.io.bag_import import bag_table, import_summary
+    from pincal.io.outputs import Outputs
     from pincal.recording import StillSettings
 
     settings = StillSettings(speed=args.still_speed, min_duration=args.min_still, settle=args.settle,
                              tolerance=args.tolerance, max_spread=args.max_spread)
-    result = import_bag(args.bag, args.joints, args.measure, args.out, settings)
+    with Outputs(inputs=[args.bag]) as outputs:
+        out = outputs.file(args.out, "--out")
+        result, table = bag_table(args.bag, args.joints, args.measure, settings)
+        outputs.write(out, table)
+        outputs.commit()
     print("\n".join(import_summary(result, args.out)))
     return EXIT_OK
 
 
 def _run_identify(args) -> int:
-    import json
-
     from pincal.analysis import identify_report
+    from pincal.io.strict_json import strict_json
+    from pincal.options import check_sizes
+    from pincal.robot import load_robot
 
     sessions = args.sessions if args.sessions is not None else (6 if args.measure == "fixture" else 1)
-    for flag, value in (("--rows", args.rows), ("--sessions", sessions), ("--frames", args.frames)):
-        _check_positive(flag, value)
-    report = identify_report(args.robot, args.tool, args.measure, args.markers, args.rows, args.seed, sessions,
+    robot = load_robot(args.robot, args.tool)
+    check_sizes("identify", args, robot)
+    report = identify_report(robot, args.measure, args.markers, args.rows, args.seed, sessions,
                              args.remounted, args.frames, not args.unknown_distance)
-    print(json.dumps(report, indent=2))
+    print(strict_json(report), end="")
     return EXIT_OK
 
 
@@ -473,30 +512,30 @@ def _run_simulate(args) -> int:
 
     from pincal.campaigns import simulated_campaign
     from pincal.collision import self_collision
-    from pincal.io.campaign_csv import write_campaign
-    from pincal.io.files import check_outputs
+    from pincal.io.campaign_csv import campaign_bytes
+    from pincal.io.outputs import Outputs
+    from pincal.options import check_sizes
     from pincal.robot import load_robot
     from pincal.simulate import INSTRUMENTS, perturbed_truth
 
     robot = load_robot(args.robot, args.tool)
-    outputs = [args.out] + ([args.truth] if args.truth else [])
-    check_outputs(outputs, [str(robot.urdf_path)])
+    check_sizes("simulate", args, robot)
     sessions = args.sessions if args.sessions is not None else (6 if args.instrument == "fixture" else 1)
-    for flag, value in (("--n", args.n), ("--markers", args.markers), ("--sessions", sessions), ("--frames", args.frames)):
-        _check_positive(flag, value)
-    for flag, value in (("--spacing", args.spacing), ("--length", args.length)):
-        _check_positive(flag, value)
-    instrument = INSTRUMENTS[args.instrument]
-    noise = instrument.noise if args.noise is None else args.noise
-    rotation_noise = args.rotation_noise if args.rotation_noise is not None else (instrument.rotation_noise or 0.0)
-    collision = None if args.no_collision_check else self_collision(robot, args.srdf, args.package_dir)
-    rng = np.random.default_rng(args.seed)
-    truth = perturbed_truth(robot, rng, n_markers=args.markers)
-    models = simulated_campaign(truth, args.instrument, args.n, noise, rng, sessions, args.remounted, args.frames,
-                                rotation_noise, args.spacing, args.length, collision)
-    if args.truth:
-        truth.write_urdf(args.truth)
-    write_campaign(args.out, robot.joint_names, models, args.pose_direction)
+    with Outputs(inputs=[robot.urdf_path, args.srdf]) as outputs:
+        out = outputs.file(args.out, "--out")
+        truth_path = outputs.file(args.truth, "--truth") if args.truth else None
+        instrument = INSTRUMENTS[args.instrument]
+        noise = instrument.noise if args.noise is None else args.noise
+        rotation_noise = args.rotation_noise if args.rotation_noise is not None else (instrument.rotation_noise or 0.0)
+        collision = None if args.no_collision_check else self_collision(robot, args.srdf, args.package_dir)
+        rng = np.random.default_rng(args.seed)
+        truth = perturbed_truth(robot, rng, n_markers=args.markers)
+        models = simulated_campaign(truth, args.instrument, args.n, noise, rng, sessions, args.remounted, args.frames,
+                                    rotation_noise, args.spacing, args.length, collision)
+        if truth_path is not None:
+            outputs.write(truth_path, robot.urdf.patched(truth.joint_origins()))
+        outputs.write(out, campaign_bytes(robot.joint_names, models, args.pose_direction))
+        outputs.commit()
     checked = "no collision check" if collision is None else "collision-free"
     rows = sum(2 * m.n_rows if hasattr(m, "joint_positions_b") else m.n_rows for m in models)
     print(f"wrote {rows} rows ({instrument.name}, noise {noise:g} m, {checked}) to {args.out}"
@@ -507,54 +546,58 @@ def _run_simulate(args) -> int:
 
 
 def _run_plan(args) -> int:
-    import json
-
     import numpy as np
 
     from pincal.errors import PincalError
     from pincal.collision import self_collision
-    from pincal.io.files import check_outputs, write_atomically
-    from pincal.io.measurements_csv import write_measurements
+    from pincal.io.measurements_csv import measurements_bytes
+    from pincal.io.outputs import Outputs
+    from pincal.io.strict_json import strict_json
+    from pincal.options import check_sizes
     from pincal.planning import plan
     from pincal.robot import load_robot
 
     robot = load_robot(args.robot, args.tool)
-    check_outputs([args.out, *([args.report] if args.report else [])], [str(robot.urdf_path)])
-    _check_positive("--n", args.n)
+    check_sizes("plan", args, robot)
     sockets = dict(_socket(text) for text in args.socket)
     if len(sockets) != len(args.socket):
         raise PincalError("--socket: the same socket name is given twice")
-    collision = None if args.no_collision_check else self_collision(robot, args.srdf, args.package_dir)
-    if sockets:
-        from pincal.fixture_plan import plan_fixture
+    with Outputs(inputs=[robot.urdf_path, args.srdf]) as outputs:
+        out = outputs.file(args.out, "--out")
+        report = outputs.file(args.report, "--report") if args.report else None
+        collision = None if args.no_collision_check else self_collision(robot, args.srdf, args.package_dir)
+        if sockets:
+            from pincal.fixture_plan import plan_fixture
 
-        tool_point = _numbers(args.tool_point, 3, "--tool-point")
-        result, labels = plan_fixture(robot, args.n, sockets, tool_point, args.candidates, args.criterion, args.noise,
-                                      args.seed, args.margin, collision)
-        n = len(result.joint_positions)
-        write_measurements(args.out, robot.joint_names, result.joint_positions, np.full((n, 0, 3), np.nan),
-                           extra_columns={"point": list(labels)})
-    else:
-        def progress(text: str) -> None:
-            print(f"plan: {text}", file=sys.stderr, flush=True)
+            tool_point = _numbers(args.tool_point, 3, "--tool-point")
+            result, labels = plan_fixture(robot, args.n, sockets, tool_point, args.candidates, args.criterion,
+                                          args.noise, args.seed, args.margin, collision)
+            n = len(result.joint_positions)
+            table = measurements_bytes(robot.joint_names, result.joint_positions, np.full((n, 0, 3), np.nan),
+                                       extra_columns={"point": list(labels)})
+        else:
+            def progress(text: str) -> None:
+                print(f"plan: {text}", file=sys.stderr, flush=True)
 
-        # Progress for a person at a terminal; a script's stderr keeps to the one error line of bad input.
-        result = plan(robot, args.n, args.candidates, args.criterion, args.measure, args.markers, args.noise,
-                      args.seed, args.margin, collision, _workspace(args),
-                      progress=progress if sys.stderr.isatty() else None)
-        n, empty = len(result.joint_positions), np.full((len(result.joint_positions), 1, 3), np.nan)
-        markers = np.full((n, args.markers, 3), np.nan) if args.measure == "position" else empty
-        orientations = np.full((n, 1, 4), np.nan) if args.measure == "pose" else None
-        write_measurements(args.out, robot.joint_names, result.joint_positions, markers, orientations)
-    summary = {
-        "configurations": n, "candidates": result.candidates, "criterion": result.criterion,
-        "identifiable_parameters": result.identifiable, "observability": result.indices.as_dict(),
-        "predicted_accuracy": result.predicted_accuracy,
-        "accuracy_curve": [{"configurations": k, "predicted_accuracy": a} for k, a in result.curve],
-        "collision_check": collision.pairs_from if collision else "none",
-    }
-    if args.report:
-        write_atomically(args.report, (json.dumps(summary, indent=2) + "\n").encode())
+            # Progress for a person at a terminal; a script's stderr keeps to the one error line of bad input.
+            result = plan(robot, args.n, args.candidates, args.criterion, args.measure, args.markers, args.noise,
+                          args.seed, args.margin, collision, _workspace(args),
+                          progress=progress if sys.stderr.isatty() else None)
+            n, empty = len(result.joint_positions), np.full((len(result.joint_positions), 1, 3), np.nan)
+            markers = np.full((n, args.markers, 3), np.nan) if args.measure == "position" else empty
+            orientations = np.full((n, 1, 4), np.nan) if args.measure == "pose" else None
+            table = measurements_bytes(robot.joint_names, result.joint_positions, markers, orientations)
+        outputs.write(out, table)
+        summary = {
+            "configurations": n, "candidates": result.candidates, "criterion": result.criterion,
+            "identifiable_parameters": result.identifiable, "observability": result.indices.as_dict(),
+            "predicted_accuracy": result.predicted_accuracy,
+            "accuracy_curve": [{"configurations": k, "predicted_accuracy": a} for k, a in result.curve],
+            "collision_check": collision.pairs_from if collision else "none",
+        }
+        if report is not None:
+            outputs.write(report, strict_json(summary).encode())
+        outputs.commit()
     print(f"chose {n} of {result.candidates} candidates by {result.criterion} "
           f"({result.identifiable} identifiable parameters) -> {args.out}")
     print(f"predicted accuracy after calibration ({args.noise:g} m noise): {result.predicted_accuracy * 1e3:.4f} mm RMS")
@@ -567,15 +610,9 @@ def _run_plan(args) -> int:
 def _numbers(text: str, count: int, flag: str):
     import numpy as np
 
-    from pincal.errors import PincalError
+    from pincal.options import numbers
 
-    try:
-        values = np.array([float(v) for v in text.split(",")])
-    except ValueError:
-        values = np.zeros(0)
-    if values.size != count or not np.all(np.isfinite(values)):
-        raise PincalError(f"{flag} takes {count} comma-separated numbers, not '{text}'")
-    return values
+    return np.array(numbers(text, count, flag))
 
 
 def _socket(text: str):
@@ -593,9 +630,8 @@ def _workspace(args):
 
     from pincal.planning import Workspace
 
-    numbers = _numbers
-    box = numbers(args.box, 6, "--box") if args.box else None
-    cone = numbers(args.cone, 7, "--cone") if args.cone else None
+    box = _numbers(args.box, 6, "--box") if args.box else None
+    cone = _numbers(args.cone, 7, "--cone") if args.cone else None
     return Workspace(
         box_min=box[:3] if box is not None else None,
         box_max=box[3:] if box is not None else None,
@@ -604,13 +640,6 @@ def _workspace(args):
         cone_axis=cone[3:6] / np.linalg.norm(cone[3:6]) if cone is not None else None,
         cone_angle=float(cone[6]) if cone is not None else np.pi / 4,
     )
-
-
-def _check_positive(flag: str, value: int) -> None:
-    from pincal.errors import PincalError
-
-    if value <= 0:
-        raise PincalError(f"{flag} must be positive, not {value}")
 
 
 def _run_demo(args) -> int:

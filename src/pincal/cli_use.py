@@ -59,25 +59,26 @@ def _compensate_parser(commands) -> None:
 
 
 def _run_compensate(args) -> int:
-    import json
-
     from pincal.io.calibration_file import read_calibration
     from pincal.io.compensation_summary import compensation_dict, compensation_text
-    from pincal.io.files import check_outputs, write_atomically
+    from pincal.io.outputs import Outputs
+    from pincal.io.strict_json import strict_json
     from pincal.io.targets_csv import format_commands, read_targets
 
-    outputs = [args.out, *([args.report] if args.report else [])]
-    check_outputs(outputs, [args.calibration, args.targets, *([args.urdf] if args.urdf else [])])
     calibrated = read_calibration(args.calibration, args.urdf)
-    check_outputs(outputs, [str(calibrated.robot.urdf_path)])
-    table = read_targets(args.targets, calibrated.robot)
-    if table.ignored_columns:
-        print(f"note: ignoring columns {', '.join(table.ignored_columns)} of {args.targets}", file=sys.stderr)
-    compensation = _compensation(calibrated, table, args)
-    summary = compensation_dict(compensation, calibrated.robot, table.lines, table.kind)
-    write_atomically(args.out, format_commands(calibrated.joint_names, compensation, table.lines))
-    if args.report:
-        write_atomically(args.report, (json.dumps(summary, indent=2) + "\n").encode())
+    inputs = [args.calibration, args.targets, calibrated.robot.urdf_path]
+    with Outputs(inputs=inputs) as outputs:
+        out = outputs.file(args.out, "--out")
+        report = outputs.file(args.report, "--report") if args.report else None
+        table = read_targets(args.targets, calibrated.robot)
+        if table.ignored_columns:
+            print(f"note: ignoring columns {', '.join(table.ignored_columns)} of {args.targets}", file=sys.stderr)
+        compensation = _compensation(calibrated, table, args)
+        summary = compensation_dict(compensation, calibrated.robot, table.lines, table.kind)
+        outputs.write(out, format_commands(calibrated.joint_names, compensation, table.lines))
+        if report is not None:
+            outputs.write(report, strict_json(summary).encode())
+        outputs.commit()
     for row in summary["not_reached"]:
         print(f"{args.targets}, line {row['line']}: not reached: {row['reason']}", file=sys.stderr)
     if not args.quiet:
@@ -161,20 +162,22 @@ def _run_dh(args) -> int:
     from pincal.errors import PincalError
     from pincal.io.calibration_file import read_calibration
     from pincal.io.dh_export import dh_document, dh_text
-    from pincal.io.files import check_outputs
-    from pincal.io.parameters import check_document_path, write_document
+    from pincal.io.outputs import Outputs
+    from pincal.io.parameters import check_document_path, document_bytes
 
-    check_outputs([args.out], [args.calibration, *([args.urdf] if args.urdf else [])])
-    check_document_path(args.out)
+    check_document_path(args.out, "--out")
     calibrated = read_calibration(args.calibration, args.urdf)
-    try:
-        table = dh_table(calibrated, args.convention)
-    except PincalError as exc:
-        raise PincalError(f"{args.calibration}: {exc}") from None
-    robot = calibrated.robot
-    document = dh_document(table, args.units, robot.source, robot.tool_frame, args.calibration,
-                           calibrated.correction.as_document()["kind"])
-    write_document(document, args.out)
+    with Outputs(inputs=[args.calibration, calibrated.robot.urdf_path]) as outputs:
+        out = outputs.file(args.out, "--out")
+        try:
+            table = dh_table(calibrated, args.convention)
+        except PincalError as exc:
+            raise PincalError(f"{args.calibration}: {exc}") from None
+        robot = calibrated.robot
+        document = dh_document(table, args.units, robot.source, robot.tool_frame, args.calibration,
+                               calibrated.correction.as_document()["kind"])
+        outputs.write(out, document_bytes(document, args.out))
+        outputs.commit()
     if not args.quiet:
         print(dh_text(document))
         print(f"wrote {args.out}")
@@ -205,34 +208,33 @@ def _validate_parser(commands) -> None:
 
 
 def _run_validate(args) -> int:
-    import json
-
     from pincal.accuracy import accuracy
     from pincal.errors import PincalError
     from pincal.io.accuracy_report import accuracy_dict, accuracy_html, accuracy_text
     from pincal.io.calibration_file import read_calibration
-    from pincal.io.files import check_outputs, write_atomically
     from pincal.io.measurements_csv import read_measurements
+    from pincal.io.outputs import Outputs
+    from pincal.io.strict_json import strict_json
 
-    if not args.same_target >= 0.0:
-        raise PincalError(f"--same-target must be a tolerance >= 0, not {args.same_target:g}")
-    outputs = [p for p in (args.report, args.html) if p]
-    check_outputs(outputs, [args.calibration, args.data, *([args.urdf] if args.urdf else [])])
     calibrated = read_calibration(args.calibration, args.urdf)
-    table = read_measurements(args.data, calibrated.joint_names)
-    if table.ignored_columns:
-        print(f"note: ignoring columns {', '.join(table.ignored_columns)} of {args.data}", file=sys.stderr)
-    try:
-        result = accuracy(calibrated, table.joint_positions, table.points, args.same_target, args.register)
-    except PincalError as exc:
-        raise PincalError(f"{args.data}: {exc}") from None
-    summary = accuracy_dict(result, {"calibration": args.calibration, "data": args.data,
-                                     "same_target": args.same_target}, table.lines)
-    if args.report:
-        write_atomically(args.report, (json.dumps(summary, indent=2) + "\n").encode())
-    if args.html:
-        title = f"pincal accuracy: {calibrated.robot.source} on {args.data}"
-        write_atomically(args.html, accuracy_html(summary, result, title).encode("utf-8"))
+    with Outputs(inputs=[args.calibration, args.data, calibrated.robot.urdf_path]) as outputs:
+        report = outputs.file(args.report, "--report") if args.report else None
+        page = outputs.file(args.html, "--html") if args.html else None
+        table = read_measurements(args.data, calibrated.joint_names)
+        if table.ignored_columns:
+            print(f"note: ignoring columns {', '.join(table.ignored_columns)} of {args.data}", file=sys.stderr)
+        try:
+            result = accuracy(calibrated, table.joint_positions, table.points, args.same_target, args.register)
+        except PincalError as exc:
+            raise PincalError(f"{args.data}: {exc}") from None
+        summary = accuracy_dict(result, {"calibration": args.calibration, "data": args.data,
+                                         "same_target": args.same_target}, table.lines)
+        if report is not None:
+            outputs.write(report, strict_json(summary).encode())
+        if page is not None:
+            title = f"pincal accuracy: {calibrated.robot.source} on {args.data}"
+            outputs.write(page, accuracy_html(summary, result, title).encode("utf-8"))
+        outputs.commit()
     if not args.quiet:
         print(accuracy_text(summary, args.data))
     return EXIT_OK

@@ -7,7 +7,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from pincal.io.csv_write import write_measurements
+from pincal.io.csv_write import measurements_bytes
+from pincal.io.files import write_atomically
 from pincal.transforms import quaternion_xyzw
 from pincal.measurements import (
     BallBar, DistanceMeasurements, FixedPoints, PlaneContacts, PoseMeasurements, PositionMeasurements,
@@ -16,6 +17,11 @@ from pincal.measurements import (
 
 def write_campaign(path: str | os.PathLike, joint_names: Sequence[str], models: Sequence,
                    pose_direction: str = "frame-in-instrument") -> None:
+    """Write :func:`campaign_bytes` to ``path`` (atomically)."""
+    write_atomically(path, campaign_bytes(joint_names, models, pose_direction))
+
+
+def campaign_bytes(joint_names: Sequence[str], models: Sequence, pose_direction: str = "frame-in-instrument") -> bytes:
     """One table of the models' rows: markers or poses, contacts, fixed points, ball bars, pairs of rows.
 
     A ``session`` column is written when the models belong to several
@@ -35,7 +41,7 @@ def write_campaign(path: str | os.PathLike, joint_names: Sequence[str], models: 
     sessions = [m.session for m in models]
     if len(set(sessions)) > 1:
         extra["session"] = [m.session or "default" for m, b in zip(models, blocks) for _ in range(len(b["q"]))]
-    write_measurements(path, joint_names, q, points, orientations, extra)
+    return measurements_bytes(joint_names, q, points, orientations, extra)
 
 
 def _rows(model, pose_direction: str) -> dict:

@@ -12,6 +12,7 @@ import re
 from dataclasses import dataclass
 
 from pincal.errors import DataError
+from pincal.options import MAX_MAGNITUDE
 
 QUATERNION_NORM_TOLERANCE = 1e-3
 
@@ -160,6 +161,11 @@ class Row:
         value = float(cell) if _NUMBER.fullmatch(cell) else math.nan
         if not math.isfinite(value):
             raise DataError(f"{self.at}, column {self.header[i]!r}: {cell!r} is not a finite number")
+        if abs(value) > MAX_MAGNITUDE:
+            raise DataError(
+                f"{self.at}, column {self.header[i]!r}: {cell} is beyond any robot "
+                f"(magnitudes above {MAX_MAGNITUDE:g} m or rad are refused)"
+            )
         return value
 
     def optional_number(self, i: int) -> float:

@@ -13,8 +13,9 @@ import numpy as np
 
 from pincal.io.csv_checks import AXES, GROUP_COLUMN, QUATERNION_NORM_TOLERANCE
 from pincal.io.files import write_atomically
+from pincal.options import MAX_MAGNITUDE
 
-__all__ = ["write_measurements"]
+__all__ = ["measurements_bytes", "write_measurements"]
 
 
 def write_measurements(
@@ -37,8 +38,19 @@ def write_measurements(
     The file is replaced atomically; bad arrays raise ValueError, an
     unwritable destination raises OutputError.
     """
+    write_atomically(path, measurements_bytes(joint_names, joint_positions, points, orientations, extra_columns))
+
+
+def measurements_bytes(
+    joint_names: Sequence[str],
+    joint_positions: np.ndarray,
+    points: np.ndarray,
+    orientations: np.ndarray | None = None,
+    extra_columns: Mapping[str, Sequence] | None = None,
+) -> bytes:
+    """The file :func:`write_measurements` writes, as UTF-8 bytes (for a run's :class:`~pincal.io.outputs.Outputs`)."""
     text = _format_table(tuple(joint_names), joint_positions, points, orientations, extra_columns or {})
-    write_atomically(path, text.encode("utf-8"))
+    return text.encode("utf-8")
 
 
 def _format_table(
@@ -57,6 +69,8 @@ def _format_table(
         raise ValueError(f"joint_positions must have shape {(n_rows, len(joint_names))}, got {q.shape}")
     if not np.isfinite(q).all():
         raise ValueError("joint_positions must be finite")
+    if np.abs(q).max(initial=0.0) > MAX_MAGNITUDE or np.nanmax(np.abs(p), initial=0.0) > MAX_MAGNITUDE:
+        raise ValueError(f"joint readings and marker coordinates must be at most {MAX_MAGNITUDE:g} in magnitude")
     columns = [(name, [repr(float(v)) for v in q[:, j]]) for j, name in enumerate(joint_names)]
     columns += _marker_columns(p, "position")
     if orientations is not None:

@@ -7,6 +7,10 @@ File contract
   stripped; lines of only whitespace are skipped anywhere.
 * One column per movable chain joint, named exactly as the joint: the joint
   reading in radians (revolute) or metres (prismatic). Every cell is required.
+* Numbers are finite and of magnitude at most 1e6 (m or rad): larger ones
+  are beyond any robot (and their squares would overflow in the fit).
+* Numbers are finite and of magnitude at most 1e6 (m or rad): larger ones
+  are beyond any robot (and their squares would overflow in the fit).
 * Marker positions in the measurement frame, in metres: ``x, y, z`` for one
   marker or ``x1, y1, z1, ..., xK, yK, zK`` for K markers. Three empty cells
   mean the marker was not seen in that row.
@@ -43,9 +47,11 @@ import numpy as np
 
 from pincal.errors import DataError
 from pincal.io.csv_checks import QUATERNION_NORM_TOLERANCE, Layout, Row, layout, listed
-from pincal.io.csv_write import write_measurements
+from pincal.io.csv_write import measurements_bytes, write_measurements
+from pincal.options import MAX_MAGNITUDE
 
-__all__ = ["MeasurementTable", "read_measurements", "write_measurements", "QUATERNION_NORM_TOLERANCE"]
+__all__ = ["MeasurementTable", "measurements_bytes", "read_measurements", "write_measurements",
+           "QUATERNION_NORM_TOLERANCE"]
 
 #: Cells made of these only are numbers exactly when Python's float() reads them as one.
 _PLAIN_CELLS = re.compile(r"[0-9.eE+-]*")
@@ -229,6 +235,8 @@ def _parse_plain(records, header, columns: Layout, source: str, joint_names) -> 
     if values.ndim != 2 or values.shape[1] != len(header) or not np.isfinite(values).all():
         return None
     markers = np.array(columns.markers, dtype=int).reshape(-1, 3)
+    if np.abs(values[:, [*columns.joints, *markers.ravel()]]).max(initial=0.0) > MAX_MAGNITUDE:
+        return None  # the row-by-row parse names the cell
     return MeasurementTable(
         source=source,
         joint_names=joint_names,
