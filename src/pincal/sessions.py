@@ -230,7 +230,9 @@ def check_campaign(models: Sequence, known_distances: Sequence = ()) -> None:
             if rows < 3 or residuals <= 6:
                 raise DataError(f"session '{name}' has {rows} rows ({residuals} residuals): too few to place its "
                                 "measurement frame (at least 3 rows and more than 6 residuals)")
+    from pincal.measurements.point_distance import PointDistance
+
     for known in known_distances:
-        for name in (known.a, known.b):
+        for name in (known.a, known.b) if isinstance(known, PointDistance) else ():
             if name not in visits:
                 raise DataError(f"the known distance {known.a}-{known.b} names point '{name}', which no row visits")

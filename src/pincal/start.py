@@ -28,11 +28,17 @@ from pincal.errors import DataError
 from pincal.parametrisation import Parametrisation, SessionView
 from pincal.registration import _frame_on_normal, _tool_frames, register
 from pincal.sessions import DEFAULT_SESSION
+from pincal.start_directions import start_models
 from pincal.transforms import kabsch
 
 
 def initial_campaign(param: Parametrisation, models: Sequence) -> tuple[Parametrisation, np.ndarray]:
-    """The campaign's parametrisation (planes' reference frames set) and its starting parameters."""
+    """The campaign's parametrisation (planes' reference frames set) and its starting parameters.
+
+    Direction models (bearings, images) are started through stand-ins of measured points or poses
+    (:mod:`pincal.start_directions`).
+    """
+    models = start_models(param.robot, models)
     sessions = param.sessions or (SessionView("", param, np.arange(param.size)),)
     grouped = [[m for m in models if _session(m, param) == s.name] for s in sessions]
     local = [register(s.param, ms) for s, ms in zip(sessions, grouped)]

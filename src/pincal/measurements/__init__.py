@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 from pincal.measurements.ball_bar import BallBar
+from pincal.measurements.bearing import Bearings
 from pincal.measurements.distance import DistanceMeasurements
 from pincal.measurements.fixed_point import FixedPoints
+from pincal.measurements.marker_distance import MarkerDistance
 from pincal.measurements.model import MeasurementModel
 from pincal.measurements.plane import PlaneContacts
 from pincal.measurements.point_distance import PointDistance
@@ -26,5 +28,5 @@ def unmeasured(
         return PoseMeasurements(joint_positions, np.zeros((n, 3)), np.tile(np.eye(3), (n, 1, 1)), 1.0, lever)
     return unmeasured_points(joint_positions, n_markers)
 
-__all__ = ["BallBar", "DistanceMeasurements", "FixedPoints", "MeasurementModel", "PlaneContacts", "PointDistance",
+__all__ = ["BallBar", "Bearings", "MarkerDistance", "DistanceMeasurements", "FixedPoints", "MeasurementModel", "PlaneContacts", "PointDistance",
            "PoseMeasurements", "PositionMeasurements", "unmeasured"]
