@@ -125,3 +125,65 @@ def test_one_station_has_no_start(robots):
     models = simulate_bearings(station_truths(perturbed_truth(robot, rng, n_markers=2), 1, rng), 20, 1e-5, rng)
     with pytest.raises(DataError, match="two stations or more"):
         calibrate(robot, models)
+
+
+def test_bearing_rows_round_trip_through_the_file(tmp_path, robots):
+    """Written bearing rows read back bit for bit, stations as sessions; degrees convert on reading."""
+    from pincal.io.campaign_csv import write_campaign
+    from pincal.io.data_files import load_campaign, parse_data_argument
+
+    robot = robots("ur10", "tool0")
+    rng = np.random.default_rng(6)
+    models = simulate_bearings(station_truths(perturbed_truth(robot, rng, n_markers=2), 2, rng), 12, 1e-5, rng)
+    angles = np.array(models[1].angles)
+    angles[3, 1] = np.nan
+    models[1] = Bearings(models[1].joint_positions, angles, models[1].sigma, session="st2")
+    path = tmp_path / "stations.csv"
+    write_campaign(path, robot.joint_names, models)
+    back = load_campaign(robot, [parse_data_argument(f"{path}:arcsec=2", 1e-5, 0.1, "frame-in-instrument")]).models
+    assert [m.session for m in back] == ["st1", "st2"]
+    for mine, theirs in zip(models, back):
+        assert isinstance(theirs, Bearings) and theirs.sigma == pytest.approx(2 * ARCSEC, rel=1e-15)
+        np.testing.assert_array_equal(theirs.angles, mine.angles)
+        np.testing.assert_array_equal(theirs.joint_positions, mine.joint_positions)
+    degrees = tmp_path / "degrees.csv"
+    text = path.read_text().splitlines()
+    header = text[0].split(",")
+    rows = [line.split(",") for line in text[1:]]
+    angle_columns = [i for i, name in enumerate(header) if name.startswith(("hz", "zenith"))]
+    for row in rows:
+        for i in angle_columns:
+            row[i] = repr(float(row[i]) * 180 / np.pi) if row[i] else ""
+    degrees.write_text("\n".join([text[0]] + [",".join(r) for r in rows]) + "\n")
+    back = load_campaign(robot, [parse_data_argument(f"{degrees}:angles=deg", 1e-5, 0.1, "frame-in-instrument")],
+                         force=True).models
+    # The joints read in degrees too (angles=deg), so only the angle columns are compared.
+    np.testing.assert_allclose(back[1].angles, models[1].angles, rtol=1e-14, atol=1e-15)
+
+
+def test_theodolite_on_the_command_line(capsys, tmp_path):
+    from test_campaign_cli import assert_refused, calibrate, run
+
+    data = tmp_path / "stations.csv"
+    code, out, err = run(capsys, "simulate", "ur10", "--tool", "tool0", "--out", data, "--no-collision-check",
+                         "--instrument", "theodolite", "--n", "60", "--length", "1", "--seed", "2")
+    assert code == 0 and "--scale-bar 2,3,1 " in out and "rad" in out, err
+    code, report, _, err = calibrate(capsys, tmp_path, "ur10", "--tool", "tool0", "--data", f"{data}:arcsec=5",
+                                     "--scale-bar", "2,3,1")
+    assert code == 0, err
+    assert report["scale_identifiable"] is True and report["sessions"]
+    code, report, out, err = calibrate(capsys, tmp_path, "ur10", "--tool", "tool0", "--data", f"{data}:arcsec=5",
+                                       "--force")
+    assert code == 0 and report["scale_identifiable"] is False and "cannot tell the overall scale" in out, err
+    for fragments, args in (
+        (["--scale-bar", "two different markers"], ("--scale-bar", "2,2,1")),
+        (["--scale-bar takes J,K,D"], ("--scale-bar", "0,2,1")),
+        (["arcsec must be a positive number of arc seconds"], ()),
+    ):
+        suffix = ":arcsec=-1" if not args else ":arcsec=5"
+        assert_refused(capsys, tmp_path, fragments, "ur10", "--tool", "tool0", "--data", f"{data}{suffix}", *args)
+    bad = tmp_path / "half.csv"
+    lines = data.read_text().splitlines()
+    bad.write_text("\n".join([lines[0].replace("zenith3", "other")] + lines[1:]) + "\n")
+    assert_refused(capsys, tmp_path, ["half.csv", "line 1", "'hz3'", "'zenith3'"], "ur10", "--tool", "tool0",
+                   "--data", bad)

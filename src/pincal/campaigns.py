@@ -224,7 +224,7 @@ def simulated_campaign(
 ) -> list:
     """The measurement models of a simulated campaign with ``instrument`` (see :data:`pincal.simulate.INSTRUMENTS`).
 
-    ``n_rows`` is per session (tracker, mocap, camera, fixture: half per
+    ``n_rows`` is per session (tracker, mocap, camera, theodolite station, fixture: half per
     socket), per pivot (ball bar, with 8 more rows seating the tool ball in
     each pivot's socket) or the number of pairs (gauge).
     """
@@ -250,4 +250,9 @@ def simulated_campaign(
         return [bar, simulate_reference_points(truth, pivots, 8, noise, rng, collision=collision)]
     if instrument == "gauge":
         return [simulate_pairs(truth, n_rows, noise, rng, collision=collision)]
+    if instrument == "theodolite":  # noise [rad]; the tool carries a scale bar of ``length`` (markers 2 and 3)
+        from pincal.campaigns_angles import scale_bar_truth, simulate_bearings, station_truths
+
+        stations = station_truths(scale_bar_truth(truth, length, truth.tool_points.shape[0] - 1, rng), sessions, rng)
+        return simulate_bearings(stations, n_rows, noise, rng, names, collision)
     raise ValueError(f"unknown instrument {instrument!r}")

@@ -116,6 +116,9 @@ def _parser() -> argparse.ArgumentParser:
     cal.add_argument("--point-distance", action="append", default=[], metavar="A,B,D[,SIGMA]",
                      help="known distance D [m] between fixed points A and B (it fixes the scale), with its "
                      "uncertainty SIGMA [m] (default 1e-6); repeatable")
+    cal.add_argument("--scale-bar", action="append", default=[], metavar="J,K,D[,SIGMA]",
+                     help="markers J and K (numbers, 1 = marker 1) are D [m] apart on the tool: a scale bar the "
+                     "stations or cameras sight (it fixes the scale of bearings); SIGMA [m] default 1e-6; repeatable")
     cal.add_argument("--max-iterations", type=int, default=50, help="iteration cap per stage (default 50)")
     cal.add_argument("--allow-unconverged", action="store_true", help="exit 0 even if the fit did not converge")
     talk = cal.add_mutually_exclusive_group()
@@ -194,19 +197,24 @@ def _parser() -> argparse.ArgumentParser:
         "  pincal simulate panda --n 40 --instrument fixture --sessions 6 --out fixture.csv\n"
         "  pincal simulate tiago --n 30 --instrument ballbar --out ballbar.csv\n"
         "  pincal simulate panda --n 60 --instrument camera --frames 2 --pose-direction instrument-in-frame "
-        "--out two_cameras.csv\n",
+        "--out two_cameras.csv\n"
+        "  pincal simulate ur10 --n 60 --instrument theodolite --length 1 --out stations.csv\n",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     _robot_arguments(sim)
     sim.add_argument("--n", type=int, required=True,
                      help="rows per session (tracker, mocap, camera, fixture), per pivot (ballbar), or pairs (gauge)")
     sim.add_argument("--out", required=True, help="measurements CSV to write")
-    sim.add_argument("--instrument", choices=("tracker", "mocap", "camera", "fixture", "ballbar", "gauge"),
+    sim.add_argument("--instrument", choices=("tracker", "mocap", "camera", "fixture", "ballbar", "gauge",
+                                              "theodolite"),
                      default="tracker",
                      help="tracker (10 um), mocap (0.1 mm), camera (poses: 0.3 mm, 1 mrad), fixture (two sockets "
                      "--spacing apart, moved to --sessions placements; 10 um seating), ballbar (three pivots, "
-                     "1 um), gauge (distances between pairs of rows, 5 um); default tracker")
-    sim.add_argument("--noise", type=float, help="noise per position coordinate [m] (default: the instrument's)")
+                     "1 um), gauge (distances between pairs of rows, 5 um), theodolite (--sessions stations, default "
+                     "2, sighting the markers and a --length scale bar as markers 2 and 3; 5 arc seconds); "
+                     "default tracker")
+    sim.add_argument("--noise", type=float, help="noise per position coordinate [m], per angle [rad] for the "
+                     "theodolite (default: the instrument's)")
     sim.add_argument("--rotation-noise", type=float, help="camera: noise per orientation axis [rad]")
     sim.add_argument("--markers", type=int, default=1)
     sim.add_argument("--sessions", type=int, help="instrument (or fixture) placements (default 1; fixture 6)")
@@ -216,7 +224,7 @@ def _parser() -> argparse.ArgumentParser:
                      default="frame-in-instrument", help="camera: write the measured frame in the instrument frame "
                      "(default) or the instrument in the measured frame")
     sim.add_argument("--spacing", type=float, default=0.05, help="fixture: distance between its sockets [m] (0.05)")
-    sim.add_argument("--length", type=float, default=0.3, help="ballbar: the bar's length [m] (0.3)")
+    sim.add_argument("--length", type=float, default=0.3, help="ballbar, theodolite: the bar's length [m] (0.3)")
     sim.add_argument("--seed", type=int, default=0)
     sim.add_argument("--truth", help="write the simulated true robot as a URDF here")
     _collision_arguments(sim)
@@ -351,7 +359,11 @@ def _run_calibrate(args) -> int:
         if args.ur_yaml:
             check_ur_layout(robot)
         known = [_point_distance(text) for text in args.point_distance]
-        campaign = load_campaign(robot, files, {f"--point-distance {k.a},{k.b}": k.length for k in known}, args.force)
+        bars = [_scale_bar(text) for text in args.scale_bar]
+        lengths = {f"--point-distance {k.a},{k.b}": k.length for k in known}
+        lengths.update({f"--scale-bar {k.a + 1},{k.b + 1}": k.length for k in bars})
+        campaign = load_campaign(robot, files, lengths, args.force)
+        known += bars
         for note in campaign.notes:
             print(f"note: {note}", file=sys.stderr)
         for warning in campaign.warnings:
@@ -451,6 +463,25 @@ def _point_distance(text: str):
         raise PincalError(f"--point-distance {text}: {exc}") from None
 
 
+def _scale_bar(text: str):
+    """``J,K,D[,SIGMA]``: markers J and K (1-based) are D metres apart on the tool."""
+    from pincal.errors import PincalError
+    from pincal.measurements import MarkerDistance
+
+    parts = [p.strip() for p in text.split(",")]
+    try:
+        markers = [int(v) for v in parts[:2]]
+        numbers = [float(v) for v in parts[2:]]
+    except ValueError:
+        markers, numbers = [], []
+    if len(parts) not in (3, 4) or len(markers) != 2 or min(markers) < 1 or len(numbers) != len(parts) - 2:
+        raise PincalError(f"--scale-bar takes J,K,D or J,K,D,SIGMA (marker numbers from 1, metres), not '{text}'")
+    try:
+        return MarkerDistance(markers[0] - 1, markers[1] - 1, *numbers)
+    except PincalError as exc:
+        raise PincalError(f"--scale-bar {text}: {exc}") from None
+
+
 def _prior(text: str):
     from pincal.options import prior_values
     from pincal.prior import DEFAULT_PRIOR, Prior
@@ -520,7 +551,8 @@ def _run_simulate(args) -> int:
 
     robot = load_robot(args.robot, args.tool)
     check_sizes("simulate", args, robot)
-    sessions = args.sessions if args.sessions is not None else (6 if args.instrument == "fixture" else 1)
+    default_sessions = {"fixture": 6, "theodolite": 2}.get(args.instrument, 1)
+    sessions = args.sessions if args.sessions is not None else default_sessions
     with Outputs(inputs=[robot.urdf_path, args.srdf]) as outputs:
         out = outputs.file(args.out, "--out")
         truth_path = outputs.file(args.truth, "--truth") if args.truth else None
@@ -538,10 +570,13 @@ def _run_simulate(args) -> int:
         outputs.commit()
     checked = "no collision check" if collision is None else "collision-free"
     rows = sum(2 * m.n_rows if hasattr(m, "joint_positions_b") else m.n_rows for m in models)
-    print(f"wrote {rows} rows ({instrument.name}, noise {noise:g} m, {checked}) to {args.out}"
+    print(f"wrote {rows} rows ({instrument.name}, noise {noise:g} {instrument.unit}, {checked}) to {args.out}"
           + (f" and the true robot to {args.truth}" if args.truth else ""))
     if args.instrument == "fixture":
         print(f"calibrate with --point-distance A,B,{args.spacing:g} (the sockets' distance fixes the scale)")
+    if args.instrument == "theodolite":
+        print(f"calibrate with --data {args.out}:arcsec={noise / 4.84813681109536e-06:g} --scale-bar 2,3,{args.length:g} "
+              "(the bar's length fixes the scale)")
     return EXIT_OK
 
 

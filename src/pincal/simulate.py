@@ -159,11 +159,13 @@ def perturbed_truth(
 
 @dataclass(frozen=True)
 class Instrument:
-    """A measuring instrument's noise: per position coordinate [m], per orientation axis [rad] (poses)."""
+    """A measuring instrument's noise: per position coordinate [m] (per angle [rad] for theodolites),
+    per orientation axis [rad] (poses)."""
 
     name: str
     noise: float
     rotation_noise: float | None = None
+    unit: str = "m"
 
 
 #: Typical instruments: a laser tracker (5-20 um), motion capture (~0.1 mm), a camera on a marker board (poses),
@@ -175,6 +177,7 @@ INSTRUMENTS = {
     "fixture": Instrument("two-socket fixture", 10e-6),
     "ballbar": Instrument("ball bar on three pivots", 1e-6),
     "gauge": Instrument("gauge between pairs of rows", 5e-6),
+    "theodolite": Instrument("theodolite stations", 5 * 4.84813681109536e-06, unit="rad"),  # 5 arc seconds
 }
 
 

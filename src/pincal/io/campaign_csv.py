@@ -11,7 +11,7 @@ from pincal.io.csv_write import measurements_bytes
 from pincal.io.files import write_atomically
 from pincal.transforms import quaternion_xyzw
 from pincal.measurements import (
-    BallBar, DistanceMeasurements, FixedPoints, PlaneContacts, PoseMeasurements, PositionMeasurements,
+    BallBar, Bearings, DistanceMeasurements, FixedPoints, PlaneContacts, PoseMeasurements, PositionMeasurements,
 )
 
 
@@ -41,13 +41,22 @@ def campaign_bytes(joint_names: Sequence[str], models: Sequence, pose_direction:
     sessions = [m.session for m in models]
     if len(set(sessions)) > 1:
         extra["session"] = [m.session or "default" for m, b in zip(models, blocks) for _ in range(len(b["q"]))]
-    return measurements_bytes(joint_names, q, points, orientations, extra)
+    observations = {}
+    for kind in ("bearing", "pixel"):
+        if any(kind in b for b in blocks):
+            if not all(kind in b for b in blocks):
+                raise ValueError(f"{kind} rows go in a file of their own (a file holds one kind of observation)")
+            observations[kind] = np.vstack([_pad(b[kind], max(b[kind].shape[1] for b in blocks), 2)
+                                            for b in blocks])
+    return measurements_bytes(joint_names, q, points, orientations, extra, observations)
 
 
 def _rows(model, pose_direction: str) -> dict:
     """One model's rows: readings, coordinates, orientations and name / length cells."""
     n = model.n_rows
     none = np.full((n, 0, 3), np.nan)
+    if isinstance(model, Bearings):
+        return {"q": model.joint_positions, "points": none, "orientations": None, "bearing": model.angles}
     if isinstance(model, PositionMeasurements):
         return {"q": model.joint_positions, "points": model.points, "orientations": None}
     if isinstance(model, PoseMeasurements):

@@ -20,9 +20,11 @@ AXES = {
     "position": ("x", "y", "z"),
     "quaternion": ("qx", "qy", "qz", "qw"),
     "rpy": ("phix", "phiy", "phiz"),
+    "bearing": ("hz", "zenith"),
+    "pixel": ("u", "v"),
 }
 _KIND_OF_AXIS = {axis: kind for kind, axes in AXES.items() for axis in axes}
-GROUP_COLUMN = re.compile(r"(phi[xyz]|q[xyzw]|[xyz])(\d*)")
+GROUP_COLUMN = re.compile(r"(phi[xyz]|q[xyzw]|[xyz]|hz|zenith|u|v)(\d*)")
 #: Columns holding a name per row: the plane touched, the fixed point visited, the pair of rows a
 #: distance joins, the session (instrument or fixture placement) of the row.
 NAME_COLUMNS = ("plane", "point", "pair", "session")
@@ -44,6 +46,8 @@ class Layout:
         names: Name column -> its index, for the name columns present.
         distance: The ``distance`` column, or None.
         ignored: Names of the columns nothing reads.
+        bearings: hz, zenith columns per target (bearing rows).
+        pixels: u, v columns per target point (image rows).
     """
 
     joints: tuple[int, ...]
@@ -52,6 +56,8 @@ class Layout:
     names: dict[str, int]
     distance: int | None
     ignored: tuple[str, ...]
+    bearings: tuple[tuple[int, ...], ...] = ()
+    pixels: tuple[tuple[int, ...], ...] = ()
 
     @property
     def plane(self) -> int | None:
@@ -89,14 +95,12 @@ def layout(header: list[str], at: str, joint_names: tuple[str, ...]) -> Layout:
             ignored.append(name)
 
     positions = groups["position"]
-    if not positions and not (names.keys() & {"plane", "point"} or distance is not None):
-        raise DataError(f"{at}: no marker columns ('x', 'y', 'z' or 'x1', 'y1', 'z1', ...) and no 'plane', "
-                        "'point' or 'distance' column: nothing is measured")
+    if not positions and not (names.keys() & {"plane", "point"} or distance is not None or groups["bearing"]
+                              or groups["pixel"]):
+        raise DataError(f"{at}: no marker columns ('x', 'y', 'z' or 'x1', 'y1', 'z1', ...), no 'hz', 'zenith' or "
+                        "'u', 'v' columns and no 'plane', 'point' or 'distance' column: nothing is measured")
+    markers = _numbered(groups, "position", header, at)
     numbers = _complete_groups(positions, "position", header, at)
-    if numbers and numbers != [None] and numbers[-1] != len(numbers):
-        gap = min(set(range(1, len(numbers) + 1)) - set(numbers))
-        raise DataError(f"{at}: marker columns skip marker {gap} (no 'x{gap}', 'y{gap}', 'z{gap}')")
-    markers = tuple(tuple(positions[n][a] for a in AXES["position"]) for n in numbers)
 
     orientations: dict[int, tuple[int, str, tuple[int, ...]]] = {}
     for kind in ("quaternion", "rpy"):
@@ -108,6 +112,10 @@ def layout(header: list[str], at: str, joint_names: tuple[str, ...]) -> Layout:
             if k in orientations:
                 raise DataError(f"{at}, column {column!r}: marker has both quaternion and phi columns")
             orientations[k] = (k, kind, tuple(groups[kind][n][a] for a in AXES[kind]))
+    bearings, pixels = _numbered(groups, "bearing", header, at), _numbered(groups, "pixel", header, at)
+    if sum(bool(g) for g in (markers, bearings, pixels)) > 1:
+        raise DataError(f"{at}: a file holds one of marker coordinates, bearings ('hz', 'zenith') or image points "
+                        "('u', 'v'); give each in its own file")
     return Layout(
         joints=tuple(header.index(j) for j in joint_names),
         markers=markers,
@@ -115,7 +123,19 @@ def layout(header: list[str], at: str, joint_names: tuple[str, ...]) -> Layout:
         names=names,
         distance=distance,
         ignored=tuple(ignored),
+        bearings=bearings,
+        pixels=pixels,
     )
+
+
+def _numbered(groups: dict, kind: str, header: list[str], at: str) -> tuple[tuple[int, ...], ...]:
+    """The columns of each numbered group of ``kind`` (1, 2, ... without gaps), after checking each is whole."""
+    numbers = _complete_groups(groups[kind], kind, header, at)
+    if numbers and numbers != [None] and numbers[-1] != len(numbers):
+        gap = min(set(range(1, len(numbers) + 1)) - set(numbers))
+        word = {"position": "marker", "bearing": "bearing target", "pixel": "image point"}[kind]
+        raise DataError(f"{at}: {word.split()[0]} columns skip {word} {gap} (no {listed(a + str(gap) for a in AXES[kind])})")
+    return tuple(tuple(groups[kind][n][a] for a in AXES[kind]) for n in numbers)
 
 
 def _marker_number(digits: str, name: str, at: str) -> int | None:

@@ -47,9 +47,15 @@ def measurements_bytes(
     points: np.ndarray,
     orientations: np.ndarray | None = None,
     extra_columns: Mapping[str, Sequence] | None = None,
+    observations: Mapping[str, np.ndarray] | None = None,
 ) -> bytes:
-    """The file :func:`write_measurements` writes, as UTF-8 bytes (for a run's :class:`~pincal.io.outputs.Outputs`)."""
-    text = _format_table(tuple(joint_names), joint_positions, points, orientations, extra_columns or {})
+    """The file :func:`write_measurements` writes, as UTF-8 bytes (for a run's :class:`~pincal.io.outputs.Outputs`).
+
+    ``observations`` maps ``"bearing"`` to (N, K, 2) angles (hz, zenith) [rad] or ``"pixel"`` to (N, J, 2)
+    image points (u, v) [px], NaN where not observed; ``points`` is then (N, 0, 3).
+    """
+    text = _format_table(tuple(joint_names), joint_positions, points, orientations, extra_columns or {},
+                         observations or {})
     return text.encode("utf-8")
 
 
@@ -59,9 +65,11 @@ def _format_table(
     points: np.ndarray,
     orientations: np.ndarray | None,
     extra_columns: Mapping[str, Sequence],
+    observations: Mapping[str, np.ndarray] | None = None,
 ) -> str:
     p = np.asarray(points, dtype=float)
-    if p.ndim != 3 or p.shape[2] != 3 or p.shape[0] == 0 or (p.shape[1] == 0 and not extra_columns):
+    if p.ndim != 3 or p.shape[2] != 3 or p.shape[0] == 0 or (p.shape[1] == 0 and not extra_columns
+                                                               and not observations):
         raise ValueError(f"points must have shape (N, K, 3) with N, K >= 1 (K = 0 with extra columns), got {p.shape}")
     n_rows, n_markers = p.shape[:2]
     q = np.asarray(joint_positions, dtype=float)
@@ -83,6 +91,13 @@ def _format_table(
         if (abs(np.linalg.norm(o[given], axis=1) - 1.0) > QUATERNION_NORM_TOLERANCE).any():
             raise ValueError("orientations must be unit quaternions")
         columns += _marker_columns(o, "quaternion")
+    for kind, values in (observations or {}).items():
+        values = np.asarray(values, dtype=float)
+        if values.ndim != 3 or values.shape[0] != n_rows or values.shape[2] != 2:
+            raise ValueError(f"{kind} observations must have shape (N, K, 2) with N = {n_rows}, got {values.shape}")
+        if np.nanmax(np.abs(values), initial=0.0) > MAX_MAGNITUDE:
+            raise ValueError(f"{kind} observations must be at most {MAX_MAGNITUDE:g} in magnitude")
+        columns += _marker_columns(values, kind)
     for name, values in extra_columns.items():
         if GROUP_COLUMN.fullmatch(name):
             raise ValueError(f"extra column {name!r} is reserved for marker data")

@@ -7,7 +7,8 @@
 - ``session=NAME``: its session (default: the file's name without its extension),
   unless the file has a ``session`` column;
 - ``pose-direction=frame-in-instrument|instrument-in-frame`` (default ``--pose-direction``);
-- ``units=m|mm``, ``angles=rad|deg``: how its lengths and angles are written (default ``--units``, ``--angles``).
+- ``units=m|mm``, ``angles=rad|deg``: how its lengths and angles are written (default ``--units``, ``--angles``);
+- ``arcsec=S``: the noise of one bearing angle (``hz``, ``zenith`` columns) in arc seconds (default 5).
 
 The options start after the last ``:`` when what follows holds an ``=``.
 """
@@ -20,9 +21,10 @@ from pathlib import Path
 
 from pincal.errors import DataError, PincalError
 from pincal.io.units import Units
+from pincal.measurements.bearing import ARCSEC
 from pincal.measurements.from_table import POSE_DIRECTIONS, ReadOptions
 
-_KEYS = ("noise", "lever", "session", "pose-direction", "units", "angles")
+_KEYS = ("noise", "lever", "session", "pose-direction", "units", "angles", "arcsec")
 
 
 @dataclass(frozen=True)
@@ -64,6 +66,8 @@ def parse_data_argument(text: str, noise: float, lever: float, pose_direction: s
         "session": options.get("session") or Path(path).stem,
         "pose_direction": options.get("pose-direction", pose_direction),
     }
+    if "arcsec" in options:
+        values["angle_sigma"] = _positive(options["arcsec"], "arcsec", "arc seconds", text) * ARCSEC
     if "session" in options and not options["session"]:
         raise PincalError(f"--data {text}: empty session name")
     if values["pose_direction"] not in POSE_DIRECTIONS:
@@ -93,14 +97,16 @@ def check_sessions(files: list[DataFile]) -> None:
 
 
 def _length(text: str | None, default: float, what: str, argument: str) -> float:
-    if text is None:
-        return default
+    return default if text is None else _positive(text, what, "metres", argument)
+
+
+def _positive(text: str, what: str, unit: str, argument: str) -> float:
     try:
         value = float(text)
     except ValueError:
         value = math.nan
     if not (math.isfinite(value) and value > 0):
-        raise PincalError(f"--data {argument}: {what} must be a positive number of metres, not '{text}'")
+        raise PincalError(f"--data {argument}: {what} must be a positive number of {unit}, not '{text}'")
     return value
 
 

@@ -85,6 +85,8 @@ class MeasurementTable:
     pairs: tuple[str, ...] | None = None
     sessions: tuple[str, ...] | None = None
     distances: np.ndarray | None = None
+    angles: np.ndarray | None = None
+    pixels: np.ndarray | None = None
 
     @property
     def n_rows(self) -> int:
@@ -98,6 +100,9 @@ class MeasurementTable:
     def rows_without_measurement(self) -> int:
         """Rows where no marker was seen and no plane, point or distance is given."""
         measured = ~np.isnan(self.points).all(axis=2).all(axis=1) if self.n_markers else np.zeros(self.n_rows, bool)
+        for observed in (self.angles, self.pixels):
+            if observed is not None:
+                measured |= np.isfinite(observed[..., 0]).any(axis=1)
         for names in (self.planes, self.fixed_points):
             if names is not None:
                 measured |= np.array([bool(p) for p in names], dtype=bool)
@@ -176,6 +181,8 @@ def _parse(
     orientations = np.full((n_rows, n_markers, 4), np.nan) if columns.orientations else None
     names: dict[str, list[str]] = {name: [] for name in columns.names}
     distances = np.full(n_rows, np.nan) if columns.distance is not None else None
+    observed = {what: np.full((n_rows, len(groups), 2), np.nan) if groups else None
+                for what, groups in (("bearing", columns.bearings), ("image point", columns.pixels))}
     for r, (line, cells) in enumerate(records):
         at = f"{source}, line {line}"
         if len(cells) != len(header):
@@ -201,6 +208,11 @@ def _parse(
             names[name].append(row.cells[i])
         if distances is not None:
             distances[r] = row.optional_number(columns.distance)
+        for (what, values), groups in zip(observed.items(), (columns.bearings, columns.pixels)):
+            for k, group in enumerate(groups):
+                pair = row.group(group, f"{what} {k + 1}")
+                if pair is not None:
+                    values[r, k] = pair
     named = {name: tuple(values) for name, values in names.items()}
     return MeasurementTable(
         source=source,
@@ -215,6 +227,8 @@ def _parse(
         pairs=named.get("pair"),
         sessions=named.get("session"),
         distances=None if distances is None else _read_only(distances),
+        angles=None if observed["bearing"] is None else _read_only(observed["bearing"]),
+        pixels=None if observed["image point"] is None else _read_only(observed["image point"]),
     )
 
 
@@ -224,7 +238,8 @@ def _parse_plain(records, header, columns: Layout, source: str, joint_names) -> 
     None otherwise: the row-by-row parse then reads the table, and says what
     is wrong and where if anything is.
     """
-    if columns.orientations or columns.names or columns.distance is not None or not records:
+    if columns.orientations or columns.names or columns.distance is not None or columns.bearings or columns.pixels \
+            or not records:
         return None
     if not _PLAIN_CELLS.fullmatch("".join(cell for _, cells in records for cell in cells)):
         return None  # anything but digits, points, signs and exponents (spaces, "nan", "1_0") is read row by row

@@ -50,7 +50,10 @@ class Units:
         distances = None if table.distances is None else table.distances * length
         if distances is not None:
             distances.flags.writeable = False
-        return replace(table, joint_positions=joints, points=points, distances=distances)
+        angles = None if table.angles is None else table.angles * angle
+        if angles is not None:
+            angles.flags.writeable = False
+        return replace(table, joint_positions=joints, points=points, distances=distances, angles=angles)
 
 
 def unit_problems(robot: Robot, table) -> list[str]:

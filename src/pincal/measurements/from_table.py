@@ -13,6 +13,7 @@ a plane name                    a contact of marker 1 with that plane (:class:`P
 a point name                    marker 1 at that fixed point (:class:`FixedPoints`)
 a point name and a distance     a ball-bar length from that pivot (:class:`BallBar`)
 a pair name (and a distance)    one end of a distance between two rows (:class:`DistanceMeasurements`)
+bearings (hz, zenith)           angles of targets from a station (:class:`Bearings`)
 =============================  =====================================================
 
 Rows are grouped by session (the ``session`` column, else the file's
@@ -28,6 +29,7 @@ import pinocchio as pin
 
 from pincal.errors import DataError
 from pincal.measurements.ball_bar import BallBar
+from pincal.measurements.bearing import ARCSEC, Bearings
 from pincal.measurements.distance import DistanceMeasurements
 from pincal.measurements.fixed_point import FixedPoints
 from pincal.measurements.plane import PlaneContacts
@@ -48,18 +50,22 @@ class ReadOptions:
         lever: Length [m] that weighs one radian of orientation error (pose rows).
         session: The session of the file's rows when it has no ``session`` column.
         pose_direction: One of :data:`POSE_DIRECTIONS`.
+        angle_sigma: Noise of one bearing angle [rad].
     """
 
     sigma: float
     lever: float = 0.1
     session: str = ""
     pose_direction: str = "frame-in-instrument"
+    angle_sigma: float = 5 * ARCSEC
 
     def __post_init__(self) -> None:
         if not (self.sigma > 0 and np.isfinite(self.sigma)):
             raise DataError(f"the noise must be a positive number of metres, not {self.sigma}")
         if not (self.lever > 0 and np.isfinite(self.lever)):
             raise DataError(f"the lever must be a positive number of metres, not {self.lever}")
+        if not (self.angle_sigma > 0 and np.isfinite(self.angle_sigma)):
+            raise DataError(f"the angle noise must be a positive number, not {self.angle_sigma}")
         if self.pose_direction not in POSE_DIRECTIONS:
             raise DataError(f"pose direction must be {' or '.join(POSE_DIRECTIONS)}, not '{self.pose_direction}'")
 
@@ -108,10 +114,12 @@ ROW_KINDS = {
     frozenset({"point", "distance"}): "ball bar",
     frozenset({"pair", "distance"}): "distances",
     frozenset({"pair"}): "distances",
+    frozenset({"bearing"}): "bearings",
 }
 
 _KINDS_TEXT = ("marker coordinates; coordinates and orientations (poses); a plane; a point (fixed point); "
-               "a point and a distance (ball bar); a pair and a distance (distance between two rows)")
+               "a point and a distance (ball bar); a pair and a distance (distance between two rows); "
+               "bearings (hz, zenith)")
 
 
 def _row_kinds(table) -> list[str]:
@@ -121,7 +129,8 @@ def _row_kinds(table) -> list[str]:
     kinds = []
     for r, cells in enumerate(filled):
         if not cells and not measures_names:  # no marker seen in this row: it gives no residual
-            kinds.append("poses" if table.orientations is not None else "markers")
+            kinds.append("bearings" if table.angles is not None else
+                         "poses" if table.orientations is not None else "markers")
             continue
         kind = ROW_KINDS.get(frozenset(cells))
         if kind is None or (kind == "markers" and table.orientations is not None):
@@ -138,6 +147,7 @@ def _filled(table) -> list[set[str]]:
         "coordinates": np.isfinite(table.points[:, :, 0]).any(axis=1) if table.n_markers else np.zeros(n, bool),
         "orientation": np.zeros(n, bool) if table.orientations is None else np.isfinite(table.orientations[:, :, 0]).any(axis=1),
         "distance": np.zeros(n, bool) if table.distances is None else np.isfinite(table.distances),
+        "bearing": np.zeros(n, bool) if table.angles is None else np.isfinite(table.angles[:, :, 0]).any(axis=1),
     }
     for name, values in (("plane", table.planes), ("point", table.fixed_points), ("pair", table.pairs)):
         columns[name] = np.zeros(n, bool) if values is None else np.array([bool(v) for v in values], bool)
@@ -231,7 +241,12 @@ def _distances(table, rows, options: ReadOptions, session: str) -> list[TablePar
     return [_part(model, table, np.array(firsts))]
 
 
+def _bearings(table, rows, options: ReadOptions, session: str) -> list[TablePart]:
+    model = Bearings(table.joint_positions[rows], np.array(table.angles[rows]), options.angle_sigma, session=session)
+    return [_part(model, table, rows)]
+
+
 _BUILDERS = {
     "markers": _markers, "poses": _poses, "contacts": _contacts, "fixed points": _fixed_points,
-    "ball bar": _ball_bar, "distances": _distances,
+    "ball bar": _ball_bar, "distances": _distances, "bearings": _bearings,
 }
