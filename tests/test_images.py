@@ -24,15 +24,16 @@ from test_bearings import CHI2_6
 from test_measurement_kinds import assert_jacobian, generic_phi
 from pincal.calibration import calibrate
 from pincal.campaigns_images import (
-    CELL_CAMERA, WRIST_CAMERA, board_truth, checkerboard, fixed_camera_truths, looking_at, marker_body,
+    CELL_CAMERA, WRIST_CAMERA, board_truth, fixed_camera_truths, looking_at, marker_body,
     simulate_fixed_cameras,
     simulate_wrist_camera,
 )
 from pincal.errors import DataError
-from pincal.io.camera_file import read_camera
+from pincal.io.camera_file import camera_info_bytes, read_camera, target_bytes
+from pincal.io.target_file import board_layout, read_target
 from pincal.measurements import PositionMeasurements
 from pincal.measurements.camera import CameraModel
-from pincal.measurements.image import ImagePoints
+from pincal.measurements.image import ImagePoints, checkerboard
 from pincal.parametrisation import parametrise
 from pincal.result import predict_points
 from pincal.simulate import perturbed_truth
@@ -98,6 +99,15 @@ def test_camera_files(tmp_path):
     simple.write_text('{"fx": 1700, "fy": 1700, "cx": 959.5, "cy": 599.5, "distortion": [-0.12, 0.08, 0.0002, '
                       '-0.0001], "width": 1920, "height": 1200, "name": "cell"}')
     assert read_camera(simple) == CELL_CAMERA
+    written = tmp_path / "written.yaml"
+    written.write_bytes(camera_info_bytes(WRIST_CAMERA))
+    assert read_camera(written) == WRIST_CAMERA
+    body = marker_body(np.random.default_rng(2))
+    target = tmp_path / "target.csv"
+    target.write_bytes(target_bytes(body))
+    np.testing.assert_array_equal(read_target(target), body)
+    np.testing.assert_array_equal(board_layout("9x6x0.03"), checkerboard(9, 6, 0.03))
+    assert checkerboard(9, 6, 0.03).shape == (54, 3) and np.ptp(checkerboard(9, 6, 0.03)[:, 0]) == pytest.approx(0.24)
     for text, fragment in (
         ("fx: 1\nfy: 1\ncx: 0\n", "no key 'cy'"),
         ("fx: -1\nfy: 1\ncx: 0\ncy: 0\n", "focal lengths must be positive"),
@@ -194,3 +204,36 @@ def test_c_wrist_camera_over_a_checkerboard(robots, name, tool):
             return pin.log6(true.inverse() * pin.SE3(r[0, 0], p[0, 0])).vector
 
         assert _mahalanobis(result, camera_over_board) < CHI2_6
+
+
+def test_image_rows_on_the_command_line(capsys, tmp_path):
+    """simulate writes the rows, the camera_info YAML and the target; calibrate reads them back; errors name them."""
+    from test_campaign_cli import assert_refused, calibrate, run
+
+    data = tmp_path / "wrist.csv"
+    code, out, err = run(capsys, "simulate", "panda", "--out", data, "--no-collision-check", "--instrument",
+                         "wrist-camera", "--n", "30", "--seed", "4")
+    assert code == 0, err
+    options = out.splitlines()[-1].split(f"--data {data}:")[1]
+    assert read_camera(tmp_path / "wrist.camera.yaml") == WRIST_CAMERA and "mount=wrist" in options
+    code, report, out, err = calibrate(capsys, tmp_path, "panda", "--data", f"{data}:{options}", "--figures",
+                                       tmp_path / "figures")
+    assert code == 0, err
+    (images,) = report["observations"]
+    assert images["unit"] == "px" and images["count"] == 30 * 54 and 0.25 < images["rms_after"] < 0.35
+    assert "0.3 px per coordinate" in out or "px per coordinate" in out
+    assert (tmp_path / "figures" / "11_observation_residuals.png").exists()
+    for fragments, suffix in (
+        (["need the camera and its target"], ""),
+        (["no key 'cy'"], ":camera={bad},board=9x6x0.03"),
+        (["board '9x6'", "COLUMNSxROWSxSQUARE"], ":camera={camera},board=9x6"),
+        (["54 image points per row", "the target has 20"], ":camera={camera},board=5x4x0.03"),
+        (["mount must be fixed or wrist"], ":camera={camera},board=9x6x0.03,mount=hand"),
+        (["px must be a positive number of pixels"], ":camera={camera},board=9x6x0.03,px=0"),
+        (["not both"], ":camera={camera},board=9x6x0.03,target={target}"),
+        (["line 1", "x,y,z"], ":camera={camera},target={bad}"),
+    ):
+        bad = tmp_path / "bad.yaml"
+        bad.write_text("fx: 1\nfy: 1\ncx: 0\n")
+        text = suffix.format(bad=bad, camera=tmp_path / "wrist.camera.yaml", target=tmp_path / "wrist.camera.yaml")
+        assert_refused(capsys, tmp_path, fragments, "panda", "--data", f"{data}{text}")

@@ -48,7 +48,7 @@ def generic_identifiability(
 
 
 #: What ``pincal identify`` can analyse beyond one tracker session (see :func:`campaign_identifiability`).
-CAMPAIGN_MEASURES = ("fixture", "ballbar", "gauge")
+CAMPAIGN_MEASURES = ("fixture", "ballbar", "gauge", "theodolite", "cameras", "wrist-camera")
 
 
 def campaign_identifiability(
@@ -64,14 +64,17 @@ def campaign_identifiability(
     ``spacing`` apart at ``sessions`` placements, ``n_rows`` rows each;
     their distance known if ``known_distance``), ``ballbar`` (three pivots,
     ``n_rows`` lengths each and 8 seatings in each pivot's socket) or
-    ``gauge`` (``n_rows`` distances between pairs of rows). It is analysed
+    ``gauge`` (``n_rows`` distances between pairs of rows), ``theodolite``
+    (``sessions`` stations sighting the markers and a 0.3 m scale bar, known
+    if ``known_distance``), ``cameras`` (``sessions`` fixed cameras) or
+    ``wrist-camera`` (a camera on the tool over a checkerboard). It is analysed
     as :func:`pincal.calibrate` analyses the last stage: with the arm's turn
     about its first axis made blind, and the scale held when nothing fixes it.
     """
     from pincal.calibration import FULL, _scale_gauge
     from pincal.campaigns import simulated_campaign
     from pincal.gauge import first_axis_turn
-    from pincal.measurements import PointDistance
+    from pincal.measurements import MarkerDistance, PointDistance
     from pincal.problem import CalibrationProblem
     from pincal.sessions import bind, campaign_parametrisation, check_campaign
     from pincal.simulate import Perturbation, perturbed_truth
@@ -84,6 +87,8 @@ def campaign_identifiability(
     instrument = {"position": "tracker", "pose": "camera"}.get(measure, measure)
     models = simulated_campaign(truth, instrument, n_rows, 0.0, rng, sessions, remounted, frames, 0.0, spacing)
     known = (PointDistance("A", "B", spacing),) if measure == "fixture" and known_distance else ()
+    if measure == "theodolite" and known_distance:
+        known = (MarkerDistance(1, 2, 0.3),)  # the simulated scale bar: markers 2 and 3, 0.3 m apart
     check_campaign(models, known)
     param = campaign_parametrisation(robot, models, remounted)
     param, phi = initial_campaign(param, models)

@@ -250,6 +250,19 @@ def simulated_campaign(
         return [bar, simulate_reference_points(truth, pivots, 8, noise, rng, collision=collision)]
     if instrument == "gauge":
         return [simulate_pairs(truth, n_rows, noise, rng, collision=collision)]
+    if instrument == "cameras":  # noise [px]; fixed cameras watching a marker body on the tool
+        from pincal.campaigns_images import CELL_CAMERA, fixed_camera_truths, marker_body, simulate_fixed_cameras
+
+        layout = marker_body(rng)
+        names = [f"cam{k + 1}" for k in range(sessions)] if sessions > 1 else [""]
+        return simulate_fixed_cameras(fixed_camera_truths(truth, sessions, rng, layout), layout, CELL_CAMERA, n_rows,
+                                      noise, rng, names, collision)
+    if instrument == "wrist-camera":  # noise [px]; a camera on the tool over a 9 x 6 checkerboard, 30 mm squares
+        from pincal.campaigns_images import WRIST_CAMERA, board_truth, simulate_wrist_camera
+        from pincal.measurements.image import checkerboard
+
+        return [simulate_wrist_camera(board_truth(truth, rng), checkerboard(9, 6, 0.03), WRIST_CAMERA, n_rows, noise,
+                                      rng, collision=collision)]
     if instrument == "theodolite":  # noise [rad]; the tool carries a scale bar of ``length`` (markers 2 and 3)
         from pincal.campaigns_angles import scale_bar_truth, simulate_bearings, station_truths
 

@@ -15,7 +15,7 @@ import numpy as np
 import pinocchio as pin
 
 from pincal.measurements.camera import CameraModel
-from pincal.measurements.image import ImagePoints
+from pincal.measurements.image import ImagePoints, checkerboard
 from pincal.simulate import Truth
 from pincal.transforms import se3
 
@@ -23,13 +23,6 @@ from pincal.transforms import se3
 CELL_CAMERA = CameraModel(1700.0, 1700.0, 959.5, 599.5, (-0.12, 0.08, 2e-4, -1e-4, 0.0), 1920, 1200, "cell")
 #: A wrist camera: 1280 x 1024 px, a wide lens with strong barrel distortion.
 WRIST_CAMERA = CameraModel(900.0, 905.0, 641.0, 509.0, (-0.25, 0.1, 1e-4, 2e-4, -0.02), 1280, 1024, "wrist")
-
-
-def checkerboard(columns: int = 9, rows: int = 6, square: float = 0.03) -> np.ndarray:
-    """(columns x rows, 3) inner corners of a checkerboard in its frame (z = 0, centred) [m], row by row."""
-    i, j = np.meshgrid(np.arange(columns), np.arange(rows))
-    corners = np.column_stack([i.ravel(), j.ravel(), np.zeros(i.size)]) * square
-    return corners - np.array([(columns - 1) * square / 2, (rows - 1) * square / 2, 0.0])
 
 
 def marker_body(rng: np.random.Generator, count: int = 8, size: float = 0.12) -> np.ndarray:
@@ -62,7 +55,7 @@ def fixed_camera_truths(truth: Truth, n_cameras: int, rng: np.random.Generator, 
 
 
 def simulate_fixed_cameras(truths: list[Truth], layout: np.ndarray, camera: CameraModel, n_rows: int, noise: float,
-                           rng: np.random.Generator, names=None) -> list[ImagePoints]:
+                           rng: np.random.Generator, names=None, collision=None) -> list[ImagePoints]:
     """``n_rows`` images per camera of the marker body (its frame: each truth's ``tool_placement``)."""
     names = names or [f"cam{k + 1}" for k in range(len(truths))]
     out = []
@@ -73,6 +66,8 @@ def simulate_fixed_cameras(truths: list[Truth], layout: np.ndarray, camera: Came
             positions, rotations = truth.measure_poses(q)
             points = np.einsum("nab,jb->nja", rotations, layout) + positions[:, None]
             seen = _visible(camera, points)
+            if collision is not None:
+                seen &= collision.is_free(q)
             rows += list(q[seen])
             pixels += list(camera.project(points[seen]))
             if len(rows) >= n_rows:
@@ -102,7 +97,7 @@ def board_truth(truth: Truth, rng: np.random.Generator, height: float = 0.0) -> 
 
 
 def simulate_wrist_camera(truth: Truth, layout: np.ndarray, camera: CameraModel, n_rows: int, noise: float,
-                          rng: np.random.Generator, session: str = "", tries: int = 40) -> ImagePoints:
+                          rng: np.random.Generator, session: str = "", tries: int = 40, collision=None) -> ImagePoints:
     """``n_rows`` images of the board from views 0.3-0.55 m away, up to 35 degrees off its normal."""
     board = truth.base.inverse()
     model = truth.chain_model()
@@ -113,7 +108,7 @@ def simulate_wrist_camera(truth: Truth, layout: np.ndarray, camera: CameraModel,
         aim = board.act(np.append(rng.uniform(-0.03, 0.03, 2), 0.0))
         view = looking_at(eye, aim, rng.uniform(-np.pi, np.pi))
         q = reach_pose(truth, model, view * truth.tool_placement.inverse(), rng)
-        if q is None:
+        if q is None or (collision is not None and not collision.is_free(q[None])[0]):
             continue
         positions, rotations = truth.measure_poses(q[None])
         points = np.einsum("nba,njb->nja", rotations, layout[None] - positions[:, None])

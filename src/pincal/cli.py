@@ -176,9 +176,12 @@ def _parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     _robot_arguments(ide)
-    ide.add_argument("--measure", choices=("position", "pose", "fixture", "ballbar", "gauge"), default="position",
+    ide.add_argument("--measure", choices=("position", "pose", "fixture", "ballbar", "gauge", "theodolite", "cameras",
+                                           "wrist-camera"), default="position",
                      help="position (markers), pose, fixture (two sockets at --sessions placements, their distance "
-                     "known unless --unknown-distance), ballbar (three pivots), gauge (distances between pairs of rows)")
+                     "known unless --unknown-distance), ballbar (three pivots), gauge (distances between pairs of "
+                     "rows), theodolite (--sessions stations, default 2, with a 0.3 m scale bar unless "
+                     "--unknown-distance), cameras (--sessions fixed cameras, default 2), wrist-camera")
     ide.add_argument("--markers", type=int, default=1, help="markers on the tool (position)")
     ide.add_argument("--rows", type=int, default=100,
                      help="configurations to analyse (default 100; per session, per pivot, or pairs)")
@@ -206,15 +209,16 @@ def _parser() -> argparse.ArgumentParser:
                      help="rows per session (tracker, mocap, camera, fixture), per pivot (ballbar), or pairs (gauge)")
     sim.add_argument("--out", required=True, help="measurements CSV to write")
     sim.add_argument("--instrument", choices=("tracker", "mocap", "camera", "fixture", "ballbar", "gauge",
-                                              "theodolite"),
+                                              "theodolite", "cameras", "wrist-camera"),
                      default="tracker",
                      help="tracker (10 um), mocap (0.1 mm), camera (poses: 0.3 mm, 1 mrad), fixture (two sockets "
                      "--spacing apart, moved to --sessions placements; 10 um seating), ballbar (three pivots, "
                      "1 um), gauge (distances between pairs of rows, 5 um), theodolite (--sessions stations, default "
-                     "2, sighting the markers and a --length scale bar as markers 2 and 3; 5 arc seconds); "
-                     "default tracker")
+                     "2, sighting the markers and a --length scale bar as markers 2 and 3; 5 arc seconds), cameras "
+                     "(--sessions fixed cameras, default 2, watching an 8-point marker body on the tool; 0.3 px), "
+                     "wrist-camera (a camera on the tool over a 9x6 checkerboard; 0.3 px); default tracker")
     sim.add_argument("--noise", type=float, help="noise per position coordinate [m], per angle [rad] for the "
-                     "theodolite (default: the instrument's)")
+                     "theodolite, per pixel coordinate [px] for cameras (default: the instrument's)")
     sim.add_argument("--rotation-noise", type=float, help="camera: noise per orientation axis [rad]")
     sim.add_argument("--markers", type=int, default=1)
     sim.add_argument("--sessions", type=int, help="instrument (or fixture) placements (default 1; fixture 6)")
@@ -347,7 +351,7 @@ def _run_calibrate(args) -> int:
     noise = 1e-5 if args.noise is None else args.noise  # estimated: only the files' relative weights matter
     units = Units(args.units, args.angles)
     files = [parse_data_argument(d, noise, args.lever, args.pose_direction, units) for d in args.data]
-    with Outputs(inputs=[robot.urdf_path, *(f.path for f in files)]) as outputs:
+    with Outputs(inputs=[robot.urdf_path, *(p for f in files for p in (f.path, *f.inputs))]) as outputs:
         out, report_path = outputs.file(args.out, "--out"), outputs.file(args.report, "--report")
         optional = {
             flag: outputs.file(path, flag)
@@ -529,7 +533,8 @@ def _run_identify(args) -> int:
     from pincal.options import check_sizes
     from pincal.robot import load_robot
 
-    sessions = args.sessions if args.sessions is not None else (6 if args.measure == "fixture" else 1)
+    default_sessions = {"fixture": 6, "theodolite": 2, "cameras": 2}.get(args.measure, 1)
+    sessions = args.sessions if args.sessions is not None else default_sessions
     robot = load_robot(args.robot, args.tool)
     check_sizes("identify", args, robot)
     report = identify_report(robot, args.measure, args.markers, args.rows, args.seed, sessions,
@@ -551,7 +556,7 @@ def _run_simulate(args) -> int:
 
     robot = load_robot(args.robot, args.tool)
     check_sizes("simulate", args, robot)
-    default_sessions = {"fixture": 6, "theodolite": 2}.get(args.instrument, 1)
+    default_sessions = {"fixture": 6, "theodolite": 2, "cameras": 2}.get(args.instrument, 1)
     sessions = args.sessions if args.sessions is not None else default_sessions
     with Outputs(inputs=[robot.urdf_path, args.srdf]) as outputs:
         out = outputs.file(args.out, "--out")
@@ -567,6 +572,7 @@ def _run_simulate(args) -> int:
         if truth_path is not None:
             outputs.write(truth_path, robot.urdf.patched(truth.joint_origins()))
         outputs.write(out, campaign_bytes(robot.joint_names, models, args.pose_direction))
+        camera_files = _camera_files(outputs, args, models)
         outputs.commit()
     checked = "no collision check" if collision is None else "collision-free"
     rows = sum(2 * m.n_rows if hasattr(m, "joint_positions_b") else m.n_rows for m in models)
@@ -574,10 +580,30 @@ def _run_simulate(args) -> int:
           + (f" and the true robot to {args.truth}" if args.truth else ""))
     if args.instrument == "fixture":
         print(f"calibrate with --point-distance A,B,{args.spacing:g} (the sockets' distance fixes the scale)")
+    if camera_files:
+        print(f"calibrate with --data {args.out}:{camera_files},px={noise:g}")
     if args.instrument == "theodolite":
         print(f"calibrate with --data {args.out}:arcsec={noise / 4.84813681109536e-06:g} --scale-bar 2,3,{args.length:g} "
               "(the bar's length fixes the scale)")
     return EXIT_OK
+
+
+def _camera_files(outputs, args, models) -> str:
+    """Simulated image rows: write their camera (and marker body) beside --out; the --data options naming them."""
+    from pathlib import Path
+
+    from pincal.io.camera_file import camera_info_bytes, target_bytes
+
+    if args.instrument not in ("cameras", "wrist-camera"):
+        return ""
+    stem = Path(args.out).with_suffix("")
+    camera = outputs.file(f"{stem}.camera.yaml", "--out (its camera file)")
+    outputs.write(camera, camera_info_bytes(models[0].camera))
+    if args.instrument == "wrist-camera":
+        return f"camera={stem}.camera.yaml,board=9x6x0.03,mount=wrist"
+    target = outputs.file(f"{stem}.target.csv", "--out (its target file)")
+    outputs.write(target, target_bytes(models[0].layout))
+    return f"camera={stem}.camera.yaml,target={stem}.target.csv,mount=fixed"
 
 
 def _run_plan(args) -> int:

@@ -178,6 +178,8 @@ INSTRUMENTS = {
     "ballbar": Instrument("ball bar on three pivots", 1e-6),
     "gauge": Instrument("gauge between pairs of rows", 5e-6),
     "theodolite": Instrument("theodolite stations", 5 * 4.84813681109536e-06, unit="rad"),  # 5 arc seconds
+    "cameras": Instrument("fixed cameras watching a marker body on the tool", 0.3, unit="px"),
+    "wrist-camera": Instrument("wrist camera over a checkerboard", 0.3, unit="px"),
 }
 
 

@@ -84,3 +84,20 @@ def _number(path, key: str, value) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
         raise DataError(f"{path}, key '{key}': {shown(value)} is not a finite number")
     return float(value)
+
+
+def camera_info_bytes(camera: CameraModel) -> bytes:
+    """The camera as ROS ``camera_info`` YAML (what :func:`read_camera` reads back exactly)."""
+    matrix = [camera.fx, 0.0, camera.cx, 0.0, camera.fy, camera.cy, 0.0, 0.0, 1.0]
+    lines = [
+        f"image_width: {camera.width}", f"image_height: {camera.height}", f"camera_name: {camera.name or 'camera'}",
+        "camera_matrix:", "  rows: 3", "  cols: 3", f"  data: [{', '.join(repr(float(v)) for v in matrix)}]",
+        "distortion_model: plumb_bob", "distortion_coefficients:", "  rows: 1", "  cols: 5",
+        f"  data: [{', '.join(repr(float(v)) for v in camera.distortion)}]",
+    ]
+    return ("\n".join(lines) + "\n").encode()
+
+
+def target_bytes(layout) -> bytes:
+    """A target file (see :mod:`pincal.io.target_file`) of the (J, 3) points ``layout`` [m]."""
+    return ("x,y,z\n" + "".join(",".join(repr(float(v)) for v in point) + "\n" for point in layout)).encode()

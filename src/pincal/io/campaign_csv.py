@@ -9,6 +9,7 @@ import numpy as np
 
 from pincal.io.csv_write import measurements_bytes
 from pincal.io.files import write_atomically
+from pincal.measurements.image import ImagePoints
 from pincal.transforms import quaternion_xyzw
 from pincal.measurements import (
     BallBar, Bearings, DistanceMeasurements, FixedPoints, PlaneContacts, PoseMeasurements, PositionMeasurements,
@@ -55,6 +56,8 @@ def _rows(model, pose_direction: str) -> dict:
     """One model's rows: readings, coordinates, orientations and name / length cells."""
     n = model.n_rows
     none = np.full((n, 0, 3), np.nan)
+    if isinstance(model, ImagePoints):
+        return {"q": model.joint_positions, "points": none, "orientations": None, "pixel": model.pixels}
     if isinstance(model, Bearings):
         return {"q": model.joint_positions, "points": none, "orientations": None, "bearing": model.angles}
     if isinstance(model, PositionMeasurements):

@@ -8,7 +8,11 @@
   unless the file has a ``session`` column;
 - ``pose-direction=frame-in-instrument|instrument-in-frame`` (default ``--pose-direction``);
 - ``units=m|mm``, ``angles=rad|deg``: how its lengths and angles are written (default ``--units``, ``--angles``);
-- ``arcsec=S``: the noise of one bearing angle (``hz``, ``zenith`` columns) in arc seconds (default 5).
+- ``arcsec=S``: the noise of one bearing angle (``hz``, ``zenith`` columns) in arc seconds (default 5);
+- image rows (``u``, ``v`` columns): ``camera=FILE`` (ROS camera_info YAML or a simple file, see
+  :mod:`pincal.io.camera_file`), the target ``board=COLUMNSxROWSxSQUARE`` or ``target=FILE.csv`` (see
+  :mod:`pincal.io.target_file`), ``mount=fixed|wrist`` (default fixed) and ``px=S``, the noise of one pixel
+  coordinate (default 0.5).
 
 The options start after the last ``:`` when what follows holds an ``=``.
 """
@@ -24,7 +28,8 @@ from pincal.io.units import Units
 from pincal.measurements.bearing import ARCSEC
 from pincal.measurements.from_table import POSE_DIRECTIONS, ReadOptions
 
-_KEYS = ("noise", "lever", "session", "pose-direction", "units", "angles", "arcsec")
+_KEYS = ("noise", "lever", "session", "pose-direction", "units", "angles", "arcsec", "px", "camera", "board",
+         "target", "mount")
 
 
 @dataclass(frozen=True)
@@ -36,12 +41,14 @@ class DataFile:
         options: Noise, lever, session and pose direction of its rows.
         named: True if its session was named (``session=``), not taken from the file name.
         units: How its lengths and angles are written.
+        inputs: The other files it names (camera, target), which no output may overwrite.
     """
 
     path: str
     options: ReadOptions
     named: bool
     units: Units = Units()
+    inputs: tuple[str, ...] = ()
 
 
 def parse_data_argument(text: str, noise: float, lever: float, pose_direction: str, units: Units = Units()) -> DataFile:
@@ -68,6 +75,7 @@ def parse_data_argument(text: str, noise: float, lever: float, pose_direction: s
     }
     if "arcsec" in options:
         values["angle_sigma"] = _positive(options["arcsec"], "arcsec", "arc seconds", text) * ARCSEC
+    values.update(_image_options(options, text))
     if "session" in options and not options["session"]:
         raise PincalError(f"--data {text}: empty session name")
     if values["pose_direction"] not in POSE_DIRECTIONS:
@@ -81,7 +89,8 @@ def parse_data_argument(text: str, noise: float, lever: float, pose_direction: s
     for key, value, allowed in (("units", written.length, ("m", "mm")), ("angles", written.angle, ("rad", "deg"))):
         if value not in allowed:
             raise PincalError(f"--data {text}: {key} must be {' or '.join(allowed)}, not '{value}'")
-    return DataFile(path, read, "session" in options, written)
+    return DataFile(path, read, "session" in options, written,
+                    tuple(options[k] for k in ("camera", "target") if k in options))
 
 
 def check_sessions(files: list[DataFile]) -> None:
@@ -94,6 +103,30 @@ def check_sessions(files: list[DataFile]) -> None:
             raise PincalError(f"--data {seen[f.options.session]} and {f.path} would both be session "
                               f"'{f.options.session}': give each its session (:session=NAME; the same name for one)")
         seen[f.options.session] = f.path
+
+
+def _image_options(options: dict[str, str], argument: str) -> dict:
+    """The camera, target, mount and pixel noise of image rows, read from their files."""
+    from pincal.io.camera_file import read_camera
+    from pincal.io.target_file import board_layout, read_target
+
+    out: dict = {}
+    if "board" in options and "target" in options:
+        raise PincalError(f"--data {argument}: give the target as board= or as target=, not both")
+    try:
+        if "camera" in options:
+            out["camera"] = read_camera(options["camera"])
+        if "board" in options:
+            out["target"] = board_layout(options["board"])
+        if "target" in options:
+            out["target"] = read_target(options["target"])
+    except DataError as exc:
+        raise PincalError(f"--data {argument}: {exc}") from None
+    if "mount" in options:
+        out["mount"] = options["mount"]
+    if "px" in options:
+        out["pixel_sigma"] = _positive(options["px"], "px", "pixels", argument)
+    return out
 
 
 def _length(text: str | None, default: float, what: str, argument: str) -> float:

@@ -26,6 +26,7 @@ from pincal.io.figures_fit import strongest_correlations
 from pincal.io.figures_residuals import norms as _norms
 from pincal.io.figures_residuals import validation_label
 from pincal.io.report_figures import RenderedFigure, render_figures, save_figures
+from pincal.io.observations import metric_noise, noise_unit
 
 __all__ = ["RenderedFigure", "html_report", "render_figures", "save_figures"]
 
@@ -60,6 +61,13 @@ def html_report(result, report: dict, validation=None, title: str | None = None)
     )
 
 
+def _noise(result, report: dict) -> str:
+    unit, size = noise_unit(result.problem.measurements[0])
+    if size == 1e-3:
+        return f"{_length(report['noise_estimate'])} per coordinate"
+    return f"{report['noise_estimate'] / size:.3g} {unit}"
+
+
 def verdict_text(result, report: dict, validation) -> tuple[str, str]:
     """(kind, sentence): the held-out error before and after, judged against the 3D noise √3 σ.
 
@@ -69,7 +77,8 @@ def verdict_text(result, report: dict, validation) -> tuple[str, str]:
     """
     estimated = result.noise_mode == "estimate"
     sigma = report["noise_estimate"] if estimated else result.problem.measurements[0].sigma
-    floor = np.sqrt(3.0) * sigma
+    carried = metric_noise(result, sigma)  # angles and pixels: at their targets' range, across the line of sight
+    floor = np.sqrt(3.0) * sigma if carried is None else np.sqrt(carried[1]) * carried[0]
     if validation is not None:
         before, after, where = validation.rms_nominal, validation.rms_calibrated, f"held-out ({validation_label(validation)})"
     else:
@@ -302,7 +311,7 @@ def _fit_table(result, report: dict) -> str:
         ["predicted accuracy over the workspace",
          _e(f"{_length(accuracy['rms'])} RMS, {_length(accuracy['max'])} max "
             f"(1σ, {accuracy['configurations']} random configurations)")],
-        ["noise estimate", _e(f"{_length(report['noise_estimate'])} per coordinate ("
+        ["noise estimate", _e(f"{_noise(result, report)} ("
                               + ("estimated from the residuals" if result.noise_mode == "estimate"
                                  else f"{report['noise_scale']:.3g} × the stated noise") + ")")],
         ["overall scale", "observable" if report.get("scale_identifiable", True)

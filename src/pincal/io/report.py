@@ -89,11 +89,16 @@ def report_dict(
         report["points"] = points_section(result)
     report["uncertainty"] = uncertainty(result).as_dict()
     report["warnings"] = warnings_for(result)
+    from pincal.io.observations import observations_section
+
+    observations = observations_section(result)
+    if observations:
+        report["observations"] = observations
     report["scale_identifiable"] = result.scale_observable
     if not result.scale_observable:
         report["scale_note"] = (
-            "the measurements do not fix the overall scale (plane contacts or fixed points alone, without a known "
-            "distance): lengths keep the nominal model's scale (norm of the joint lengths), an assumption, not a "
+            "the measurements do not fix the overall scale (plane contacts, fixed points or bearings alone, without "
+            "a known distance or scale bar): lengths keep the nominal model's scale (norm of the joint lengths), an assumption, not a "
             "finding"
         )
     if result.param.planes:

@@ -38,7 +38,7 @@ def figure_names() -> tuple[str, ...]:
     """Every figure a report may hold, in page order: a run draws these or a part of them (known before the fit)."""
     return ("01_residuals_per_row", "02_error_distribution", "03_axis_residuals", "04_parameter_changes",
             "05_residuals_against_joints", "06_residuals_in_workspace", "07_orientation_residuals", "08_convergence",
-            "09_singular_values", "10_correlations")
+            "09_singular_values", "10_correlations", "11_observation_residuals")
 
 
 def _drawings(result, report: dict, validation) -> list[_Drawing]:
@@ -76,6 +76,12 @@ def _drawings(result, report: dict, validation) -> list[_Drawing]:
     if matrix:
         drawings.append(_Drawing("10_correlations", "Correlation matrix of the identifiable parameters' estimates.",
                                  True, lambda: fit.correlations(result)))
+    if report.get("observations"):
+        from pincal.io.observations import observation_residuals
+
+        drawings.append(_Drawing("11_observation_residuals", "Bearing and image rows: calibrated residuals as the "
+                                 "instrument saw them, horizontal against vertical angle [arc seconds] or u against "
+                                 "v [px], per station or camera.", True, lambda: observation_residuals(result)))
     return drawings
 
 

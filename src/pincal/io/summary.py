@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from pincal.io.observations import noise_unit, observation_lines
 from pincal.result import CalibrationResult
 
 #: A condition number of the scaled identification Jacobian above this is worth a warning.
@@ -50,12 +51,13 @@ def summary_text(result: CalibrationResult, report: dict, validation=None, verbo
         how = f"{validation.folds}-fold" if validation.folds > 1 else f"{validation.held_out_rows.size} held out"
         lines += [_error_line(f"nominal, {how}", validation.errors_nominal),
                   _error_line(f"calibrated, {how}", validation.errors_calibrated)]
-    if result.param.has_frame:
+    if result.param.has_frame and result.orientation_rms() is not None:
         lines.append(f"orientation RMS: nominal {result.orientation_rms(result.stages[0].solver.phi) * 1e3:.3f} mrad "
                      f"-> calibrated {result.orientation_rms() * 1e3:.3f} mrad")
     for session in report.get("sessions", []):
         lines.append(f"  session {session['name']:18s} {session['rows']:5d} rows, RMS {session['rms_before'] * 1e3:.4f} "
                      f"-> {session['rms_after'] * 1e3:.4f} mm")
+    lines += observation_lines(report)
     if report.get("gauge"):
         lines.append(f"gauge (directions no measurement sees, held; not a failure): {len(report['gauge'])} parameters, "
                      + ", ".join(report["gauge"][:6]) + (" ..." if len(report["gauge"]) > 6 else ""))
@@ -85,11 +87,12 @@ def _number(value: float) -> str:
 
 
 def _noise_text(result: CalibrationResult, report: dict) -> str:
-    noise = report["noise_estimate"] * 1e3
+    unit, size = noise_unit(result.problem.measurements[0])
+    noise = report["noise_estimate"] / size
     if result.noise_mode == "estimate":
-        return f"noise {noise:.3g} mm per coordinate (estimated from the residuals)"
-    stated = result.problem.measurements[0].sigma * 1e3
-    return f"noise stated {stated:.3g} mm per coordinate (the residuals say {noise:.3g} mm)"
+        return f"noise {noise:.3g} {unit} (estimated from the residuals)"
+    stated = result.problem.measurements[0].sigma / size
+    return f"noise stated {stated:.3g} {unit} (the residuals say {noise:.3g})"
 
 
 def _accuracy_lines(report: dict, validation) -> list[str]:

@@ -14,6 +14,7 @@ a point name                    marker 1 at that fixed point (:class:`FixedPoint
 a point name and a distance     a ball-bar length from that pivot (:class:`BallBar`)
 a pair name (and a distance)    one end of a distance between two rows (:class:`DistanceMeasurements`)
 bearings (hz, zenith)           angles of targets from a station (:class:`Bearings`)
+image points (u, v)             pixels of a target's points in a camera (:class:`ImagePoints`)
 =============================  =====================================================
 
 Rows are grouped by session (the ``session`` column, else the file's
@@ -22,7 +23,7 @@ session), and each (session, kind) gives one model.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
@@ -32,6 +33,7 @@ from pincal.measurements.ball_bar import BallBar
 from pincal.measurements.bearing import ARCSEC, Bearings
 from pincal.measurements.distance import DistanceMeasurements
 from pincal.measurements.fixed_point import FixedPoints
+from pincal.measurements.image import MOUNTS, ImagePoints
 from pincal.measurements.plane import PlaneContacts
 from pincal.measurements.pose import PoseMeasurements
 from pincal.measurements.position import PositionMeasurements
@@ -51,6 +53,10 @@ class ReadOptions:
         session: The session of the file's rows when it has no ``session`` column.
         pose_direction: One of :data:`POSE_DIRECTIONS`.
         angle_sigma: Noise of one bearing angle [rad].
+        pixel_sigma: Noise of one image coordinate [px].
+        camera: The camera of image rows (:class:`~pincal.measurements.camera.CameraModel`), or None.
+        target: (J, 3) the target's points [m] of image rows, or None.
+        mount: How the camera of image rows is mounted (``fixed`` or ``wrist``).
     """
 
     sigma: float
@@ -58,12 +64,20 @@ class ReadOptions:
     session: str = ""
     pose_direction: str = "frame-in-instrument"
     angle_sigma: float = 5 * ARCSEC
+    pixel_sigma: float = 0.5
+    camera: object = None
+    target: np.ndarray | None = field(default=None, compare=False)
+    mount: str = "fixed"
 
     def __post_init__(self) -> None:
         if not (self.sigma > 0 and np.isfinite(self.sigma)):
             raise DataError(f"the noise must be a positive number of metres, not {self.sigma}")
         if not (self.lever > 0 and np.isfinite(self.lever)):
             raise DataError(f"the lever must be a positive number of metres, not {self.lever}")
+        if not (self.pixel_sigma > 0 and np.isfinite(self.pixel_sigma)):
+            raise DataError(f"the pixel noise must be a positive number, not {self.pixel_sigma}")
+        if self.mount not in MOUNTS:
+            raise DataError(f"the camera mount must be {' or '.join(MOUNTS)}, not '{self.mount}'")
         if not (self.angle_sigma > 0 and np.isfinite(self.angle_sigma)):
             raise DataError(f"the angle noise must be a positive number, not {self.angle_sigma}")
         if self.pose_direction not in POSE_DIRECTIONS:
@@ -115,11 +129,12 @@ ROW_KINDS = {
     frozenset({"pair", "distance"}): "distances",
     frozenset({"pair"}): "distances",
     frozenset({"bearing"}): "bearings",
+    frozenset({"pixel"}): "images",
 }
 
 _KINDS_TEXT = ("marker coordinates; coordinates and orientations (poses); a plane; a point (fixed point); "
                "a point and a distance (ball bar); a pair and a distance (distance between two rows); "
-               "bearings (hz, zenith)")
+               "bearings (hz, zenith); image points (u, v)")
 
 
 def _row_kinds(table) -> list[str]:
@@ -129,7 +144,7 @@ def _row_kinds(table) -> list[str]:
     kinds = []
     for r, cells in enumerate(filled):
         if not cells and not measures_names:  # no marker seen in this row: it gives no residual
-            kinds.append("bearings" if table.angles is not None else
+            kinds.append("bearings" if table.angles is not None else "images" if table.pixels is not None else
                          "poses" if table.orientations is not None else "markers")
             continue
         kind = ROW_KINDS.get(frozenset(cells))
@@ -148,6 +163,7 @@ def _filled(table) -> list[set[str]]:
         "orientation": np.zeros(n, bool) if table.orientations is None else np.isfinite(table.orientations[:, :, 0]).any(axis=1),
         "distance": np.zeros(n, bool) if table.distances is None else np.isfinite(table.distances),
         "bearing": np.zeros(n, bool) if table.angles is None else np.isfinite(table.angles[:, :, 0]).any(axis=1),
+        "pixel": np.zeros(n, bool) if table.pixels is None else np.isfinite(table.pixels[:, :, 0]).any(axis=1),
     }
     for name, values in (("plane", table.planes), ("point", table.fixed_points), ("pair", table.pairs)):
         columns[name] = np.zeros(n, bool) if values is None else np.array([bool(v) for v in values], bool)
@@ -246,7 +262,20 @@ def _bearings(table, rows, options: ReadOptions, session: str) -> list[TablePart
     return [_part(model, table, rows)]
 
 
+def _images(table, rows, options: ReadOptions, session: str) -> list[TablePart]:
+    if options.camera is None or options.target is None:
+        raise DataError(f"{table.source}: image rows (u, v columns) need the camera and its target: "
+                        "--data FILE:camera=CAMERA.yaml,board=9x6x0.03 (or target=POINTS.csv)")
+    if table.pixels.shape[1] != len(options.target):
+        raise DataError(f"{table.source}: {table.pixels.shape[1]} image points per row (u, v columns) but the target "
+                        f"has {len(options.target)} points")
+    model = ImagePoints(table.joint_positions[rows], np.array(table.pixels[rows]), options.target, options.camera,
+                        options.mount, options.pixel_sigma, session=session)
+    return [_part(model, table, rows)]
+
+
 _BUILDERS = {
     "markers": _markers, "poses": _poses, "contacts": _contacts, "fixed points": _fixed_points,
     "ball bar": _ball_bar, "distances": _distances, "bearings": _bearings,
+    "images": _images,
 }

@@ -60,7 +60,8 @@ class ImagePoints:
     frame: int = 0
     _probe: PoseMeasurements = field(init=False, repr=False, compare=False)
 
-    tool_kind = "pose"
+    #: Not "pose": no orientation is measured (the tool block is the measured frames all the same, ``n_frames``).
+    tool_kind = "image"
     #: Residuals per image point (one group for robust losses).
     group_size = 2
     n_markers = 0
@@ -170,6 +171,14 @@ class ImagePoints:
         if self.mount == "fixed":
             return np.einsum("nab,jb->nja", r, self.layout) + t[:, None]
         return np.einsum("nba,njb->nja", r, self.layout[None] - t[:, None])
+
+
+def checkerboard(columns: int = 9, rows: int = 6, square: float = 0.03) -> np.ndarray:
+    """(columns x rows, 3) inner corners of a checkerboard in its frame [m]: z = 0, centred, row by row
+    (OpenCV's ``findChessboardCorners`` order for a ``(columns, rows)`` pattern, up to where the origin is)."""
+    i, j = np.meshgrid(np.arange(columns), np.arange(rows))
+    corners = np.column_stack([i.ravel(), j.ravel(), np.zeros(i.size)]) * square
+    return corners - np.array([(columns - 1) * square / 2, (rows - 1) * square / 2, 0.0])
 
 
 def _cross_matrices(vectors: np.ndarray) -> np.ndarray:

@@ -19,7 +19,8 @@ class MeasurementModel(Protocol):
 
     Attributes:
         session: Name of the session (instrument or fixture placement) the rows belong to.
-        tool_kind: ``"points"`` (marker points) or ``"pose"`` (measured frames).
+        tool_kind: ``"points"`` (marker points), ``"pose"`` (measured frames' poses) or ``"image"``
+            (image points through a measured frame).
         group_size: Residuals per group (a measured point, a pose): robust losses weigh groups.
         n_markers: Marker points the model needs on the tool (0 for poses).
         n_frames: Measured frames it needs on the tool.
