@@ -70,7 +70,7 @@ class CalibratedRobot:
             robot=param.robot,
             joint_placements=tuple(param.joint_placements(result.phi)),
             encoder_offsets=np.array(list(param.offsets(result.phi).values())),
-            correction=NoCorrection(),
+            correction=result.joint_errors or NoCorrection(),
             calibrated=ModelFit(result.base_placement, result.tool_points, result.tool_placement),
             nominal=ModelFit(
                 param.base_placement(first),

@@ -11,10 +11,12 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from pincal.errors import DataError, IdentifiabilityError
+from pincal.errors import DataError, IdentifiabilityError, PincalError
 from pincal.gauge import ScaleGauge
 from pincal.identifiability import RANK_TOLERANCE, Identifiability, identify, scale_is_observable
+from pincal.joint_errors import JointErrorModel
 from pincal.measurements import MeasurementModel
+from pincal.noise_level import NOISE_MODES, NoiseLevel
 from pincal.parametrisation import Parametrisation, parametrise
 from pincal.prior import DEFAULT_PRIOR, Prior
 from pincal.problem import CalibrationProblem
@@ -55,15 +57,36 @@ OFFSETS = Stage("encoder offsets", frozenset({"base", "tool", "plane", "joint"})
 FULL = Stage("full geometry", frozenset({"base", "tool", "plane", "joint"}))
 #: Calibrate the worst-known quantities first, then everything.
 DEFAULT_STAGES = (BASE_AND_TOOL, OFFSETS, FULL)
+#: After the geometry: the joint error weights, with everything else.
+JOINT_ERRORS = Stage("joint errors", frozenset({"base", "tool", "plane", "joint", "error"}))
 
-
-#: How the noise level is taken: estimated from the residuals (the stated noises are then only
-#: relative weights), stated (weights as given; the covariance still scaled by the residuals),
-#: or known (as given, for the weights and the covariance).
-NOISE_MODES = ("estimate", "stated", "known")
-#: The last stage is re-solved with the re-estimated noise until it changes by less than this fraction.
-NOISE_SETTLED = 0.1
 NOISE_ROUNDS = 4
+
+
+@dataclass(frozen=True)
+class _Settings:
+    """How a calibration is solved (the arguments of :func:`calibrate` that do not change between stages)."""
+
+    options: SolverOptions
+    rank_tolerance: float
+    prior: Prior | None
+    robust: RobustLoss | None
+    noise: str
+
+
+@dataclass(frozen=True, eq=False)
+class _FitState:
+    """A calibration between stages: where it is, and what the stages so far found."""
+
+    param: Parametrisation
+    phi: np.ndarray
+    level: NoiseLevel
+    stages: tuple[StageResult, ...] = ()
+    identifiability: Identifiability | None = None
+    target: object = None
+    scale_seen: bool = True
+    n_free: int = 0
+    held: bool = False
 
 
 def calibrate(
@@ -75,8 +98,9 @@ def calibrate(
     prior: Prior | None = DEFAULT_PRIOR,
     robust: RobustLoss | None = None,
     noise: str = "estimate",
+    joint_errors: Sequence[JointErrorModel] = (),
 ) -> CalibrationResult:
-    """Estimate the robot's geometry, base placement and marker points.
+    """Estimate the robot's geometry, base placement and marker points (and joint errors, if asked for).
 
     Args:
         robot: The robot and its chain (nominal geometry).
@@ -99,28 +123,97 @@ def calibrate(
             residuals, iterated with the fit, and the models' stated noises
             are relative weights; ``"stated"``: the weights as stated, the
             covariance scaled by the residuals; ``"known"``: as stated for both.
+        joint_errors: Joint error models (:mod:`pincal.joint_errors`: harmonics,
+            compliance): after the geometric stages, one more stage frees their
+            weights with everything else (compliances bounded below by zero).
+            The result is the geometric calibration continued by that stage
+            (:func:`add_joint_errors`).
 
     Raises:
         DataError: Too few measurements for the parameters, or to estimate the noise.
         IdentifiabilityError: The data identifies no geometric parameter.
     """
-    if noise not in NOISE_MODES:
-        raise ValueError(f"noise must be one of {NOISE_MODES}, not {noise!r}")
-    models = _as_models(measurements)
+    settings = _Settings(options, rank_tolerance, prior, robust, noise)
+    state = _geometry(robot, _as_models(measurements), stages, settings)
+    if joint_errors:
+        state = _with_joint_errors(state, joint_errors, settings)
+    return _finish(state, settings)
+
+
+def calibrate_geometry_then(
+    robot: Robot,
+    measurements: MeasurementModel | Sequence[MeasurementModel],
+    candidates: Sequence[Sequence[JointErrorModel]],
+    stages: tuple[Stage, ...] = DEFAULT_STAGES,
+    options: SolverOptions = SolverOptions(),
+    rank_tolerance: float = RANK_TOLERANCE,
+    prior: Prior | None = DEFAULT_PRIOR,
+    robust: RobustLoss | None = None,
+    noise: str = "estimate",
+) -> list[CalibrationResult | PincalError]:
+    """One geometric calibration, continued by each set of joint error models in ``candidates``.
+
+    The same as :func:`calibrate` with ``joint_errors=candidate`` for each
+    candidate (an empty one is the geometric result), with the geometric
+    stages solved once for all: what model selection needs.
+
+    Returns:
+        Per candidate its result, or the error that stopped its joint error
+        stage (too few measurements for its weights, say). Errors of the
+        geometric stages are raised.
+    """
+    settings = _Settings(options, rank_tolerance, prior, robust, noise)
+    geometry = _geometry(robot, _as_models(measurements), stages, settings)
+    out: list[CalibrationResult | PincalError] = []
+    for candidate in candidates:
+        try:
+            out.append(_finish(_with_joint_errors(geometry, candidate, settings) if candidate else geometry, settings))
+        except PincalError as exc:
+            out.append(exc)
+    return out
+
+
+def _geometry(robot: Robot, models: tuple, stages: tuple[Stage, ...], settings: _Settings) -> _FitState:
+    """The geometric stages from the closed-form start."""
     planes = sorted({name for m in models for name in getattr(m, "plane_names", ())})
     n_markers = max([m.n_markers for m in models if m.tool_kind == "points"], default=0)
     param = parametrise(robot, n_markers, "points", planes, frame=any(m.tool_kind == "pose" for m in models))
     param, phi = initial_parameters(param, models)
+    state = _run_stages(_FitState(param, phi, NoiseLevel.of(settings.noise, models)), stages, settings, first=True)
+    if not any(state.identifiability.identified[s].any() for s in param.joint_slices):
+        raise IdentifiabilityError("the data identifies no joint parameter: the configurations are too few or too alike")
+    return state
+
+
+def _with_joint_errors(state: _FitState, models: Sequence[JointErrorModel], settings: _Settings) -> _FitState:
+    """The geometric state carried into a parametrisation with joint errors, and their stage solved."""
+    param = state.param.with_joint_errors(models)
+    carried = tuple(
+        StageResult(s.name, param.transfer(state.param, s.free.astype(float)) > 0.5,
+                    replace(s.solver, phi=param.transfer(state.param, s.solver.phi)))
+        for s in state.stages
+    )
+    moved = replace(state, param=param, phi=param.transfer(state.param, state.phi), stages=carried)
+    return _run_stages(moved, (JOINT_ERRORS,), settings, first=False)
+
+
+def _run_stages(state: _FitState, stages: tuple[Stage, ...], settings: _Settings, first: bool) -> _FitState:
+    """Solve ``stages`` in order from ``state`` (``first``: the very first stage is among them)."""
+    param, phi, level = state.param, state.phi, state.level
+    prior, noise = settings.prior, settings.noise
     tolerances = (prior or DEFAULT_PRIOR).sigmas(param)
-    readings = np.concatenate([m.joint_positions for m in models])
-    level = _NoiseLevel(noise, models)
-    results, identifiability, target, scale_seen, n_free, held = [], None, None, True, 0, False
+    readings = np.concatenate([m.joint_positions for m in level.models])
+    results, identifiability, target = list(state.stages), state.identifiability, state.target
+    scale_seen, n_free, held = state.scale_seen, state.n_free, state.held
     for k, stage in enumerate(stages):
+        opening = first and k == 0
         last = k == len(stages) - 1
         # Re-estimating changes the weights (estimate) or what is held (no prior): else once is enough.
         again = noise == "estimate" or (noise == "stated" and prior is None)
         for round_ in range(NOISE_ROUNDS if last and again else 1):
-            changed = level.update(param, phi, n_free) if k > 0 else False
+            changed = False
+            if not opening:
+                level, changed = level.update(param, phi, n_free)
             # Weak parameters are held (no prior) only on a noise level measured with them free:
             # a level taken from an earlier stage's residuals is inflated, and holding on it would keep it so.
             hold = prior is None and last and (round_ > 0 or noise == "known")
@@ -129,25 +222,51 @@ def calibrate(
             problem = CalibrationProblem(param, level.models, prior)
             residual, jacobian = problem.measurement_jacobian(phi)
             candidates = stage.candidates(param)
-            gauge = _scale_gauge(param, residual, jacobian, candidates, phi, rank_tolerance)
-            test = None if k == 0 else NoiseLevelTest(tolerances, readings, level.ratio, hold)
+            gauge = _scale_gauge(param, residual, jacobian, candidates, phi, settings.rank_tolerance)
+            test = None if opening else NoiseLevelTest(tolerances, readings, level.ratio, hold)
             identifiability = identify(
-                jacobian, param, candidates, rank_tolerance, gauge.direction(phi) if gauge else None, test
+                jacobian, param, candidates, settings.rank_tolerance, gauge.direction(phi) if gauge else None, test
             )
             _check_redundancy(problem, identifiability, stage)
             if hold:
                 phi = _weak_at_nominal(param, phi, identifiability)
-            target = RobustProblem.at(problem, robust, phi) if robust else problem
-            solved = solve(target, phi, identifiability.free, options, gauge)
+            target = RobustProblem.at(problem, settings.robust, phi) if settings.robust else problem
+            solved, identifiability = _solve_bounded(target, phi, identifiability, settings.options, gauge)
             name = stage.name if round_ == 0 else f"{stage.name} (noise re-estimated)"
             results.append(StageResult(name, identifiability.free, solved))
             phi, scale_seen, n_free, held = solved.phi, gauge is None, identifiability.n_identifiable, hold
-    if not any(identifiability.identified[s].any() for s in param.joint_slices):
-        raise IdentifiabilityError("the data identifies no joint parameter: the configurations are too few or too alike")
-    if robust:
-        target, phi, results[-1] = _settle_outliers(target, phi, results[-1], options)
-    result = CalibrationResult.from_solution(target, phi, identifiability, tuple(results), noise == "known")
-    return replace(result, scale_observable=scale_seen, noise_mode=noise)
+    return _FitState(param, phi, level, tuple(results), identifiability, target, scale_seen, n_free, held)
+
+
+def _solve_bounded(target, phi: np.ndarray, identifiability: Identifiability, options: SolverOptions, gauge):
+    """Solve; free parameters that end below their lower bound (compliances: zero) are put on it, held, and the rest re-solved.
+
+    Returns the solver's outcome and the identifiability with the bounded
+    parameters no longer free (their covariance is then zero, and they are named).
+    """
+    param = target.param
+    lower = param.lower_bounds()
+    solved = solve(target, phi, identifiability.free, options, gauge)
+    bounded: list[str] = list(identifiability.at_bound)
+    while True:
+        below = identifiability.free & (solved.phi < lower)
+        if not below.any():
+            return solved, identifiability
+        start = solved.phi.copy()
+        start[below] = lower[below]
+        bounded += [param.names[i] for i in np.flatnonzero(below)]
+        identifiability = replace(identifiability, free=identifiability.free & ~below, at_bound=tuple(bounded))
+        solved = solve(target, start, identifiability.free, options, gauge)
+
+
+def _finish(state: _FitState, settings: _Settings) -> CalibrationResult:
+    """The result of a finished fit (outliers settled first with a robust loss)."""
+    target, phi, stages = state.target, state.phi, state.stages
+    if settings.robust:
+        target, phi, last = _settle_outliers(target, phi, stages[-1], settings.options)
+        stages = stages[:-1] + (last,)
+    result = CalibrationResult.from_solution(target, phi, state.identifiability, stages, settings.noise == "known")
+    return replace(result, scale_observable=state.scale_seen, noise_mode=settings.noise)
 
 
 def _weak_at_nominal(param: Parametrisation, phi: np.ndarray, identifiability: Identifiability) -> np.ndarray:
@@ -156,43 +275,6 @@ def _weak_at_nominal(param: Parametrisation, phi: np.ndarray, identifiability: I
     phi = phi.copy()
     phi[weak] = param.nominal[weak]
     return phi
-
-
-class _NoiseLevel:
-    """The noise level during a calibration: the measurement models as weighted, and the residuals' ratio to it.
-
-    Estimating: each update rescales the models' noise by the residual ratio
-    (so the prior weighs against the noise the data really has). Stated:
-    the weights stay, the ratio is kept for the noise-level identifiability
-    test. Known: the ratio is 1.
-    """
-
-    def __init__(self, mode: str, models: tuple) -> None:
-        self.mode, self.stated, self.models = mode, models, models
-        self.ratio, self.scale = 1.0, 1.0
-
-    def update(self, param: Parametrisation, phi: np.ndarray, n_free: int) -> bool:
-        """Re-estimate from the residuals at ``phi`` (``n_free`` parameters fitted); True if it changed materially."""
-        if self.mode == "known":
-            return False
-        residual = np.concatenate([m.compute_error(param, phi) for m in self.models])
-        dof = residual.size - n_free
-        if dof <= 0:
-            raise DataError(
-                f"too few measurements to estimate the noise: {residual.size} residuals for {n_free} parameters; "
-                "measure more configurations or state the noise"
-            )
-        ratio = float(np.sqrt(residual @ residual / dof))
-        if not np.isfinite(ratio) or ratio <= 0.0:
-            return False
-        noise = self.scale * ratio
-        changed = abs(noise / (self.scale * self.ratio) - 1.0) > NOISE_SETTLED
-        if self.mode == "estimate":
-            self.scale, self.ratio = noise, 1.0
-            self.models = tuple(replace(m, sigma=m.sigma * noise) for m in self.stated)
-        else:
-            self.ratio = ratio
-        return changed
 
 
 def _scale_gauge(param: Parametrisation, residual, jacobian, candidates, phi, tolerance):

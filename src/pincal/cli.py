@@ -20,6 +20,7 @@ _EPILOG_CALIBRATE = """examples:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; return the exit status."""
+    _one_blas_thread()
     parser = _parser()
     args = parser.parse_args(argv)
     from pincal.errors import PincalError
@@ -35,6 +36,19 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)
         return 130
+
+
+def _one_blas_thread() -> None:
+    """One BLAS thread unless the user says otherwise (before numpy is imported).
+
+    pincal's matrices are small (hundreds of columns): a second thread buys
+    nothing there, and on a loaded machine BLAS threads that wait for each
+    other make a 100 x 100 decomposition 50 times slower.
+    """
+    import os
+
+    for variable in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(variable, "1")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -95,6 +109,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     cal.add_argument("--offsets-file", metavar="OFFSETS.yaml", help="write the encoder offsets (YAML or JSON)")
     cal.add_argument("--parameters", metavar="PARAMS.yaml", help="write all parameters with std (YAML or JSON)")
+    _model_arguments(cal)
     cal.add_argument("--html", metavar="REPORT.html", help="also write a self-contained HTML report with figures")
     cal.add_argument("--figures", metavar="DIR", help="also save the report's figures as PNG files in DIR")
     cal.add_argument(
@@ -183,6 +198,13 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _model_arguments(parser: argparse.ArgumentParser) -> None:
+    """--model, --payload, ...: joint errors beyond geometry (pincal.cli_models)."""
+    from pincal.cli_models import add_calibrate_arguments
+
+    add_calibrate_arguments(parser)
+
+
 def _use_commands(commands) -> None:
     """compensate, dh, validate: using a calibration on the robot (pincal.cli_use)."""
     from pincal.cli_use import add_parsers
@@ -206,7 +228,6 @@ def _robot_arguments(parser: argparse.ArgumentParser) -> None:
 def _run_calibrate(args) -> int:
     import json
 
-    from pincal.calibration import calibrate
     from pincal.io.files import check_outputs, write_atomically
     from pincal.errors import PincalError
     from pincal.io.checks import data_warnings
@@ -221,13 +242,15 @@ def _run_calibrate(args) -> int:
     from pincal.robust import RobustLoss
 
     # Optional outputs import their modules (YAML, UR, matplotlib) only when asked for.
-    if args.offsets_file or args.parameters or args.ur_yaml:
+    if args.offsets_file or args.parameters or args.ur_yaml or args.joint_corrections:
         from pincal.io.parameters import check_document_path, offsets_document, parameters_document, write_document
     if args.ur_yaml:
         from pincal.ur_calibration import check_ur_layout, ur_kinematics_of, write_ur_yaml
 
+    from pincal import cli_models
+
     robot = load_robot(args.robot, args.tool)
-    extra = [p for p in (args.offsets_file, args.parameters, args.ur_yaml) if p]
+    extra = [p for p in (args.offsets_file, args.parameters, args.ur_yaml, args.joint_corrections) if p]
     check_outputs([args.out, args.report, *extra, *([args.html] if args.html else [])], [str(robot.urdf_path), args.data])
     if args.offsets == "separate" and not args.offsets_file:
         raise PincalError("--offsets separate needs --offsets-file, where the offsets go")
@@ -237,15 +260,17 @@ def _run_calibrate(args) -> int:
         check_ur_layout(robot)
     units = Units(args.units, args.angles)
     table = units.to_si(robot, read_measurements(args.data, robot.joint_names, rpy_unit=units.angle_scale))
-    if table.ignored_columns:
-        print(f"note: ignoring columns {', '.join(table.ignored_columns)} of {args.data}", file=sys.stderr)
+    payload = cli_models.payload_column(table, args)
+    ignored = table.ignored_columns + (("payload",) if table.payload is not None and payload is None else ())
+    if ignored:
+        print(f"note: ignoring columns {', '.join(ignored)} of {args.data}", file=sys.stderr)
     wrong_units = unit_problems(robot, table)
     if wrong_units and not args.force:
         raise PincalError(f"{wrong_units[0]}, or --force to read the file as it is")
     suspicious = wrong_units + data_warnings(robot, table)
     for warning in suspicious:
         print(f"warning: {warning}", file=sys.stderr)
-    measurements = model_from_table(table, 1e-5 if args.noise is None else args.noise, args.lever)
+    measurements = model_from_table(table, 1e-5 if args.noise is None else args.noise, args.lever, payload)
     options = {
         "options": SolverOptions(max_iterations=args.max_iterations),
         "prior": _prior(args.prior),
@@ -254,10 +279,11 @@ def _run_calibrate(args) -> int:
     }
     if args.verbose:
         print(f"calibrating {robot.source} from {table.n_rows} rows of {args.data}", file=sys.stderr, flush=True)
-    result = calibrate(robot, measurements, **options)
-    validation = _validation(robot, measurements, args, options)
-    inputs = {"robot": args.robot, "data": args.data, "tool": args.tool, "offsets": args.offsets}
-    report = report_dict(result, inputs, validation, table.lines)
+    fitted = cli_models.fit(robot, measurements, args, options)
+    result = fitted.result
+    validation = _validation(robot, measurements, args, options, fitted.refit)
+    inputs = {"robot": args.robot, "data": args.data, "tool": args.tool, "offsets": args.offsets, "model": args.model}
+    report = report_dict(result, inputs, validation, table.lines, fitted.selection)
     reasons = refusals(result, report["uncertainty"]["predicted_accuracy"]["rms"], validation)
     if reasons and not args.force:
         more = f" (and {len(reasons) - 1} more reason(s) in the report of a --force run)" if len(reasons) > 1 else ""
@@ -266,13 +292,15 @@ def _run_calibrate(args) -> int:
         print(f"warning: {reason} (written because of --force)", file=sys.stderr)
     report["warnings"] = suspicious + reasons + report["warnings"]
     origins = result.joint_origins(fold_offsets=args.offsets == "folded")
-    urdf = corrected_urdf_bytes(robot.urdf_path, origins)
+    urdf = corrected_urdf_bytes(robot.urdf_path, origins, cli_models.urdf_note(result))
     write_atomically(args.out, urdf)
     write_atomically(args.report, (json.dumps(report, indent=2) + "\n").encode())
     if args.offsets_file:
         write_document(offsets_document(result), args.offsets_file)
     if args.parameters:
         write_document(parameters_document(result), args.parameters)
+    if args.joint_corrections:
+        write_document(cli_models.joint_corrections_document(result), args.joint_corrections)
     if args.ur_yaml:
         write_ur_yaml(ur_kinematics_of(robot, origins), args.ur_yaml)
     if args.html or args.figures:
@@ -284,15 +312,15 @@ def _run_calibrate(args) -> int:
     if not args.quiet:
         from pincal.io.summary import summary_text
 
-        print(summary_text(result, report, validation, verbose=args.verbose))
+        print(summary_text(result, report, validation, verbose=args.verbose, selection=fitted.selection))
     if not result.converged and not args.allow_unconverged:
         print("error: the fit did not converge (outputs written; see the report's stages)", file=sys.stderr)
         return EXIT_NOT_CONVERGED
     return EXIT_OK
 
 
-def _validation(robot, measurements, args, options):
-    """Cross-validation (--cv K) or a held-out fraction (--holdout F), if asked for."""
+def _validation(robot, measurements, args, options, fit=None):
+    """Cross-validation (--cv K) or a held-out fraction (--holdout F), if asked for (of ``fit``: the --model procedure)."""
     import numpy as np
 
     from pincal.errors import PincalError
@@ -304,14 +332,15 @@ def _validation(robot, measurements, args, options):
         def progress(done: int, total: int) -> None:
             print(f"cross-validation: fold {done} of {total} done", file=sys.stderr, flush=True)
 
-        return cross_validate(robot, measurements, args.cv, progress=progress if args.verbose else None, **options)
+        return cross_validate(robot, measurements, args.cv, progress=progress if args.verbose else None, fit=fit,
+                              **options)
     if not args.holdout:
         return None
     if isinstance(measurements, list) or not 0.0 < args.holdout < 1.0:
         raise PincalError("--holdout takes a fraction between 0 and 1, on one kind of rows (use --cv for tables)")
     count = max(1, int(round(args.holdout * measurements.n_rows)))
     rows = np.sort(np.random.default_rng(0).choice(measurements.n_rows, count, replace=False))
-    return held_out(robot, measurements, rows, **options)
+    return held_out(robot, measurements, rows, fit=fit, **options)
 
 
 def _prior(text: str):

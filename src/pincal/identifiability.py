@@ -50,6 +50,8 @@ class Identifiability:
         names: All parameter names.
         weak: Parameters the exact rank allows but the data cannot pin down at
             its noise level (held at nominal; see :mod:`pincal.weak_directions`).
+        at_bound: Parameters the fit put on their bound and held there
+            (compliances that the data would make negative): not free.
     """
 
     free: np.ndarray
@@ -57,6 +59,7 @@ class Identifiability:
     singular_values: np.ndarray
     names: tuple[str, ...]
     weak: tuple[WeakParameter, ...] = ()
+    at_bound: tuple[str, ...] = ()
 
     @property
     def identified(self) -> np.ndarray:
@@ -83,14 +86,17 @@ def preference_order(param: Parametrisation) -> list[int]:
     """Parameter indices in the order identifiable columns are kept.
 
     Planes come before the base: with contacts only, the measurement frame
-    is then the one left unidentified (it stays the URDF root).
+    is then the one left unidentified (it stays the URDF root). Joint error
+    weights come last: a term that duplicates geometry (the constant part of
+    ``cos q`` of a joint that does not move is its encoder offset) is the one
+    reported, merged with the geometric parameter.
     """
     planes = list(range(param.plane_slice.start, param.plane_slice.stop))
     base = list(range(param.base_slice.start, param.base_slice.stop))
     tool = list(range(param.tool_slice.start, param.tool_slice.stop))
     tool += list(range(param.frame_slice.start, param.frame_slice.stop))
     joints = [i for s in param.joint_slices for i in range(s.start, s.stop)]
-    return planes + base + tool + joints
+    return planes + base + tool + joints + list(range(param.error_slice.start, param.error_slice.stop))
 
 
 def scale_is_observable(

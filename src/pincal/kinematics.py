@@ -49,6 +49,16 @@ class JointReadings:
     def n_rows(self) -> int:
         return self.by_joint.shape[1]
 
+    def corrected(self, corrections: np.ndarray) -> JointReadings:
+        """The readings plus small (n, N) corrections (joint errors), by the angle-sum formulas.
+
+        ``cos(q + d) = cos q cos d - sin q sin d``: the sines and cosines of the
+        readings are kept, so only those of the corrections are computed.
+        """
+        cos_d, sin_d = np.cos(corrections), np.sin(corrections)
+        return JointReadings(self.by_joint + corrections, self.cos * cos_d - self.sin * sin_d,
+                             self.sin * cos_d + self.cos * sin_d)
+
 
 @dataclass(frozen=True, eq=False, repr=False)  # arrays: neither compared nor printed
 class ChainState:
@@ -130,21 +140,51 @@ def chain_state(
     return ChainState(axes_out, origins, start)
 
 
-def measurement_frame_state(cache: dict, param: Parametrisation, phi: np.ndarray, joint_positions: np.ndarray) -> ChainState:
+def measurement_frame_state(
+    cache: dict, param: Parametrisation, phi: np.ndarray, joint_positions: np.ndarray, payload: np.ndarray | None = None
+) -> ChainState:
     """The chain state in the measurement frame at ``phi``, kept in ``cache`` for the last ``phi``.
 
     A solver evaluates the cost at a new point and then linearises at the
     same point: a measurement model keeps one cache so that the kinematics
     are computed once for both, and the sines and cosines of its readings
-    once for all.
+    (and the features of its joint errors) once for all. With joint errors
+    the chain is driven by ``reading + features @ weights`` (offsets are in
+    the placements). ``payload``: (N,) masses [kg] per row, if the data gives them.
     """
     if "readings" not in cache:
         cache["readings"] = JointReadings.of(joint_positions)
     key = (id(param), phi.tobytes())
     if cache.get("key") != key:
-        state = chain_state(param.robot, param.joint_placements(phi), cache["readings"], param.base_placement(phi))
+        readings = cache["readings"]
+        if param.has_joint_errors:
+            features = joint_error_features(cache, param, joint_positions, payload)
+            readings = readings.corrected(param.joint_corrections(phi, features))
+        state = chain_state(param.robot, param.joint_placements(phi), readings, param.base_placement(phi))
         cache.update(key=key, state=state)
     return cache["state"]
+
+
+def joint_error_features(
+    cache: dict, param: Parametrisation, joint_positions: np.ndarray, payload: np.ndarray | None = None
+) -> np.ndarray:
+    """(T, N) the features of ``param``'s joint error weights at these rows, kept in ``cache`` per set of terms."""
+    key = (param.error_models, param.error_terms)
+    if cache.get("features_key") != key:
+        cache.update(features_key=key, features=param.error_features(joint_positions, payload))
+    return cache["features"]
+
+
+def add_joint_error_columns(param: Parametrisation, transposed: np.ndarray, features: np.ndarray) -> None:
+    """Fill the joint error rows of a transposed Jacobian (P, N, ...) from its encoder offset rows.
+
+    A weight moves its joint's angle by its feature per unit, exactly as the
+    offset does per unit: its column is the offset's times the feature, row by row.
+    """
+    if not param.has_joint_errors:
+        return
+    shape = features.shape + (1,) * (transposed.ndim - 2)
+    transposed[param.error_slice] = transposed[param.error_offset_rows] * features.reshape(shape)
 
 
 def rotate(axes: np.ndarray, vectors: np.ndarray) -> np.ndarray:

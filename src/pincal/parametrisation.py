@@ -30,7 +30,11 @@ Blocks:
     planes (calibration table): each touched plane ``n . m = c`` in the
         measurement frame, ``plane.NAME.a/b`` (its normal is
         ``R0 normalize([a, b, 1])`` with ``R0`` fixed at the start) and
-        ``plane.NAME.c`` [m].
+        ``plane.NAME.c`` [m];
+    joint errors (last, only when models are given, :mod:`pincal.joint_errors`):
+        weights of configuration-dependent corrections of the readings,
+        ``NAME.harmonic.sin1`` [rad], ``NAME.compliance`` [rad/(N m)], ...;
+        the model angle is ``reading + offset + features(reading) @ weights``.
 """
 
 from __future__ import annotations
@@ -41,6 +45,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import pinocchio as pin
 
+from pincal.joint_errors import ErrorTerm, model_terms, model_features
 from pincal.robot import ChainJoint, Robot
 from pincal.transforms import joint_motion, rot_x, rot_y, rot_z, se3
 
@@ -57,10 +62,11 @@ class Parameter:
 
     Attributes:
         name: Exact, stable name (``"elbow_joint.a"``, ``"base.rz"``, ``"marker1.x"``).
-        unit: ``"m"`` or ``"rad"``.
-        block: ``"joint"``, ``"base"`` or ``"tool"``.
-        kind: ``offset``, ``theta``, ``d``, ``a``, ``alpha``, ``beta``, ``x``..``rz``.
-        joint: The chain joint's name for joint parameters, else None.
+        unit: ``"m"`` or ``"rad"`` (joint errors: the weight's unit, e.g. ``"rad/(N m)"``).
+        block: ``"joint"``, ``"base"``, ``"tool"``, ``"plane"`` or ``"error"`` (joint errors).
+        kind: ``offset``, ``theta``, ``d``, ``a``, ``alpha``, ``beta``, ``x``..``rz``,
+            or a joint error's kind (``harmonic.sin1``, ``compliance``).
+        joint: The chain joint's name for joint and joint error parameters, else None.
     """
 
     name: str
@@ -123,7 +129,8 @@ class Parametrisation:
 
     The parameter vector ``phi`` stacks the joint blocks (chain order), then
     the base block (6), then the marker points (3 each), then the measured
-    frame (6) if pose rows are measured, then 3 per plane.
+    frame (6) if pose rows are measured, then 3 per plane, then the joint
+    error weights (``error_slice``) if joint error models are given.
     """
 
     robot: Robot
@@ -141,6 +148,68 @@ class Parametrisation:
     plane_slice: slice = field(default_factory=lambda: slice(0, 0))
     frame_slice: slice = field(default_factory=lambda: slice(0, 0))
     first_axis_frame: pin.SE3 = field(default_factory=pin.SE3.Identity, repr=False, compare=False)
+    error_models: tuple = ()
+    error_terms: tuple[ErrorTerm, ...] = ()
+    error_slice: slice = field(default_factory=lambda: slice(0, 0))
+
+    @property
+    def has_joint_errors(self) -> bool:
+        return bool(self.error_terms)
+
+    def with_joint_errors(self, models: Sequence) -> "Parametrisation":
+        """This parametrisation with a joint error block for ``models`` appended (weights zero at nominal).
+
+        Raises:
+            ValueError: It has one already.
+        """
+        if self.error_models:
+            raise ValueError("the parametrisation has joint error models already")
+        models = tuple(models)
+        terms = model_terms(self.robot, models)
+        start = len(self.parameters)
+        added = tuple(
+            Parameter(f"{self.robot.chain[t.joint].name}.{t.kind}", t.unit, "error", t.kind, self.robot.chain[t.joint].name)
+            for t in terms
+        )
+        parameters = self.parameters + added
+        return replace(
+            self, parameters=parameters, nominal=np.concatenate([self.nominal, np.zeros(len(added))]),
+            _index={p.name: i for i, p in enumerate(parameters)}, error_models=models, error_terms=terms,
+            error_slice=slice(start, len(parameters)),
+        )
+
+    def transfer(self, other: "Parametrisation", phi: np.ndarray) -> np.ndarray:
+        """``phi`` of ``other`` (the same robot and data, another set of blocks) in this parametrisation.
+
+        Parameters of the same name keep their values; the others are nominal.
+        """
+        out = self.nominal.copy()
+        for i, name in enumerate(other.names):
+            if name in self._index:
+                out[self._index[name]] = phi[i]
+        return out
+
+    def error_features(self, joint_positions: np.ndarray, payload: np.ndarray | None = None) -> np.ndarray:
+        """(T, N) each joint error weight's feature at (N, n) readings (``payload``: (N,) masses [kg], or None)."""
+        return model_features(self.robot, self.error_models, self.error_terms, joint_positions, payload)
+
+    def joint_corrections(self, phi: np.ndarray, features: np.ndarray) -> np.ndarray:
+        """(n, N) the correction ``features @ weights`` of each chain joint's reading [rad] at ``phi``."""
+        weighted = phi[self.error_slice, None] * features
+        out = np.zeros((len(self.links), features.shape[1]))
+        np.add.at(out, [t.joint for t in self.error_terms], weighted)
+        return out
+
+    def lower_bounds(self) -> np.ndarray:
+        """(P,) lowest value of each parameter: -inf, except the joint error weights that have a bound (compliances: 0)."""
+        out = np.full(self.size, -np.inf)
+        out[self.error_slice] = [t.lower for t in self.error_terms]
+        return out
+
+    @property
+    def error_offset_rows(self) -> np.ndarray:
+        """(T,) the index in phi of the encoder offset of each joint error weight's joint."""
+        return np.array([self.joint_slices[t.joint].stop - 1 for t in self.error_terms], dtype=int)
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -313,7 +382,8 @@ def _se3_vector(placement: pin.SE3) -> np.ndarray:
 
 
 def parametrise(
-    robot: Robot, n_markers: int = 1, tool: str = "points", planes: Sequence[str] = (), frame: bool = False
+    robot: Robot, n_markers: int = 1, tool: str = "points", planes: Sequence[str] = (), frame: bool = False,
+    joint_errors: Sequence = (),
 ) -> Parametrisation:
     """The DH-plus-offset parametrisation of ``robot``, exact at nominal.
 
@@ -324,6 +394,7 @@ def parametrise(
             or ``"pose"`` (a measured frame only).
         planes: Names of the planes touched (calibration table), if any.
         frame: Also a measured frame on the tool (pose rows beside marker rows).
+        joint_errors: Joint error models (:mod:`pincal.joint_errors`), whose weights come last.
     """
     if tool not in ("points", "pose"):
         raise ValueError(f"tool must be 'points' or 'pose', not {tool!r}")
@@ -359,11 +430,12 @@ def parametrise(
     index = {p.name: i for i, p in enumerate(parameters)}
     if len(index) != len(parameters):
         raise ValueError("duplicate parameter names: joint and plane names must be unique")
-    return Parametrisation(
+    param = Parametrisation(
         robot, tuple(links), n_markers, frame, tuple(parameters), nominal, tuple(slices), base_slice, tool_slice, index,
         planes=tuple(planes), plane_frames=tuple(np.eye(3) for _ in planes), plane_slice=plane_slice, frame_slice=frame_slice,
         first_axis_frame=_first_axis_frame(robot, links[0]),
     )
+    return param.with_joint_errors(joint_errors) if joint_errors else param
 
 
 def _first_axis_frame(robot: Robot, first: JointLink) -> pin.SE3:

@@ -9,7 +9,12 @@ that drift where it is weak.
 
 The block adds, for each joint parameter, the residual
 ``(nominal - phi) / sigma`` (dimensionless, like the measurement residuals
-divided by their noise).
+divided by their noise). Joint error weights (:mod:`pincal.joint_errors`)
+have nominal zero: harmonic coefficients the standard deviation
+``harmonic``, compliances ``deflection / scale`` with ``scale`` the RMS
+gravity torque on the joint over its workspace (so that the deflection
+they bring is ``deflection`` RMS). Compliances are also bounded below by
+zero in the fit, which makes their prior a half-normal one.
 """
 
 from __future__ import annotations
@@ -29,15 +34,21 @@ class Prior:
         length: ``d``, ``a`` and prismatic offsets [m].
         angle: ``alpha``, ``beta`` and ``theta`` [rad].
         offset: Encoder offsets of revolute joints [rad].
+        harmonic: Harmonic coefficients of joint errors [rad].
+        deflection: RMS joint deflection under gravity over the workspace [rad] (compliance weights).
     """
 
     length: float = 5e-3
     angle: float = 10e-3
     offset: float = 50e-3
+    harmonic: float = 0.5e-3
+    deflection: float = 1e-3
 
     def sigmas(self, param: Parametrisation) -> np.ndarray:
         """(P,) prior standard deviation per parameter; inf where there is none (base, tool)."""
         out = np.full(param.size, np.inf)
+        for t, term in enumerate(param.error_terms):
+            out[param.error_slice.start + t] = self.harmonic if term.model == "harmonic" else self.deflection / term.scale
         for i, p in enumerate(param.parameters):
             if p.block != "joint":
                 continue

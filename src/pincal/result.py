@@ -155,12 +155,36 @@ class CalibrationResult:
         """Encoder offset per chain joint [rad] / [m]: reading + offset = model angle."""
         return self.param.offsets(self.phi)
 
+    @property
+    def joint_errors(self):
+        """The calibrated joint errors as a :class:`~pincal.joint_correction.JointErrorCorrection`, or None (geometric)."""
+        from pincal.joint_correction import JointErrorCorrection
+
+        param = self.param
+        if not param.has_joint_errors:
+            return None
+        return JointErrorCorrection(param.robot, param.error_models, param.error_terms, self.phi[param.error_slice].copy())
+
+    def joint_correction(self, joint_positions: np.ndarray, payload: np.ndarray | None = None) -> np.ndarray:
+        """(N, n) the configuration-dependent correction of (N, n) readings [rad]: model angle = reading + offset + it.
+
+        Zero for a geometric calibration. ``payload``: (N,) masses [kg] where
+        the compliance model takes them per row (default: its payload's mass).
+        """
+        rows = np.atleast_2d(np.asarray(joint_positions, dtype=float))
+        errors = self.joint_errors
+        return np.zeros_like(rows) if errors is None else errors(rows, payload)
+
     def chain_model(self) -> pin.Model:
         """The calibrated chain model (chain joints only)."""
         return self.param.model(self.phi)
 
     def model(self) -> pin.Model:
-        """A copy of the robot's full Pinocchio model with the calibrated joint placements."""
+        """A copy of the robot's full Pinocchio model with the calibrated joint placements.
+
+        Geometry and encoder offsets only: configuration-dependent joint errors
+        are not in a Pinocchio model (see :meth:`joint_correction`, :meth:`predict`).
+        """
         model = pin.Model(self.param.robot.model)
         for joint, placement in zip(self.param.robot.chain, self.param.joint_placements(self.phi)):
             model.jointPlacements[model.getJointId(joint.name)] = placement
@@ -227,7 +251,10 @@ class CalibrationResult:
         return solve_pose(self.calibrated_robot(), poses, seed, frame, continuity)
 
     def predict(self, joint_positions: np.ndarray) -> np.ndarray:
-        """(N, K, 3) marker positions (pose rows: frame origins) in the measurement frame [m]."""
+        """(N, K, 3) marker positions (pose rows: frame origins) in the measurement frame [m].
+
+        Everything calibrated applies: geometry, encoder offsets and joint errors.
+        """
         return predict_points(self.param, self.phi, joint_positions)
 
     def parameter_table(self) -> list[dict]:
@@ -242,7 +269,7 @@ class CalibrationResult:
                     "unit": p.unit,
                     "value": float(value),
                     "std": float(self.std[i]),
-                    "nominal": float(self.param.nominal[i]) if p.block == "joint" else None,
+                    "nominal": float(self.param.nominal[i]) if p.block in ("joint", "error") else None,
                     "identifiable": bool(self.identifiability.identified[i]),
                 }
             )

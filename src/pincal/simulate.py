@@ -4,7 +4,9 @@ The "true" robot differs from the nominal URDF the way real ones do: each
 chain joint's URDF origin is off by a small rigid motion (machining and
 assembly), and each encoder's zero is off by a small angle. The truth is
 built in URDF terms, not in pincal's parametrisation, so recovering it
-tests the parametrisation too.
+tests the parametrisation too. Optionally its joints also err with the
+configuration: a first harmonic of each revolute joint's reading (encoder
+eccentricity) and gravity compliance (:mod:`pincal.joint_errors`).
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from pincal.joint_errors import Compliance, Harmonic, Payload, model_terms
 from pincal.kinematics import chain_state
 from pincal.measurements import PlaneContacts, PoseMeasurements, PositionMeasurements
 from pincal.robot import Robot
@@ -29,11 +32,16 @@ class Perturbation:
         translation: Joint origin position error [m].
         rotation: Joint origin orientation error [rad].
         offset: Encoder zero error [rad]; prismatic joints get a tenth of it in [m].
+        harmonic: Standard deviation of each first-harmonic coefficient of a revolute joint [rad] (0: none).
+        compliance: Mean torsional compliance of the revolute joints that gravity loads [rad/(N m)];
+            each joint's is drawn uniformly between half and 1.5 times it (0: none).
     """
 
     translation: float = 0.5e-3
     rotation: float = 3e-3
     offset: float = 1e-3
+    harmonic: float = 0.0
+    compliance: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -48,6 +56,9 @@ class Truth:
         base: The URDF root in the measurement frame.
         tool_points: (K, 3) marker points in the tool frame [m].
         tool_placement: The measured frame in the tool frame (pose campaigns).
+        joint_errors: The configuration-dependent joint errors (a
+            :class:`~pincal.joint_correction.JointErrorCorrection`), or None:
+            the true joint angle is ``reading + offset + joint_errors(reading)``.
     """
 
     robot: Robot
@@ -56,6 +67,12 @@ class Truth:
     base: pin.SE3
     tool_points: np.ndarray
     tool_placement: pin.SE3
+    joint_errors: object = None
+
+    def joint_angles(self, joint_positions: np.ndarray) -> np.ndarray:
+        """(N, n) the true joint angles (offsets folded in the placements) at (N, n) readings."""
+        readings = np.atleast_2d(np.asarray(joint_positions, dtype=float))
+        return readings if self.joint_errors is None else readings + self.joint_errors(readings)
 
     def joint_placements(self) -> list[pin.SE3]:
         """True Pinocchio joint placements of the chain, offsets folded in."""
@@ -105,7 +122,7 @@ class Truth:
 
     def _tool_frames(self, joint_positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Tool frame rotations (N, 3, 3) and origins (N, 3) in the root frame, true geometry."""
-        state = chain_state(self.robot, self.joint_placements(), joint_positions)
+        state = chain_state(self.robot, self.joint_placements(), self.joint_angles(joint_positions))
         tool = self.robot.tool_in_last_joint
         r = state.rotations[:, -1]
         return r @ tool.rotation, r @ tool.translation + state.translations[:, -1]
@@ -133,16 +150,18 @@ def perturbed_truth(
     perturbation: Perturbation = Perturbation(),
     n_markers: int = 1,
     base: pin.SE3 | None = None,
+    payload: Payload = Payload(),
 ) -> Truth:
     """A random true robot near the nominal one.
 
     Args:
         robot: The nominal robot.
         rng: Random generator (seed it for reproducible results).
-        perturbation: Error magnitudes.
+        perturbation: Error magnitudes (joint errors only where their magnitude is not zero).
         n_markers: Number of markers on the tool.
         base: The URDF root in the measurement frame (default: a laser
             tracker about 2.5 m away, arbitrarily oriented).
+        payload: The payload on the tool, for the gravity torques of the compliance.
     """
     errors, offsets = {}, {}
     for joint in robot.chain:
@@ -156,7 +175,21 @@ def perturbed_truth(
         base = se3(pin.exp3(rng.uniform(-np.pi, np.pi, 3)), 2.5 * direction / np.linalg.norm(direction))
     points = rng.uniform(-0.08, 0.08, (n_markers, 3)) + np.array([0.0, 0.0, 0.06])
     camera = se3(pin.exp3(rng.uniform(-np.pi, np.pi, 3)), rng.uniform(-0.08, 0.08, 3))
-    return Truth(robot, errors, offsets, base, points, camera)
+    return Truth(robot, errors, offsets, base, points, camera, _joint_errors(robot, rng, perturbation, payload))
+
+
+def _joint_errors(robot: Robot, rng: np.random.Generator, perturbation: Perturbation, payload: Payload):
+    """Random joint errors of the magnitudes asked for (drawn after everything else: seeds keep their truths)."""
+    from pincal.joint_correction import JointErrorCorrection
+
+    models = ((Harmonic(),) if perturbation.harmonic > 0 else ()) + \
+        ((Compliance(payload),) if perturbation.compliance > 0 else ())
+    if not models:
+        return None
+    terms = model_terms(robot, models)
+    weights = np.array([rng.uniform(0.5, 1.5) * perturbation.compliance if t.model == "compliance"
+                        else rng.normal(0.0, perturbation.harmonic) for t in terms])
+    return JointErrorCorrection(robot, models, terms, weights)
 
 
 @dataclass(frozen=True)
@@ -280,7 +313,7 @@ def _onto_plane(truth: Truth, plane: Plane, q: np.ndarray, miss: float) -> np.nd
 
 def _marker_and_jacobian(truth: Truth, model: pin.Model, data: pin.Data, q: np.ndarray):
     """Marker 1 in the measurement frame [m] and its derivative (3, n) with respect to the readings."""
-    configuration = truth.robot.configuration(q[None])[0]
+    configuration = truth.robot.configuration(truth.joint_angles(q[None]))[0]
     frame = truth.robot.tool_frame_id
     pin.computeJointJacobians(model, data, configuration)
     pin.updateFramePlacements(model, data)

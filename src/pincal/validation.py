@@ -52,9 +52,9 @@ class Validation:
 
 
 def cross_validate(
-    robot, measurements, folds: int = 5, seed: int = 0, progress=None, **calibrate_options
+    robot, measurements, folds: int = 5, seed: int = 0, progress=None, fit=None, **calibrate_options
 ) -> Validation:
-    """K-fold cross-validation of :func:`pincal.calibrate`.
+    """K-fold cross-validation of :func:`pincal.calibrate` (or of ``fit``).
 
     Args:
         robot: The robot.
@@ -63,34 +63,46 @@ def cross_validate(
         folds: Number of folds (at least 2).
         seed: Seed of the random assignment of rows to folds.
         progress: Optional ``progress(done, total)`` called after each fold.
+        fit: ``fit(robot, measurements, **calibrate_options) -> CalibrationResult``
+            to validate instead of :func:`pincal.calibrate` (e.g. a fit that
+            chooses its model, :func:`pincal.model_selection.calibrate_auto`).
         **calibrate_options: Passed to :func:`pincal.calibrate` (prior, stages...).
     """
     models = _models(measurements)
+    return _evaluate(robot, models, fold_parts(models, folds, seed), calibrate_options, progress, fit)
+
+
+def fold_parts(models, folds: int, seed: int = 0) -> list[list[np.ndarray]]:
+    """The held-out rows of each fold, per measurement model (seeded random assignment).
+
+    Raises:
+        DataError: Fewer than 2 folds, or more than a model has rows.
+    """
     smallest = min(m.n_rows for m in models)
     if folds < 2 or folds > smallest:
         raise DataError(f"cross-validation needs 2 to {smallest} folds, not {folds}")
     rng = np.random.default_rng(seed)
     orders = [rng.permutation(m.n_rows) for m in models]
-    parts = [[np.sort(order[i::folds]) for order in orders] for i in range(folds)]
-    return _evaluate(robot, models, parts, calibrate_options, progress)
+    return [[np.sort(order[i::folds]) for order in orders] for i in range(folds)]
 
 
-def held_out(robot, measurements, rows: np.ndarray, **calibrate_options) -> Validation:
+def held_out(robot, measurements, rows: np.ndarray, fit=None, **calibrate_options) -> Validation:
     """Calibrate on all rows but ``rows`` and judge on ``rows`` (one measurement model)."""
-    return _evaluate(robot, (measurements,), [[np.asarray(rows)]], calibrate_options)
+    return _evaluate(robot, (measurements,), [[np.asarray(rows)]], calibrate_options, fit=fit)
 
 
 def _models(measurements) -> tuple:
     return tuple(measurements) if isinstance(measurements, (list, tuple)) else (measurements,)
 
 
-def _evaluate(robot, models, parts, calibrate_options, progress=None) -> Validation:
+def _evaluate(robot, models, parts, calibrate_options, progress=None, fit=None) -> Validation:
     from pincal.calibration import calibrate
 
+    fit = fit or calibrate
     nominal, calibrated, rows = [], [], []
     for tests in parts:
         train = [m.subset(np.setdiff1d(np.arange(m.n_rows), t)) for m, t in zip(models, tests)]
-        result = calibrate(robot, train if len(train) > 1 else train[0], **calibrate_options)
+        result = fit(robot, train if len(train) > 1 else train[0], **calibrate_options)
         for model, test in zip(models, tests):
             judged = model.subset(test)
             nominal.append(judged.position_errors(result.param, result.stages[0].solver.phi))

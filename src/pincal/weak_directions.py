@@ -31,6 +31,8 @@ from pincal.parametrisation import Parametrisation
 
 #: A joint whose readings span less than this [rad, or a tenth of it in m for slides] does not move in the data.
 STILL_RANGE = 0.01
+#: Over less than this range [rad] a joint's sine and cosine are nearly a constant and a slope.
+HARMONIC_RANGE = 1.0
 
 
 @dataclass(frozen=True)
@@ -96,30 +98,50 @@ def weak_parameters(
         (index, ratio of data std to tolerance) of each weak parameter, worst first.
     """
     reference = np.where(np.isfinite(tolerances), 1.0 / tolerances**2, 0.0)
-    free = free.copy()
+    columns = np.flatnonzero(free)
+    if not columns.size:
+        return []
+    covariance = _unit_noise_covariance(small[:, columns], norms[columns])
     weak: list[tuple[int, float]] = []
     while True:
-        columns = np.flatnonzero(free)
-        eligible = reference[columns] > 0
-        if not eligible.any():
+        root = np.sqrt(reference[columns])
+        eligible = np.flatnonzero(root > 0)
+        if not eligible.size:
             return weak
-        ratio, direction = _worst_direction(small[:, columns], norms[columns], reference[columns])
+        ratio, share = _worst_direction(covariance[np.ix_(eligible, eligible)], root[eligible])
         ratio *= noise_ratio
         if ratio <= 1.0:
             return weak
-        share = np.abs(direction) * np.sqrt(reference[columns])  # in units of each tolerance
-        worst = columns[int(np.argmax(share))]
-        free[worst] = False
-        weak.append((int(worst), float(ratio)))
+        local = int(eligible[np.argmax(share)])
+        weak.append((int(columns[local]), float(ratio)))
+        covariance = _without(covariance, local)
+        columns = np.delete(columns, local)
 
 
-def _worst_direction(small: np.ndarray, norms: np.ndarray, reference: np.ndarray) -> tuple[float, np.ndarray]:
-    """Largest data-std over tolerance-std of a direction (unit noise), and that direction (parameter units)."""
+def _unit_noise_covariance(small: np.ndarray, norms: np.ndarray) -> np.ndarray:
+    """(F, F) the parameters' covariance from the data alone at unit noise: ``H^-1`` in parameter units."""
     _, s, vt = np.linalg.svd(small, full_matrices=False)
-    # B^T H B = I for B = diag(1/norms) V diag(1/s): the eigenvalues of B^T G B are the variance ratios.
-    basis = (vt.T / s) / norms[:, None]
-    values, vectors = np.linalg.eigh((basis.T * reference) @ basis)
-    return float(np.sqrt(max(values[-1], 0.0))), basis @ vectors[:, -1]
+    basis = (vt.T / s) / norms[:, None]  # B^T H B = I
+    return basis @ basis.T
+
+
+def _without(covariance: np.ndarray, i: int) -> np.ndarray:
+    """The covariance with parameter ``i`` held fixed (the Schur complement: its inverse is H without row and column i)."""
+    keep = np.delete(np.arange(covariance.shape[0]), i)
+    column = covariance[keep, i]
+    return covariance[np.ix_(keep, keep)] - np.outer(column, column) / covariance[i, i]
+
+
+def _worst_direction(covariance: np.ndarray, root: np.ndarray) -> tuple[float, np.ndarray]:
+    """Largest data-std over tolerance-std of a direction (unit noise), and each parameter's share of it.
+
+    The directions maximise ``x^T G x / x^T H x`` (``G = diag(root^2)`` the
+    tolerances' information): with ``y = sqrt(G) x`` they are the eigenvectors
+    of ``sqrt(G) H^-1 sqrt(G)``, and ``|y|`` is each parameter's part of the
+    direction in units of its tolerance.
+    """
+    values, vectors = np.linalg.eigh(root[:, None] * covariance * root[None, :])
+    return float(np.sqrt(max(values[-1], 0.0))), np.abs(vectors[:, -1])
 
 
 def weakness_reason(param: Parametrisation, index: int, ratio: float, joint_positions: np.ndarray) -> str:
@@ -128,6 +150,8 @@ def weakness_reason(param: Parametrisation, index: int, ratio: float, joint_posi
     parameter = param.parameters[index]
     k = next(i for i, j in enumerate(chain) if j.name == parameter.joint)
     spans = np.ptp(joint_positions, axis=0) if len(joint_positions) else np.zeros(len(chain))
+    if parameter.block == "error":
+        return _joint_error_reason(param, parameter, k, ratio, spans)
     involved = [k] if parameter.kind == "offset" else [k - 1, k] if k > 0 else [k]
     still = [j for j, joint in enumerate(chain) if spans[j] < STILL_RANGE * (0.1 if joint.prismatic else 1.0)]
     for j in involved:
@@ -138,3 +162,16 @@ def weakness_reason(param: Parametrisation, index: int, ratio: float, joint_posi
     because = f" ({', '.join(chain[j].name for j in still)} barely moves in the data)" if still else ""
     return (f"the data pin it down only to {ratio:.2g} times its tolerance{because}: more varied configurations "
             "would identify it")
+
+
+def _joint_error_reason(param: Parametrisation, parameter, k: int, ratio: float, spans: np.ndarray) -> str:
+    """Why a joint error weight is weak: its joint hardly moves (the term merges with the offset), or too little data."""
+    joint = param.robot.chain[k].name
+    if spans[k] < STILL_RANGE:
+        return (f"{joint} moves only {spans[k]:.2g} rad in the data: its joint error terms merge with its encoder "
+                f"offset {joint}.offset")
+    if parameter.kind.startswith("harmonic") and spans[k] < HARMONIC_RANGE:
+        return (f"{joint} moves over only {spans[k]:.2g} rad in the data: its sine and cosine are nearly a constant "
+                f"and a slope there, and the constant merges with its encoder offset {joint}.offset")
+    return (f"the data pin it down only to {ratio:.2g} times its tolerance: configurations that move {joint} "
+            "over a wider range would identify it")

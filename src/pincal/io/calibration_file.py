@@ -17,7 +17,8 @@ key                    meaning
                        frame -> joint frame, metres), encoder offsets folded in
 ``encoder_offsets``    per chain joint, the folded encoder offset [rad] / [m]
 ``joint_correction``   the configuration-dependent joint correction, ``{"kind": "none"}`` for a
-                       geometric calibration (model angle = reading + correction(reading))
+                       geometric calibration (model angle = reading + correction(reading)), or
+                       ``{"kind": "joint-errors", "formula", "units", "models", "joints"}``
 ``calibrated``         ``base_placement`` (4x4, URDF root in the measurement frame),
                        ``tool_points`` (K x [x, y, z] in the tool frame), ``tool_placement``
                        (4x4 measured frame in the tool frame, or null)
@@ -98,7 +99,7 @@ def read_calibration(path: str | os.PathLike, urdf: str | os.PathLike | None = N
         raise DataError(f"{where}: the chain {chain} is not the URDF's chain {list(robot.joint_names)}")
     placements = _placements(document, "joint_placements", len(chain), where)
     offsets = _numbers(document, "encoder_offsets", len(chain), where)
-    correction = correction_from_document(document.get("joint_correction"), robot.joint_names, where)
+    correction = correction_from_document(document.get("joint_correction"), robot, where)
     return CalibratedRobot(
         robot=robot,
         joint_placements=tuple(placements),

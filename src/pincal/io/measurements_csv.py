@@ -15,6 +15,8 @@ File contract
   ``phix, phiy, phiz`` in radians with ``R = Rz(phiz) Ry(phiy) Rx(phix)``.
   Both are returned as unit quaternions (x, y, z, w).
 * An optional ``plane`` column holds a plane name per row.
+* An optional ``payload`` column holds the payload mass of each row [kg]
+  (for the compliance joint error model); every cell is then required.
 * Every other column is ignored and its name returned.
 
 Every problem raises :class:`~pincal.errors.DataError` (reading) or
@@ -67,6 +69,7 @@ class MeasurementTable:
     absent, or None without orientation columns. ``planes`` holds one plane
     name per row ('' where empty) or is None without a ``plane`` column.
     ``lines`` is the 1-based file line of each row, for later messages.
+    ``payload`` is (N,) payload masses [kg], or None without a ``payload`` column.
     """
 
     source: str
@@ -77,6 +80,7 @@ class MeasurementTable:
     planes: tuple[str, ...] | None
     ignored_columns: tuple[str, ...]
     lines: np.ndarray
+    payload: np.ndarray | None = None
 
     @property
     def n_rows(self) -> int:
@@ -107,6 +111,7 @@ class _Layout:
     orientations: tuple[tuple[int, str, tuple[int, ...]], ...]  # marker, kind, columns
     plane: int | None
     ignored: tuple[str, ...]
+    payload: int | None = None
 
 
 def read_measurements(path: str | os.PathLike, joint_names: Sequence[str], rpy_unit: float = 1.0) -> MeasurementTable:
@@ -175,7 +180,7 @@ def _layout(header: list[str], at: str, joint_names: tuple[str, ...]) -> _Layout
         raise DataError(f"{at}: no column for chain joint(s) {_listed(missing)}")
 
     groups: dict[str, dict[int | None, dict[str, int]]] = {kind: {} for kind in _AXES}
-    plane, ignored = None, []
+    plane, payload, ignored = None, None, []
     for i, name in enumerate(header):
         if name in joint_names:
             continue  # a joint may be named like a marker column; the chain wins
@@ -186,6 +191,8 @@ def _layout(header: list[str], at: str, joint_names: tuple[str, ...]) -> _Layout
             groups[_KIND_OF_AXIS[axis]].setdefault(number, {})[axis] = i
         elif name == "plane":
             plane = i
+        elif name == "payload":
+            payload = i
         else:
             ignored.append(name)
 
@@ -214,6 +221,7 @@ def _layout(header: list[str], at: str, joint_names: tuple[str, ...]) -> _Layout
         orientations=tuple(orientations[k] for k in sorted(orientations)),
         plane=plane,
         ignored=tuple(ignored),
+        payload=payload,
     )
 
 
@@ -291,7 +299,7 @@ def _parse(
     joints = np.empty((n_rows, len(layout.joints)))
     points = np.full((n_rows, n_markers, 3), np.nan)
     orientations = np.full((n_rows, n_markers, 4), np.nan) if layout.orientations else None
-    planes = []
+    planes, payload = [], np.empty(n_rows)
     for r, (line, cells) in enumerate(records):
         at = f"{source}, line {line}"
         if len(cells) != len(header):
@@ -315,6 +323,8 @@ def _parse(
                                   else _unit(values, row, columns))
         if layout.plane is not None:
             planes.append(row.cells[layout.plane])
+        if layout.payload is not None:
+            payload[r] = row.number(layout.payload)
     return MeasurementTable(
         source=source,
         joint_names=joint_names,
@@ -324,6 +334,7 @@ def _parse(
         planes=tuple(planes) if layout.plane is not None else None,
         ignored_columns=layout.ignored,
         lines=_read_only(np.array([line for line, _ in records], dtype=np.int64)),
+        payload=None if layout.payload is None else _read_only(payload),
     )
 
 
@@ -353,6 +364,7 @@ def _parse_plain(records, header, layout: _Layout, source: str, joint_names) -> 
         planes=None,
         ignored_columns=layout.ignored,
         lines=_read_only(np.array([line for line, _ in records], dtype=np.int64)),
+        payload=None if layout.payload is None else _read_only(values[:, layout.payload].copy()),
     )
 
 

@@ -13,14 +13,16 @@ from pincal.uncertainty import uncertainty
 
 
 def report_dict(
-    result: CalibrationResult, inputs: dict[str, str] | None = None, validation=None, row_lines=None
+    result: CalibrationResult, inputs: dict[str, str] | None = None, validation=None, row_lines=None, selection=None
 ) -> dict:
     """Everything a user or a check needs from a calibration, JSON-ready.
 
     Units: metres and radians. ``base_placement`` is the URDF root in the
     measurement frame; a measured point is predicted as
-    ``base_placement * FK_calibrated(q) * tool_point``. ``row_lines`` maps
+    ``base_placement * FK_calibrated(q) * tool_point`` (with the joint errors
+    applied to the readings, if any: ``joint_errors``). ``row_lines`` maps
     data rows to the file lines they came from (for naming outliers).
+    ``selection`` is the :class:`~pincal.model_selection.ModelSelection` that chose the model, if any.
     """
     from pincal import __version__
 
@@ -95,7 +97,15 @@ def report_dict(
             {"row": int(r), **({"line": int(row_lines[r])} if row_lines is not None else {})} for r in rows
         ]
     prior = result.problem.prior
-    report["prior"] = None if prior is None else {"length": prior.length, "angle": prior.angle, "offset": prior.offset}
+    report["prior"] = None if prior is None else {"length": prior.length, "angle": prior.angle, "offset": prior.offset,
+                                                  "harmonic": prior.harmonic, "deflection": prior.deflection}
+    report["joint_error_model"] = [m.name for m in result.param.error_models] or "geometric"
+    report["joint_errors"] = None if result.joint_errors is None else result.joint_errors.as_document()
+    if ident.at_bound:
+        report["at_bound"] = [{"name": name, "bound": 0.0, "reason": "a negative compliance is not physical: held at 0"}
+                              for name in ident.at_bound]
+    if selection is not None:
+        report["model_selection"] = selection.as_dict()
     if validation is not None:
         report["validation"] = validation.as_dict()
     if tool is not None:

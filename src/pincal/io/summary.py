@@ -31,8 +31,8 @@ def warnings_for(result: CalibrationResult) -> list[str]:
     return out
 
 
-def summary_text(result: CalibrationResult, report: dict, validation=None, verbose: bool = False) -> str:
-    """A screenful: errors before/after (fitted and held-out rows), the fit, and warnings."""
+def summary_text(result: CalibrationResult, report: dict, validation=None, verbose: bool = False, selection=None) -> str:
+    """A screenful: errors before/after (fitted and held-out rows), the model chosen, the fit, and warnings."""
     ident = result.identifiability
     kind = {"pose": "pose rows", "points": f"{result.param.n_markers} marker(s)",
             "mixed": f"{result.param.n_markers} marker(s) and pose rows"}[result.param.tool_kind]
@@ -54,6 +54,7 @@ def summary_text(result: CalibrationResult, report: dict, validation=None, verbo
     lines.append(f"iterations {result.iterations} ({'converged' if result.converged else 'NOT converged'}), "
                  f"condition number {ident.condition_number:.4g}, {_noise_text(result, report)}")
     lines += _accuracy_lines(report, validation)
+    lines += _model_lines(result, selection)
     lines += _weak_lines(result)
     if result.robust_threshold is not None:
         outliers = report["outliers"]
@@ -93,6 +94,32 @@ def _accuracy_lines(report: dict, validation) -> list[str]:
     if validation is not None:
         lines.append(f"held-out error {_number(validation.rms_calibrated * 1e3)} mm RMS: the model's uncertainty plus "
                      "the measurement scatter and what the model does not hold (compliance, gears, the instrument)")
+    return lines
+
+
+def selection_lines(selection) -> list[str]:
+    """The candidates' held-out errors and the choice, for the terminal."""
+    if selection is None:
+        return []
+    lines = [f"model selection ({selection.folds}-fold held-out RMS [mm], a richer model must be "
+             f"{selection.margin:.0%} better than each model it contains):"]
+    for score in selection.scores:
+        mark = "  <- chosen" if score.name == selection.chosen else ""
+        lines.append(f"  {score.name:12s} {score.rms_held_out * 1e3:9.4f}   ({score.parameters} parameters, fitted "
+                     f"{score.rms_fitted * 1e3:.4f}){mark}")
+    lines += [f"  {name:12s} not tried: {reason}" for name, reason in selection.skipped]
+    return lines
+
+
+
+def _model_lines(result: CalibrationResult, selection) -> list[str]:
+    """The model selection table, and the joint error model in use."""
+    lines = selection_lines(selection)
+    models = [m.name for m in result.param.error_models]
+    lines.append(f"joint errors: {' and '.join(models)} (not in the URDF: see the joint-correction file)" if models
+                 else "joint errors: none (geometric model)")
+    if result.identifiability.at_bound:
+        lines.append(f"held at zero (a negative compliance is not physical): {', '.join(result.identifiability.at_bound)}")
     return lines
 
 

@@ -105,13 +105,15 @@ def patch_joint_origins(
     urdf_text: bytes,
     origins: Mapping[str, pinocchio.SE3],
     source: str = "<urdf>",
+    note: str | None = None,
 ) -> bytes:
     """Return ``urdf_text`` with each named joint's origin set to the given placement.
 
     ``origins`` maps joint names to placements parent link frame -> joint
     frame (metres). Only the ``xyz`` and ``rpy`` attributes of the joint's
     first ``<origin>`` change; a joint without one gets a new ``<origin>`` as
-    its first child. Every other byte of the input is kept.
+    its first child. ``note``, if given, becomes a comment right after the
+    ``<robot>`` start tag. Every other byte of the input is kept.
     """
     root = _parse(urdf_text, source)
     joints = _joints(root, source)
@@ -128,9 +130,21 @@ def patch_joint_origins(
     for span, name in zip(spans, joints):
         if name in origins:
             edits.append(_origin_edit(text, span, _origin_values(origins[name], source, name)))
+    if note is not None:
+        edits.append(_note_edit(text, note))
     for start, end, replacement in sorted(edits, reverse=True):
         text = text[:start] + replacement + text[end:]
     return bom + text.encode(encoding)
+
+
+def _note_edit(text: str, note: str) -> tuple[int, int, str]:
+    """``(start, end, replacement)`` that puts ``<!-- note -->`` after the root element's start tag."""
+    if "--" in note or note.endswith("-"):
+        raise ValueError("an XML comment cannot hold '--' or end with '-'")
+    root = next(t for t in _TOKEN.finditer(text) if t["start"] is not None)
+    following = text[root.end():text.find("<", root.end())]
+    indent = re.search(r"\r?\n[ \t]*\Z", following)
+    return root.end(), root.end(), f"{indent[0] if indent else ' '}<!-- {note} -->"
 
 
 def write_corrected_urdf(
@@ -150,10 +164,12 @@ def write_corrected_urdf(
     write_atomically(out, corrected_urdf_bytes(source, origins))
 
 
-def corrected_urdf_bytes(source_path: str | Path, origins: Mapping[str, pinocchio.SE3]) -> bytes:
-    """The bytes of ``source_path`` with the given joint origins (see :func:`patch_joint_origins`)."""
+def corrected_urdf_bytes(
+    source_path: str | Path, origins: Mapping[str, pinocchio.SE3], note: str | None = None
+) -> bytes:
+    """The bytes of ``source_path`` with the given joint origins and note (see :func:`patch_joint_origins`)."""
     source = Path(source_path)
-    return patch_joint_origins(_read(source), origins, source=str(source))
+    return patch_joint_origins(_read(source), origins, source=str(source), note=note)
 
 
 @dataclass

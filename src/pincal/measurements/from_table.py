@@ -11,7 +11,7 @@ from pincal.measurements.pose import PoseMeasurements
 from pincal.measurements.position import PositionMeasurements
 
 
-def model_from_table(table, sigma: float, lever: float = 0.1):
+def model_from_table(table, sigma: float, lever: float = 0.1, payload: np.ndarray | None = None):
     """The measurement model(s) of a :class:`~pincal.io.measurements_csv.MeasurementTable`.
 
     Rows with orientation columns are pose rows (one measured frame); rows
@@ -22,18 +22,21 @@ def model_from_table(table, sigma: float, lever: float = 0.1):
         table: The table read from a file.
         sigma: Noise of one position coordinate, or of a contact's distance to its plane [m].
         lever: Length [m] that weighs one radian of orientation error (pose rows).
+        payload: (N,) payload mass of each row [kg] (the table's ``payload`` column), or None.
 
     Returns:
         One model, or a list of models (positions and contacts) for a table with a plane column.
     """
     if sigma <= 0 or not np.isfinite(sigma):
         raise DataError(f"the noise must be a positive number of metres, not {sigma}")
+    if payload is not None and table.planes is not None:
+        raise DataError(f"{table.source}: a payload per row is not read with plane contacts (give --payload MASS)")
     if table.orientations is not None:
         if table.planes is not None:
             raise DataError(f"{table.source}: pose rows and plane contacts cannot be mixed")
-        return _pose_model(table, sigma, lever)
+        return _pose_model(table, sigma, lever, payload)
     if table.planes is None:
-        return PositionMeasurements(table.joint_positions, table.points, sigma)
+        return PositionMeasurements(table.joint_positions, table.points, sigma, payload)
     return _table_models(table, sigma)
 
 
@@ -54,7 +57,7 @@ def _table_models(table, sigma: float) -> list:
     return models
 
 
-def _pose_model(table, sigma: float, lever: float) -> PoseMeasurements:
+def _pose_model(table, sigma: float, lever: float, payload: np.ndarray | None = None) -> PoseMeasurements:
     if table.n_markers != 1:
         raise DataError(f"{table.source}: pose rows of {table.n_markers} measured frames are not supported yet (one)")
     quaternions, positions = table.orientations[:, 0], table.points[:, 0]
@@ -63,4 +66,4 @@ def _pose_model(table, sigma: float, lever: float) -> PoseMeasurements:
         line = int(table.lines[np.flatnonzero(incomplete)[0]])
         raise DataError(f"{table.source}, line {line}: a pose row needs both position and orientation")
     rotations = np.array([pin.Quaternion(q[3], q[0], q[1], q[2]).normalized().toRotationMatrix() for q in quaternions])
-    return PoseMeasurements(table.joint_positions, positions, rotations, sigma, lever)
+    return PoseMeasurements(table.joint_positions, positions, rotations, sigma, lever, payload)

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import pinocchio as pin
 
-from pincal.kinematics import measurement_frame_state
+from pincal.kinematics import add_joint_error_columns, joint_error_features, measurement_frame_state
 from pincal.parametrisation import Parametrisation
 from pincal.twists import parameter_twists
 
@@ -30,6 +30,7 @@ class PoseMeasurements:
         rotations: (N, 3, 3) measured frame orientation in the measurement frame.
         sigma: Standard deviation of one position coordinate [m].
         lever: Length [m] that converts orientation errors into position-like errors.
+        payload: (N,) payload mass per row [kg] for joint error models that use it, or None.
     """
 
     joint_positions: np.ndarray
@@ -37,6 +38,7 @@ class PoseMeasurements:
     rotations: np.ndarray
     sigma: float = 1e-4
     lever: float = 0.1
+    payload: np.ndarray | None = None
     _last: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     #: The tool block this model needs: the measured frame's placement.
@@ -50,7 +52,9 @@ class PoseMeasurements:
 
     def subset(self, rows: np.ndarray):
         """The same instrument restricted to ``rows`` (indices or mask)."""
-        return replace(self, joint_positions=self.joint_positions[rows], positions=self.positions[rows], rotations=self.rotations[rows])
+        payload = None if self.payload is None else self.payload[rows]
+        return replace(self, joint_positions=self.joint_positions[rows], positions=self.positions[rows],
+                       rotations=self.rotations[rows], payload=payload)
 
     @property
     def n_rows(self) -> int:
@@ -65,7 +69,7 @@ class PoseMeasurements:
         return self._pose(param, phi, self._state(param, phi))
 
     def _state(self, param: Parametrisation, phi: np.ndarray):
-        return measurement_frame_state(self._last, param, phi, self.joint_positions)
+        return measurement_frame_state(self._last, param, phi, self.joint_positions, self.payload)
 
     def position_errors(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:
         """(N, 3) measured minus predicted origin of the measured frame [m]."""
@@ -100,6 +104,8 @@ class PoseMeasurements:
         transposed[joints, :, :3] = twists.point_velocities(positions.T[None])[:, :, 0]
         # Orientation errors are in the predicted frame: carry the rates into it.
         transposed[joints, :, 3:] = self.lever * np.einsum("nji,qnj->qni", rotations, twists.angular_rows())
+        if param.has_joint_errors:
+            add_joint_error_columns(param, transposed, joint_error_features(self._last, param, self.joint_positions, self.payload))
         frame = param.frame_slice
         transposed[frame.start : frame.start + 3, :, :3] = weight * rotations.transpose(2, 0, 1)
         transposed[frame.start + 3 : frame.stop, :, 3:] = weight * self.lever * np.eye(3)[:, None, :]

@@ -16,7 +16,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pincal.kinematics import measurement_frame_state, tool_points_in_frame
+from pincal.kinematics import (add_joint_error_columns, joint_error_features, measurement_frame_state,
+                               tool_points_in_frame)
 from pincal.parametrisation import Parametrisation
 from pincal.twists import parameter_twists
 
@@ -30,11 +31,14 @@ class PositionMeasurements:
         points: (N, K, 3) measured marker positions in the measurement frame
             [m]; NaN where a marker was not seen.
         sigma: Standard deviation of one measured coordinate [m].
+        payload: (N,) payload mass per row [kg] for joint error models that use
+            it (compliance), or None (the model's own payload).
     """
 
     joint_positions: np.ndarray
     points: np.ndarray
     sigma: float = 1e-5
+    payload: np.ndarray | None = None
     _last: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     #: The tool block this model needs: marker points.
@@ -48,7 +52,8 @@ class PositionMeasurements:
 
     def subset(self, rows: np.ndarray):
         """The same instrument restricted to ``rows`` (indices or mask)."""
-        return PositionMeasurements(self.joint_positions[rows], self.points[rows], self.sigma)
+        payload = None if self.payload is None else self.payload[rows]
+        return PositionMeasurements(self.joint_positions[rows], self.points[rows], self.sigma, payload)
 
     @property
     def n_rows(self) -> int:
@@ -72,7 +77,7 @@ class PositionMeasurements:
         return tool_points_in_frame(param, self._state(param, phi), param.tool_points(phi)).transpose(2, 0, 1)
 
     def _state(self, param: Parametrisation, phi: np.ndarray):
-        return measurement_frame_state(self._last, param, phi, self.joint_positions)
+        return measurement_frame_state(self._last, param, phi, self.joint_positions, self.payload)
 
     def errors(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:
         """(N, K, 3) measured minus predicted positions [m] (NaN where unseen)."""
@@ -107,6 +112,8 @@ class PositionMeasurements:
         transposed = np.zeros((param.size, self.n_rows, self.n_markers, 3))  # (P, N, K, 3)
         twists = parameter_twists(param, phi, state, weight)
         twists.point_velocities(predicted, out=transposed[: param.base_slice.stop])
+        if param.has_joint_errors:
+            add_joint_error_columns(param, transposed, joint_error_features(self._last, param, self.joint_positions, self.payload))
         tool_axes = state.rotate(len(param.links) - 1, weight * param.robot.tool_in_last_joint.rotation.T)
         for k in range(self.n_markers):
             start = param.tool_slice.start + 3 * k

@@ -1,0 +1,141 @@
+"""``pincal calibrate`` and ``pincal simulate`` options for joint errors beyond geometry, and model selection.
+
+Kept apart from :mod:`pincal.cli`, which calls :func:`add_calibrate_arguments`,
+:func:`add_simulate_arguments` and :func:`fit`.
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass, replace
+
+from pincal.errors import PincalError
+
+#: The comment the corrected URDF carries when the calibration has joint errors.
+URDF_NOTE = (
+    "pincal: this URDF holds the calibrated geometry and encoder offsets only. The calibration also found "
+    "joint errors that depend on the configuration ({models}), which no URDF can hold: apply them from the "
+    "joint-correction file that pincal calibrate writes on request, or from its report (pincal compensate and "
+    "pincal validate read it)."
+)
+
+
+def add_calibrate_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--model``, ``--harmonic-order``, ``--payload``, ``--joint-corrections``."""
+    parser.add_argument(
+        "--model", choices=("geometric", "harmonic", "compliance", "all", "auto"), default="auto",
+        help="joint errors beyond geometry: geometric (none), harmonic (harmonics of each joint's reading), "
+        "compliance (gravity compliance; needs URDF inertias), all, or auto (default: the one with the lowest "
+        "5-fold held-out error, a richer one only when 5%% better)",
+    )
+    parser.add_argument("--harmonic-order", type=int, choices=(1, 2), default=1,
+                        help="harmonic model: 1 (sin q, cos q; default) or 2 (also sin 2q, cos 2q)")
+    parser.add_argument("--payload", metavar="MASS[,X,Y,Z]",
+                        help="compliance model: payload mass [kg] at X,Y,Z in the tool frame [m] (default 0); "
+                        "'column[,X,Y,Z]' takes each row's mass from the data's payload column")
+    parser.add_argument("--joint-corrections", metavar="CORRECTIONS.yaml",
+                        help="write the configuration-dependent joint corrections (YAML or JSON)")
+
+
+def add_simulate_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--harmonic``, ``--compliance``, ``--payload``, ``--truth-joint-errors``."""
+    parser.add_argument("--harmonic", type=float, default=0.0, metavar="RAD",
+                        help="true joint errors: first harmonic coefficients of each revolute joint, std [rad]")
+    parser.add_argument("--compliance", type=float, default=0.0, metavar="RAD_PER_NM",
+                        help="true joint errors: mean gravity compliance of the loaded revolute joints [rad/(N m)]")
+    parser.add_argument("--payload", metavar="MASS[,X,Y,Z]",
+                        help="payload on the tool for the true compliance: mass [kg] at X,Y,Z in the tool frame [m]")
+    parser.add_argument("--truth-joint-errors", metavar="ERRORS.yaml",
+                        help="write the true joint errors (YAML or JSON, the format of --joint-corrections)")
+
+
+def payload(text: str | None, allow_column: bool = True):
+    """The :class:`~pincal.joint_errors.Payload` of a ``--payload`` value."""
+    from pincal.joint_errors import Payload
+
+    if text is None:
+        return Payload()
+    head, *rest = text.split(",")
+    per_row = head.strip() == "column" and allow_column
+    try:
+        mass = 0.0 if per_row else float(head)
+        point = tuple(float(v) for v in rest) if rest else (0.0, 0.0, 0.0)
+    except ValueError:
+        point = ()
+    forms = "MASS or MASS,X,Y,Z" + (" (or column, column,X,Y,Z)" if allow_column else "")
+    if len(point) != 3:
+        raise PincalError(f"--payload takes {forms} [kg, m], not '{text}'")
+    return Payload(mass, point, per_row)
+
+
+@dataclass(frozen=True)
+class ModelFit:
+    """What ``--model`` gave: the calibration, the selection (auto), and how to refit on other rows.
+
+    Attributes:
+        result: The calibration on all rows.
+        selection: The :class:`~pincal.model_selection.ModelSelection` (auto), else None.
+        refit: ``refit(robot, measurements, **options)``: the same procedure (for --cv and --holdout).
+    """
+
+    result: object
+    selection: object
+    refit: object
+
+
+def fit(robot, measurements, args, options: dict) -> ModelFit:
+    """Calibrate with the model ``--model`` names (choosing it by held-out error for auto)."""
+    from pincal.calibration import calibrate
+    from pincal.model_selection import calibrate_auto, candidates, named_candidate, select_model
+
+    chosen = payload(args.payload)
+    if args.model != "auto":
+        models = named_candidate(args.model, robot, chosen, args.harmonic_order).models
+
+        def refit(robot, data, **kwargs):
+            return calibrate(robot, data, joint_errors=models, **kwargs)
+
+        return ModelFit(refit(robot, measurements, **options), None, refit)
+    tried, skipped = candidates(robot, chosen, args.harmonic_order)
+    selection = select_model(robot, measurements, tried, **options)
+    selection = replace(selection, skipped=skipped + selection.skipped)
+
+    def refit(robot, data, **kwargs):
+        return calibrate_auto(robot, data, tried, **kwargs)
+
+    return ModelFit(selection.result, selection, refit)
+
+
+def payload_column(table, args):
+    """The data's per-row payload masses if ``--payload column`` asks for them (else None)."""
+    from pincal.errors import DataError
+
+    if args.payload is None or payload(args.payload).per_row is False:
+        return None
+    if table.payload is None:
+        raise DataError(f"{table.source}: --payload column needs a 'payload' column (mass per row [kg])")
+    return table.payload
+
+
+def urdf_note(result) -> str | None:
+    """The corrected URDF's comment, when the calibration has joint errors."""
+    if not result.param.has_joint_errors:
+        return None
+    return URDF_NOTE.format(models=", ".join(m.name for m in result.param.error_models))
+
+
+def joint_corrections_document(result) -> dict:
+    """The joint-correction file: the calibrated joint errors, or a statement that there are none."""
+    from pincal.joint_correction import JOINT_ERRORS_FORMULA
+
+    errors = result.joint_errors
+    if errors is None:
+        return {"kind": "none", "formula": "model angle = reading (+ encoder offset where kept apart): "
+                "the calibration has no configuration-dependent joint errors",
+                "joints": {name: {} for name in result.param.robot.joint_names}}
+    document = errors.as_document()
+    std = dict(zip(result.param.names, result.std))
+    document["std"] = {joint: {kind: float(std[f"{joint}.{kind}"]) for kind in terms}
+                       for joint, terms in document["joints"].items()}
+    document["formula"] = JOINT_ERRORS_FORMULA
+    return document
