@@ -1,7 +1,13 @@
-"""Held-out accuracy on the five real data sets: nominal, pincal, and the FD baseline.
+"""Held-out accuracy on the five real data sets: nominal, pincal (geometry, and auto), and the FD baseline.
 
 Each set is split into the same K folds for every method (seeded); each fold
-is fitted on the other rows and judged on its own. Run by hand:
+is fitted on the other rows and judged on its own. "geometry" is pincal's
+geometric model (``--model geometric``); "chosen" is the joint error model
+that ``pincal calibrate``'s default (``--model auto``) chooses on all rows,
+and "auto" that model's held-out error (what ``pincal calibrate --cv 5``
+reports: the model written, fitted fold by fold). "nested" chooses the
+model again on each fold's training rows alone, so the choice never sees the
+fold's held-out rows: the held-out error of the whole procedure. Run by hand:
 
     .venv/bin/python benchmarks/real_data.py [--folds 5] [--data ../shared/data]
 """
@@ -9,17 +15,20 @@ is fitted on the other rows and judged on its own. Run by hand:
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
 
-import numpy as np
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # as the pincal command line runs
+import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import pincal  # noqa: E402
 from fd_baseline import fit_baseline  # noqa: E402
 from pincal.measurements.from_table import model_from_table  # noqa: E402
+from pincal.model_selection import calibrate_auto, candidates, select_model  # noqa: E402
 from pincal.validation import cross_validate  # noqa: E402
 
 #: (file, robot, tool frame) as ../shared/data/README.md describes them. pincal runs with its
@@ -52,7 +61,8 @@ def main() -> None:
     parser.add_argument("--data", default=str(Path(__file__).resolve().parents[2] / "shared" / "data"))
     args = parser.parse_args()
     print(f"{args.folds}-fold cross-validated RMS position error [mm] (seed {args.seed})")
-    print(f"{'data set':12s} {'rows':>5s} {'nominal':>9s} {'pincal':>9s} {'FD 6/joint':>11s} {'pincal s':>9s} {'FD s':>7s}")
+    print(f"{'data set':12s} {'rows':>5s} {'nominal':>9s} {'geometry':>9s} {'chosen':>11s} {'auto':>9s} {'change':>7s} "
+          f"{'nested':>9s} {'change':>7s} {'FD 6/joint':>11s} {'geometry s':>11s} {'nested s':>9s} {'FD s':>7s}")
     for name, robot_name, tool in SETS:
         robot = pincal.load_robot(robot_name, tool)
         table = pincal.read_measurements(Path(args.data) / name, robot.joint_names)
@@ -60,12 +70,23 @@ def main() -> None:
         start = time.perf_counter()
         validation = cross_validate(robot, measurements, args.folds, args.seed)
         pincal_seconds = time.perf_counter() - start
+        tried, _ = candidates(robot)
+        chosen = select_model(robot, measurements, tried).chosen
+        models = next(c.models for c in tried if c.name == chosen)
+        auto = cross_validate(robot, measurements, args.folds, args.seed, joint_errors=models)
+        start = time.perf_counter()
+        nested = cross_validate(robot, measurements, args.folds, args.seed,
+                                fit=lambda r, m, **kw: calibrate_auto(r, m, tried, **kw))
+        nested_seconds = time.perf_counter() - start
         start = time.perf_counter()
         baseline = baseline_cv(robot, measurements, args.folds, args.seed)
         baseline_seconds = time.perf_counter() - start
+        geometry = validation.rms_calibrated
         print(
-            f"{name:12s} {table.n_rows:5d} {validation.rms_nominal * 1e3:9.3f} {validation.rms_calibrated * 1e3:9.3f} "
-            f"{baseline * 1e3:11.3f} {pincal_seconds:9.2f} {baseline_seconds:7.2f}"
+            f"{name:12s} {table.n_rows:5d} {validation.rms_nominal * 1e3:9.3f} {geometry * 1e3:9.3f} {chosen:>11s} "
+            f"{auto.rms_calibrated * 1e3:9.3f} {auto.rms_calibrated / geometry - 1:+7.1%} "
+            f"{nested.rms_calibrated * 1e3:9.3f} {nested.rms_calibrated / geometry - 1:+7.1%} {baseline * 1e3:11.3f} "
+            f"{pincal_seconds:11.2f} {nested_seconds:9.2f} {baseline_seconds:7.2f}", flush=True
         )
 
 

@@ -159,6 +159,9 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--markers", type=int, default=1)
     sim.add_argument("--seed", type=int, default=0)
     sim.add_argument("--truth", help="write the simulated true robot as a URDF here")
+    from pincal.cli_models import add_simulate_arguments
+
+    add_simulate_arguments(sim)
     _collision_arguments(sim)
     sim.set_defaults(run=_run_simulate)
 
@@ -385,18 +388,20 @@ def _run_simulate(args) -> int:
     from pincal.io.files import check_outputs
     from pincal.io.measurements_csv import write_measurements
     from pincal.robot import load_robot
+    from pincal.cli_models import simulated_perturbation, write_truth_joint_errors
     from pincal.simulate import INSTRUMENTS, perturbed_truth, simulate_campaign, simulate_pose_campaign
 
     robot = load_robot(args.robot, args.tool)
-    outputs = [args.out] + ([args.truth] if args.truth else [])
+    outputs = [args.out] + [p for p in (args.truth, args.truth_joint_errors) if p]
     check_outputs(outputs, [str(robot.urdf_path)])
     _check_positive("--n", args.n)
     _check_positive("--markers", args.markers)
+    perturbation, payload = simulated_perturbation(robot, args)
     instrument = INSTRUMENTS[args.instrument]
     noise = instrument.noise if args.noise is None else args.noise
     collision = None if args.no_collision_check else self_collision(robot, args.srdf, args.package_dir)
     rng = np.random.default_rng(args.seed)
-    truth = perturbed_truth(robot, rng, n_markers=args.markers)
+    truth = perturbed_truth(robot, rng, perturbation, n_markers=args.markers, payload=payload)
     if instrument.rotation_noise is not None:
         rotation_noise = instrument.rotation_noise if args.rotation_noise is None else args.rotation_noise
         poses = simulate_pose_campaign(truth, args.n, noise, rotation_noise, rng, collision=collision)
@@ -407,6 +412,8 @@ def _run_simulate(args) -> int:
         rows = (campaign.joint_positions, campaign.points, None)
     if args.truth:
         truth.write_urdf(args.truth)
+    if args.truth_joint_errors:
+        write_truth_joint_errors(truth, args.truth_joint_errors)
     write_measurements(args.out, robot.joint_names, *rows)
     checked = "no collision check" if collision is None else "collision-free"
     print(f"wrote {args.n} rows ({instrument.name}, noise {noise:g} m, {checked}) to {args.out}"

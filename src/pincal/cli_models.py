@@ -75,7 +75,8 @@ class ModelFit:
     Attributes:
         result: The calibration on all rows.
         selection: The :class:`~pincal.model_selection.ModelSelection` (auto), else None.
-        refit: ``refit(robot, measurements, **options)``: the same procedure (for --cv and --holdout).
+        refit: ``refit(robot, measurements, **options)``: the model that was written, fitted to other
+            rows (for --cv and --holdout; with auto, the model auto chose on all rows).
     """
 
     result: object
@@ -86,7 +87,7 @@ class ModelFit:
 def fit(robot, measurements, args, options: dict) -> ModelFit:
     """Calibrate with the model ``--model`` names (choosing it by held-out error for auto)."""
     from pincal.calibration import calibrate
-    from pincal.model_selection import calibrate_auto, candidates, named_candidate, select_model
+    from pincal.model_selection import candidates, named_candidate, select_model
 
     chosen = payload(args.payload)
     if args.model != "auto":
@@ -99,9 +100,10 @@ def fit(robot, measurements, args, options: dict) -> ModelFit:
     tried, skipped = candidates(robot, chosen, args.harmonic_order)
     selection = select_model(robot, measurements, tried, **options)
     selection = replace(selection, skipped=skipped + selection.skipped)
+    models = next(c.models for c in tried if c.name == selection.chosen)
 
     def refit(robot, data, **kwargs):
-        return calibrate_auto(robot, data, tried, **kwargs)
+        return calibrate(robot, data, joint_errors=models, **kwargs)
 
     return ModelFit(selection.result, selection, refit)
 
@@ -139,3 +141,31 @@ def joint_corrections_document(result) -> dict:
                        for joint, terms in document["joints"].items()}
     document["formula"] = JOINT_ERRORS_FORMULA
     return document
+
+
+def simulated_perturbation(robot, args):
+    """The simulated truth's :class:`~pincal.simulate.Perturbation` and payload from ``pincal simulate``'s flags."""
+    from pincal.joint_errors import check_inertias
+    from pincal.simulate import Perturbation
+
+    for flag, value in (("--harmonic", args.harmonic), ("--compliance", args.compliance)):
+        if not (value >= 0.0 and value < float("inf")):
+            raise PincalError(f"{flag} must be a non-negative number, not {value}")
+    if args.compliance > 0:
+        check_inertias(robot)
+    if args.truth_joint_errors:
+        from pincal.io.parameters import check_document_path
+
+        check_document_path(args.truth_joint_errors)
+    return Perturbation(harmonic=args.harmonic, compliance=args.compliance), payload(args.payload, allow_column=False)
+
+
+def write_truth_joint_errors(truth, path) -> None:
+    """The simulated truth's joint errors in the joint-correction file format (kind none without any)."""
+    from pincal.io.parameters import write_document
+
+    if truth.joint_errors is None:
+        document = {"kind": "none", "joints": {name: {} for name in truth.robot.joint_names}}
+    else:
+        document = truth.joint_errors.as_document()
+    write_document(document, path)

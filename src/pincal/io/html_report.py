@@ -109,8 +109,12 @@ def render_figures(result, report: dict, validation=None) -> list[RenderedFigure
         ("05_singular_values", False, lambda: _fig_singular_values(result, report)),
         ("06_correlations", True, lambda: _fig_correlations(result)),
     ]
+    from pincal.io.joint_error_figures import joint_error_drawings
+
     with matplotlib.style.context("default"), matplotlib.rc_context(_RC):
-        return [RenderedFigure(name, _CAPTIONS[name], _png(draw()), wide) for name, wide, draw in drawings]
+        figures = [RenderedFigure(name, _CAPTIONS[name], _png(draw()), wide) for name, wide, draw in drawings]
+        return figures + [RenderedFigure(name, caption, _png(draw()), wide)
+                          for name, wide, draw, caption in joint_error_drawings(result, _new_figure)]
 
 
 # ----------------------------------------------------------------------------- figures

@@ -1,0 +1,98 @@
+"""Choosing the joint error model by held-out error: simulated truths are recovered, and auto picks their model."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from conftest import rms
+from pincal.joint_errors import Harmonic, Payload
+from pincal.model_selection import Candidate, CandidateScore, candidates, choose, named_candidate, select_model
+from pincal.errors import PincalError
+from pincal.fold_refit import one_step_cross_validation
+from pincal.measurements import PositionMeasurements
+from pincal.simulate import Perturbation, perturbed_truth, simulate_campaign
+from pincal.validation import cross_validate
+
+NOISE = 20e-6
+#: 2 kg, off the flange axis (on it, the last joint carries no gravity torque and its compliance cannot be seen).
+TWO_KG = Payload(2.0, (0.0, 0.05, 0.1))
+CASES = [
+    ("ur10", "tool0", Perturbation(harmonic=1e-3), Payload(), "harmonic"),
+    ("panda", "panda_link8", Perturbation(harmonic=1e-3), Payload(), "harmonic"),
+    ("panda", "panda_link8", Perturbation(compliance=5e-5), TWO_KG, "compliance"),
+    ("tiago", "arm_tool_link", Perturbation(compliance=5e-5), TWO_KG, "compliance"),
+    ("ur10", "tool0", Perturbation(), Payload(), "geometric"),
+]
+
+
+@pytest.mark.parametrize("name, tool, perturbation, payload, expected", CASES,
+                         ids=[f"{c[0]}-{c[4]}" for c in CASES])
+def test_auto_picks_the_true_model_and_recovers_it(robots, name, tool, perturbation, payload, expected):
+    robot = robots(name, tool)
+    # One seed: over seeds 0-7 the weights' errors over their std have an RMS of 0.8-1.07 (benchmarks would show
+    # it; a single fixed seed keeps the test lean), so 3 sigma fails one weight in about 400.
+    rng = np.random.default_rng(1)
+    truth = perturbed_truth(robot, rng, perturbation, payload=payload)
+    tried, skipped = candidates(robot, payload)
+    assert not skipped and [c.name for c in tried] == ["geometric", "harmonic", "compliance", "all"]
+    selection = select_model(robot, simulate_campaign(truth, 80, NOISE, rng), tried)
+    assert selection.chosen == expected, selection.scores
+    result = selection.result
+    assert result.converged and [m.name for m in result.param.error_models] == ([] if expected == "geometric" else [expected])
+    if truth.joint_errors is not None:  # the true weights, within 3 sigma (those the data identifies: all but one at most)
+        identified = 0
+        for term, weight in zip(truth.joint_errors.terms, truth.joint_errors.weights):
+            i = result.param.index(f"{robot.chain[term.joint].name}.{term.kind}")
+            if result.identifiability.identified[i]:
+                identified += 1
+                assert abs(result.phi[i] - weight) < 3 * result.std[i], (term, weight, result.phi[i], result.std[i])
+        assert identified >= len(truth.joint_errors.terms) - 1
+    # Held out at the noise level: new configurations, measured with the same noise.
+    q = robot.random_joint_positions(200, rng, 0.05)
+    measured = truth.measure(q, NOISE, rng)
+    held_out = rms(PositionMeasurements(q, measured).position_errors(result.param, result.phi))
+    assert held_out < 1.15 * np.sqrt(3) * NOISE, held_out
+    scores = {s.name: s.rms_held_out for s in selection.scores}  # fitted to 4/5 of the rows: a little above
+    assert scores[expected] < 1.5 * np.sqrt(3) * NOISE
+    if expected != "geometric":
+        assert scores["geometric"] > 3 * scores[expected]
+
+
+def test_one_step_cross_validation_is_the_cross_validation(robots):
+    """The one-step K-fold held-out errors are those of K real calibrations (same folds), to a few percent."""
+    robot = robots("ur10", "tool0")
+    rng = np.random.default_rng(12)
+    truth = perturbed_truth(robot, rng, Perturbation(harmonic=1e-3))
+    data = simulate_campaign(truth, 60, NOISE, rng)
+    for models in ((), (Harmonic(),)):
+        from pincal.calibration import calibrate
+
+        exact = cross_validate(robot, data, 5, seed=3, joint_errors=models)
+        quick = one_step_cross_validation(calibrate(robot, data, joint_errors=models), 5, seed=3)
+        np.testing.assert_array_equal(quick.held_out_rows, exact.held_out_rows)
+        assert abs(quick.rms_calibrated / exact.rms_calibrated - 1.0) < 0.05, (quick.rms_calibrated, exact.rms_calibrated)
+
+
+def test_the_rule_needs_the_margin_over_every_contained_model():
+    tried = (Candidate("geometric", (), ()), Candidate("harmonic", (), ("geometric",)),
+             Candidate("compliance", (), ("geometric",)),
+             Candidate("all", (), ("geometric", "harmonic", "compliance")))
+
+    def pick(**held):
+        return choose([CandidateScore(n, 0, 0.0, v) for n, v in held.items()], tried, 0.05)
+
+    assert pick(geometric=1.0, harmonic=0.96, compliance=0.97, all=0.955) == "geometric"  # 4 %: not enough
+    assert pick(geometric=1.0, harmonic=0.94, compliance=0.97, all=0.93) == "harmonic"  # all not 5 % below harmonic
+    assert pick(geometric=1.0, harmonic=0.94, compliance=0.92, all=0.80) == "all"
+    assert pick(geometric=1.0, harmonic=1.2, compliance=0.9, all=0.89) == "compliance"
+    assert pick(geometric=1.0, harmonic=0.5) == "harmonic"  # candidates that could not be fitted are left out
+
+
+def test_without_inertias_compliance_is_not_tried_and_cannot_be_asked_for(robots):
+    robot = robots("fanuc_r2000ic_165f", "tool0")
+    tried, skipped = candidates(robot)
+    assert [c.name for c in tried] == ["geometric", "harmonic"]
+    assert [name for name, _ in skipped] == ["compliance", "all"] and "no inertias" in skipped[0][1]
+    with pytest.raises(PincalError, match="--model compliance cannot be used: .*no inertias"):
+        named_candidate("compliance", robot)
