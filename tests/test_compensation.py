@@ -209,3 +209,26 @@ def test_calibration_result_compensates_the_measured_robot(robots):
     assert np.median(np.linalg.norm(truth.measure(targets)[:, 0] - wanted, axis=1)) > 1e-3
     poses = result.calibrated_robot().tool_poses(targets[:20])
     np.testing.assert_allclose(result.solve_pose(poses, targets[:20] + 0.01).commands, targets[:20], atol=1e-7)
+
+
+def test_a_calibrated_harmonic_model_compensates_the_measured_robot(robots):
+    """End to end with joint errors: a truth with first harmonics, pincal's harmonic calibration, compensation."""
+    from pincal.joint_errors import Harmonic
+    from pincal.simulate import Perturbation
+
+    robot = robots("ur10", "tool0")
+    rng = np.random.default_rng(10)
+    truth = perturbed_truth(robot, rng, Perturbation(harmonic=1e-3))
+    result = pincal.calibrate(robot, pincal.simulate_campaign(truth, 60, 0.0, rng), prior=None,
+                              joint_errors=(Harmonic(),))
+    assert result.calibrated_robot().correction is not None and result.joint_errors is not None
+    targets = regular_targets(robot, 200, rng)
+    compensation = result.compensate(targets)
+    assert compensation.reached.all()
+    nominal = nominal_tool_poses(robot, targets)
+    wanted = (nominal[:, :3, :3] @ result.tool_points[0] + nominal[:, :3, 3]) @ result.base_placement.rotation.T \
+        + result.base_placement.translation
+    measured = truth.measure(compensation.commands)[:, 0]
+    assert np.linalg.norm(measured - wanted, axis=1).max() < 1e-8
+    geometric = pincal.calibrate(robot, pincal.simulate_campaign(truth, 60, 0.0, rng), prior=None).compensate(targets)
+    assert np.median(np.linalg.norm(truth.measure(geometric.commands)[:, 0] - wanted, axis=1)) > 1e-5

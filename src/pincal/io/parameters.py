@@ -1,7 +1,8 @@
 """Parameter and offset files (JSON or YAML, chosen by the file's extension).
 
 The parameter file holds every estimated parameter with its unit, value,
-standard deviation and nominal value, the base and tool estimates, and the
+standard deviation and nominal value, the base and tool estimates, the
+joint errors (as the joint-correction file holds them), and the
 identifiability report. The offset file is for controllers that take
 encoder offsets themselves (``--offsets separate``): joint name -> offset,
 with ``model angle = joint reading + offset``.
@@ -54,6 +55,10 @@ def parameters_document(result: CalibrationResult) -> dict:
             "not_identifiable": [{"name": u.name, "merges_with": list(u.merges_with)} for u in ident.unidentifiable],
         },
     }
+    if result.joint_errors is not None:
+        document["joint_errors"] = result.joint_errors.as_document()
+    if result.identifiability.at_bound:
+        document["identifiability"]["at_bound"] = list(result.identifiability.at_bound)
     if result.tool_placement is not None:
         tool = result.tool_placement
         document["tool_placement"] = {"frame": "measured frame in the tool frame", "xyz": tool.translation.tolist(),
