@@ -2,11 +2,18 @@
 
 from __future__ import annotations
 
-import numpy as np
-import pinocchio as pin
-import pytest
+import os
 
-from pincal.robot import Robot, load_robot
+# One BLAS thread, as the pincal command line runs (before numpy is imported): the suite's matrices are small,
+# and with two xdist workers on two cores, waiting BLAS threads make decompositions tens of times slower.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("MKL_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+import pinocchio as pin  # noqa: E402
+import pytest  # noqa: E402
+
+from pincal.robot import Robot, load_robot  # noqa: E402
 
 #: (example-robot-data name, tool frame) of every arm the suite runs on.
 ARMS = [

@@ -64,6 +64,12 @@ def test_auto_chooses_harmonic_and_writes_everything(harmonic_campaign, tmp_path
     q = robot.random_joint_positions(5, np.random.default_rng(0))
     expected = correction_from_document(truth, robot, "truth")(q)
     np.testing.assert_allclose(calibrated.correction(q), expected, atol=2e-4)
+    code = main(["simulate", "ur10", "--n", "90", "--out", str(tmp_path / "check.csv"), "--harmonic", "1e-3",
+                 "--seed", "2"])  # the same truth (drawn first from the seed), 30 more configurations
+    code, _, _ = run(capsys, "validate", str(outputs["report"]), "--data", str(tmp_path / "check.csv"),
+                     "--report", str(tmp_path / "accuracy.json"))
+    errors = json.loads((tmp_path / "accuracy.json").read_text())["position_error"]
+    assert code == EXIT_OK and errors["calibrated"]["rms"] < 25e-6 < 1e-3 < errors["nominal"]["rms"]
 
 
 def test_geometric_model_and_cv(harmonic_campaign, tmp_path, capsys):

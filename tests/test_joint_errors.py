@@ -250,3 +250,25 @@ def test_result_keeps_its_model_geometric_and_predicts_with_everything(robots):
     base = result.base_placement
     np.testing.assert_allclose(in_root[:, 0] @ base.rotation.T + base.translation, geometric, rtol=0, atol=1e-12)
     assert np.abs(geometric - result.predict(q)[:, 0]).max() > 1e-3  # the harmonics move the tool millimetres
+
+
+def test_robust_loss_and_figures_with_joint_errors(robots):
+    """Outliers are named with joint errors in the fit, the harmonics still recovered; the report draws their figures."""
+    from pincal.io.html_report import render_figures
+    from pincal.io.report import report_dict
+    from pincal.robust import RobustLoss
+
+    robot = robots("ur10", "tool0")
+    rng = np.random.default_rng(9)
+    truth = perturbed_truth(robot, rng, Perturbation(harmonic=1e-3))
+    data = simulate_campaign(truth, 60, 1e-5, rng)
+    points = data.points.copy()
+    points[[5, 17, 40], 0] += 3e-3
+    result = calibrate(robot, PositionMeasurements(data.joint_positions, points, 1e-5), robust=RobustLoss(),
+                       joint_errors=(Harmonic(),))
+    assert result.outliers[0].tolist() == [5, 17, 40]
+    for term, weight in zip(truth.joint_errors.terms, truth.joint_errors.weights):
+        i = result.param.index(f"{robot.chain[term.joint].name}.{term.kind}")
+        assert abs(result.phi[i] - weight) < 3 * result.std[i]
+    names = [f.name for f in render_figures(result, report_dict(result))]
+    assert names[-2:] == ["07_joint_corrections", "08_residuals_by_joint"]

@@ -213,7 +213,7 @@ def _run_stages(state: _FitState, stages: tuple[Stage, ...], settings: _Settings
         for round_ in range(NOISE_ROUNDS if last and again else 1):
             changed = False
             if not opening:
-                level, changed = level.update(param, phi, n_free)
+                level, changed = level.update(param, phi, n_free, settings.robust)
             # Weak parameters are held (no prior) only on a noise level measured with them free:
             # a level taken from an earlier stage's residuals is inflated, and holding on it would keep it so.
             hold = prior is None and last and (round_ > 0 or noise == "known")

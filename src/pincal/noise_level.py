@@ -46,11 +46,17 @@ class NoiseLevel:
             raise ValueError(f"noise must be one of {NOISE_MODES}, not {mode!r}")
         return cls(mode, models, models)
 
-    def update(self, param: Parametrisation, phi: np.ndarray, n_free: int) -> tuple["NoiseLevel", bool]:
-        """Re-estimated from the residuals at ``phi`` (``n_free`` parameters fitted), and whether it changed materially."""
+    def update(self, param: Parametrisation, phi: np.ndarray, n_free: int, robust=None) -> tuple["NoiseLevel", bool]:
+        """Re-estimated from the residuals at ``phi`` (``n_free`` parameters fitted), and whether it changed materially.
+
+        With a robust loss (``robust``: its ``factor``), measured points beyond
+        ``factor`` times the median residual norm (the loss's own threshold)
+        are left out: outliers would inflate the level, and an inflated level
+        makes the data look weaker than it is.
+        """
         if self.mode == "known":
             return self, False
-        residual = np.concatenate([m.compute_error(param, phi) for m in self.models])
+        residual = np.concatenate([_inliers(m, m.compute_error(param, phi), robust) for m in self.models])
         dof = residual.size - n_free
         if dof <= 0:
             raise DataError(
@@ -66,3 +72,12 @@ class NoiseLevel:
             models = tuple(replace(m, sigma=m.sigma * noise) for m in self.stated)
             return replace(self, models=models, scale=noise, ratio=1.0), changed
         return replace(self, ratio=ratio), changed
+
+
+def _inliers(model, residual: np.ndarray, robust) -> np.ndarray:
+    """The residuals of the measured points within the robust loss's threshold (all of them without one)."""
+    if robust is None or residual.size == 0:
+        return residual
+    groups = residual.reshape(-1, model.group_size)
+    norms = np.linalg.norm(groups, axis=1)
+    return groups[norms <= robust.factor * np.median(norms)].reshape(-1)

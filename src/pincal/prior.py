@@ -48,7 +48,7 @@ class Prior:
         """(P,) prior standard deviation per parameter; inf where there is none (base, tool)."""
         out = np.full(param.size, np.inf)
         for t, term in enumerate(param.error_terms):
-            out[param.error_slice.start + t] = self.harmonic if term.model == "harmonic" else self.deflection / term.scale
+            out[param.error_slice.start + t] = self._joint_error_sigma(term)
         for i, p in enumerate(param.parameters):
             if p.block != "joint":
                 continue
@@ -57,6 +57,14 @@ class Prior:
             else:
                 out[i] = self.length if p.unit == "m" else self.angle
         return out
+
+    def _joint_error_sigma(self, term) -> float:
+        """The standard deviation of one joint error weight (see the module docstring)."""
+        if term.model == "harmonic":
+            return self.harmonic
+        if term.model == "compliance":
+            return self.deflection / term.scale
+        raise ValueError(f"no prior for joint error model {term.model!r}")
 
     def compute_error(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:
         """Weighted prior residuals (nominal - phi) / sigma over the joint parameters."""

@@ -60,7 +60,8 @@ def refusals(
 def _largest_move(result: CalibrationResult, reference: Prior) -> str | None:
     """The joint parameter moved furthest from nominal, if beyond :data:`TOLERANCES_MOVED` tolerances."""
     sigmas = reference.sigmas(result.param)
-    joint = np.isfinite(sigmas)
+    # Geometry only: a large joint error weight is an effect the data show, not a sign of wrong units.
+    joint = np.isfinite(sigmas) & np.array([p.block == "joint" for p in result.param.parameters])
     if not joint.any():
         return None
     moved = np.where(joint, np.abs(result.phi - result.param.nominal) / np.where(joint, sigmas, 1.0), 0.0)
