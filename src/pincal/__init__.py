@@ -35,6 +35,10 @@ _EXPORTS = {
     "simulate_campaign": "pincal.simulate",
     "Perturbation": "pincal.simulate",
     "PincalError": "pincal.errors",
+    "Harmonic": "pincal.joint_errors",
+    "Compliance": "pincal.joint_errors",
+    "Payload": "pincal.joint_errors",
+    "select_model": "pincal.model_selection",
 }
 
 __all__ = sorted(_EXPORTS) + ["__version__"]

@@ -187,10 +187,10 @@ def _geometry(robot: Robot, models: tuple, stages: tuple[Stage, ...], settings: 
 
 def _with_joint_errors(state: _FitState, models: Sequence[JointErrorModel], settings: _Settings) -> _FitState:
     """The geometric state carried into a parametrisation with joint errors, and their stage solved."""
-    param = state.param.with_joint_errors(models)
+    param = state.param.with_joint_errors(models)  # the same parameters, the weights appended (held at zero so far)
+    held = np.zeros(param.size - state.param.size, bool)
     carried = tuple(
-        StageResult(s.name, param.transfer(state.param, s.free.astype(float)) > 0.5,
-                    replace(s.solver, phi=param.transfer(state.param, s.solver.phi)))
+        StageResult(s.name, np.concatenate([s.free, held]), replace(s.solver, phi=param.transfer(state.param, s.solver.phi)))
         for s in state.stages
     )
     moved = replace(state, param=param, phi=param.transfer(state.param, state.phi), stages=carried)
