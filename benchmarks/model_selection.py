@@ -2,7 +2,10 @@
 
 Three tables, run by hand:
 
-    .venv/bin/python benchmarks/model_selection.py [--data ../shared/data] [--repeat 3] [--seeds 8]
+    .venv/bin/python benchmarks/model_selection.py [--repeat 3] [--seeds 8]
+
+The data sets are read as ``benchmarks/real_data.py`` reads them (``data/``,
+and ``fanuc.csv`` where a copy is present).
 
 1. The whole ``pincal calibrate`` process (a new Python process, imports
    included) on each shared data set, ``--model auto`` (the default) and
@@ -29,7 +32,10 @@ from pathlib import Path
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # as the pincal command line runs
 import numpy as np  # noqa: E402
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
 import pincal  # noqa: E402
+from real_data import SETS, locate  # noqa: E402
 from pincal.calibration import calibrate_geometry_then  # noqa: E402
 from pincal.fold_refit import one_step_cross_validation  # noqa: E402
 from pincal.joint_errors import Payload  # noqa: E402
@@ -38,13 +44,6 @@ from pincal.model_selection import candidates, select_model  # noqa: E402
 from pincal.simulate import Perturbation, perturbed_truth, simulate_campaign  # noqa: E402
 from pincal.validation import fold_parts  # noqa: E402
 
-SETS = [
-    ("tiago.csv", "tiago", "wrist_ft_tool_link"),
-    ("talos.csv", "talos", "gripper_left_base_link"),
-    ("ur10.csv", "ur10", "tool0"),
-    ("fr3.csv", "panda", "panda_link8"),
-    ("fanuc.csv", "fanuc_r2000ic_165f", "tool0"),
-]
 TWO_KG = Payload(2.0, (0.0, 0.05, 0.1))
 TRUTHS = [
     ("ur10", "tool0", Perturbation(harmonic=1e-3), Payload(), "harmonic"),
@@ -68,24 +67,31 @@ def process_seconds(argv: list[str], repeat: int) -> tuple[float, float]:
     return min(walls), min(cpus)
 
 
-def speed(data: Path, repeat: int) -> None:
+def present() -> list[tuple[Path, str, str]]:
+    """(path, robot, tool) of the data sets that are here."""
+    return [(locate(name), robot, tool) for name, robot, tool in SETS if locate(name) is not None]
+
+
+def speed(repeat: int) -> None:
     pincal_cli = str(Path(sys.executable).parent / "pincal")
     print(f"whole `pincal calibrate` process, best of {repeat} [s] (wall / CPU)")
     print(f"{'data set':12s} {'auto':>13s} {'geometric':>13s}")
     with tempfile.TemporaryDirectory() as out:
-        for name, robot, tool in SETS:
-            argv = [pincal_cli, "calibrate", robot, "--data", str(data / name), "--tool", tool, "--out",
+        for path, robot, tool in present():
+            name = path.name
+            argv = [pincal_cli, "calibrate", robot, "--data", str(path), "--tool", tool, "--out",
                     f"{out}/c.urdf", "--report", f"{out}/r.json", "--quiet"]
             auto = process_seconds(argv, repeat)
             geometric = process_seconds(argv + ["--model", "geometric"], repeat)
             print(f"{name:12s} {auto[0]:6.2f} / {auto[1]:4.2f} {geometric[0]:6.2f} / {geometric[1]:4.2f}", flush=True)
 
 
-def one_step_against_refits(data: Path, folds: int = 5) -> None:
+def one_step_against_refits(folds: int = 5) -> None:
     print(f"\n{folds}-fold held-out RMS [mm]: one Gauss-Newton step per fold / {folds} real calibrations")
-    for name, robot_name, tool in SETS:
+    for path, robot_name, tool in present():
+        name = path.name
         robot = pincal.load_robot(robot_name, tool)
-        measurements = model_from_table(pincal.read_measurements(data / name, robot.joint_names), 1e-5)
+        measurements = model_from_table(pincal.read_measurements(path, robot.joint_names), 1e-5)
         tried, _ = candidates(robot)
         fitted = calibrate_geometry_then(robot, measurements, [c.models for c in tried])
         quick = [one_step_cross_validation(r, folds).rms_calibrated for r in fitted]
@@ -125,14 +131,13 @@ def recovery(seeds: int, rows: int = 80, noise: float = 20e-6) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--data", default=str(Path(__file__).resolve().parents[2] / "shared" / "data"))
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--seeds", type=int, default=8)
     args = parser.parse_args()
     print(f"machine: {os.cpu_count()} cores, load {os.getloadavg()[0]:.1f}; OPENBLAS_NUM_THREADS="
           f"{os.environ['OPENBLAS_NUM_THREADS']}")
-    speed(Path(args.data), args.repeat)
-    one_step_against_refits(Path(args.data))
+    speed(args.repeat)
+    one_step_against_refits()
     recovery(args.seeds)
 
 

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import DATA, SHARED_DATA
 from pincal.cli import EXIT_OK, EXIT_USER_ERROR, main
 
 
@@ -140,6 +141,11 @@ def test_unknown_frame(campaign, tmp_path, capsys):
     code, _, err = run(capsys, "calibrate", "ur10", "--data", str(campaign / "data.csv"), "--tool", "no_frame",
                        "--out", str(tmp_path / "a.urdf"), "--report", str(tmp_path / "r.json"))
     assert code == EXIT_USER_ERROR and "no_frame" in err and not list(tmp_path.iterdir())
+    code, _, err = run(capsys, "calibrate", "ur10", "--data", str(campaign / "data.csv"), "--tool", "tool_0",
+                       "--out", str(tmp_path / "a.urdf"), "--report", str(tmp_path / "r.json"))
+    assert err == "error: ur10_robot.urdf: no frame or link named 'tool_0' (nearest: tool0)\n"
+    code, _, err = run(capsys, "identify", "ur10", "--tool", "xyzzy")
+    assert code == EXIT_USER_ERROR and "(links at the ends of the tree: base, ee_link, tool0)" in err
 
 
 @pytest.mark.parametrize("which", ["out", "report"])
@@ -196,6 +202,25 @@ def test_offsets_separate_and_parameter_files(campaign, tmp_path, capsys):
         assert np.allclose(a.oMf[folded.tool_frame_id].homogeneous, b.oMf[separate.tool_frame_id].homogeneous, atol=1e-9)
 
 
+def test_unidentifiable_std_is_null_in_every_file(campaign, tmp_path, capsys):
+    """A parameter the data cannot see has no std (null), not 0.0 (which reads as perfectly known)."""
+    import yaml
+
+    code, _, err = run(capsys, "calibrate", "ur10", "--data", str(campaign / "data.csv"), "--tool", "tool0",
+                       "--out", str(tmp_path / "a.urdf"), "--report", str(tmp_path / "r.json"),
+                       "--parameters", str(tmp_path / "p.yaml"))
+    assert code == 0, err
+    report = json.loads((tmp_path / "r.json").read_text())
+    document = yaml.safe_load((tmp_path / "p.yaml").read_text())
+    for rows in (report["parameters"], document["parameters"]):
+        fixed = [p for p in rows if not p["identifiable"]]
+        assert fixed and all(p["std"] is None for p in fixed)
+        assert all(p["std"] > 0 for p in rows if p["identifiable"])
+    offsets = document["encoder_offsets"]["joints"]
+    assert offsets["shoulder_pan_joint"]["std"] is None  # merges with base.rz
+    assert offsets["elbow_joint"]["std"] > 0
+
+
 @pytest.mark.parametrize("extra, message", [
     (["--offsets", "separate"], "needs --offsets-file"),
     (["--parameters", "p.txt"], "unknown format"),
@@ -226,7 +251,7 @@ def test_robust_names_file_lines(campaign, tmp_path, capsys):
     assert report["rms_after_inliers"] < 50e-6
 
 
-UR_DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "ur_calibrations"
+UR_DATA = SHARED_DATA / "ur_calibrations"  # real calibrations state no licence: not shipped, used where present
 
 
 def test_calibrate_ur_yaml_rebuilds_the_calibrated_urdf(tmp_path, capsys):
@@ -264,6 +289,7 @@ def test_ur_yaml_needs_the_ur_layout(campaign, tmp_path, capsys):
                        "--out", str(tmp_path / "a.urdf"), "--report", str(tmp_path / "r.json"),
                        "--ur-yaml", str(tmp_path / "k.yaml"))
     assert code == EXIT_USER_ERROR and "axis 0 0 1" in err and not list(tmp_path.iterdir())
+    assert "ur10 (example-robot-data) is laid out differently: use ros_ur10" in err
 
 
 @pytest.mark.skipif(not UR_DATA.is_dir(), reason="shared UR calibrations not found")
@@ -309,9 +335,7 @@ def test_html_report_and_figures(campaign, tmp_path, capsys):
 
 
 def test_summary_quiet_verbose_and_warnings(tmp_path, capsys):
-    data = Path(__file__).resolve().parents[2] / "shared" / "data" / "talos.csv"
-    if not data.is_file():
-        pytest.skip("shared data not found")
+    data = DATA / "talos.csv"
     common = ["calibrate", "talos", "--data", str(data), "--tool", "gripper_left_base_link",
               "--out", str(tmp_path / "a.urdf"), "--report", str(tmp_path / "r.json")]
     code, out, err = run(capsys, *common, "--verbose", "--cv", "3")

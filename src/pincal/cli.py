@@ -130,6 +130,8 @@ def _parser() -> argparse.ArgumentParser:
     imp.add_argument("--out", required=True, help="calibrated URDF to write")
     imp.set_defaults(run=_run_import_ur)
 
+    _import_bag_parser(commands)
+
     ide = commands.add_parser(
         "identify", help="list the parameters that measurements can identify",
         epilog="examples:\n  pincal identify ur10 --tool tool0\n  pincal identify panda --measure pose\n"
@@ -206,6 +208,34 @@ def _model_arguments(parser: argparse.ArgumentParser) -> None:
     from pincal.cli_models import add_calibrate_arguments
 
     add_calibrate_arguments(parser)
+
+
+def _import_bag_parser(commands) -> None:
+    bag = commands.add_parser(
+        "import-bag", help="turn a ROS bag of a measurement run into a measurements CSV (still phases averaged)",
+        epilog="examples:\n  pincal import-bag run.bag --joints /joint_states --measure /tracker/point --out data.csv\n"
+        "  pincal import-bag run_ros2/ --measure /camera/board_pose --out poses.csv\n"
+        "  pincal import-bag run_ros2/ --measure tf:mocap->tool_body --out poses.csv\n",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    bag.add_argument("bag", metavar="BAG", help="ROS 1 .bag file, or ROS 2 bag folder (sqlite3 or MCAP)")
+    bag.add_argument("--joints", default="/joint_states", metavar="TOPIC",
+                     help="sensor_msgs/JointState topic (default /joint_states)")
+    bag.add_argument("--measure", action="append", required=True, metavar="TOPIC|tf:PARENT->CHILD",
+                     help="PointStamped topic (repeat for markers 1..K), or one PoseStamped / TransformStamped "
+                     "topic or tf edge")
+    bag.add_argument("--out", required=True, help="measurements CSV to write")
+    bag.add_argument("--still-speed", type=float, default=0.005, metavar="V",
+                     help="a joint is still below V rad/s (m/s) (default 0.005)")
+    bag.add_argument("--min-still", type=float, default=0.5, metavar="S",
+                     help="shortest still phase kept [s] (default 0.5)")
+    bag.add_argument("--settle", type=float, default=0.1, metavar="S",
+                     help="left out at both ends of a still phase [s] (default 0.1)")
+    bag.add_argument("--tolerance", type=float, default=0.02, metavar="S",
+                     help="largest offset between joint and measurement time stamps [s] (default 0.02)")
+    bag.add_argument("--max-spread", type=float, default=1e-3, metavar="M",
+                     help="drop a phase whose measurement spreads more than M metres (default 0.001)")
+    bag.set_defaults(run=_run_import_bag)
 
 
 def _use_commands(commands) -> None:
@@ -372,6 +402,17 @@ def _run_import_ur(args) -> int:
     return EXIT_OK
 
 
+def _run_import_bag(args) -> int:
+    from pincal.io.bag_import import import_bag, import_summary
+    from pincal.recording import StillSettings
+
+    settings = StillSettings(speed=args.still_speed, min_duration=args.min_still, settle=args.settle,
+                             tolerance=args.tolerance, max_spread=args.max_spread)
+    result = import_bag(args.bag, args.joints, args.measure, args.out, settings)
+    print("\n".join(import_summary(result, args.out)))
+    return EXIT_OK
+
+
 def _run_identify(args) -> int:
     import json
 
@@ -390,6 +431,7 @@ def _run_simulate(args) -> int:
     from pincal.robot import load_robot
     from pincal.cli_models import simulated_perturbation, write_truth_joint_errors
     from pincal.simulate import INSTRUMENTS, perturbed_truth, simulate_campaign, simulate_pose_campaign
+    from pincal.transforms import quaternion_xyzw
 
     robot = load_robot(args.robot, args.tool)
     outputs = [args.out] + [p for p in (args.truth, args.truth_joint_errors) if p]
@@ -405,7 +447,7 @@ def _run_simulate(args) -> int:
     if instrument.rotation_noise is not None:
         rotation_noise = instrument.rotation_noise if args.rotation_noise is None else args.rotation_noise
         poses = simulate_pose_campaign(truth, args.n, noise, rotation_noise, rng, collision=collision)
-        quaternions = np.array([_quaternion(r) for r in poses.rotations])[:, None, :]
+        quaternions = np.array([quaternion_xyzw(r) for r in poses.rotations])[:, None, :]
         rows = (poses.joint_positions, poses.positions[:, None, :], quaternions)
     else:
         campaign = simulate_campaign(truth, args.n, noise, rng, collision=collision)
@@ -419,14 +461,6 @@ def _run_simulate(args) -> int:
     print(f"wrote {args.n} rows ({instrument.name}, noise {noise:g} m, {checked}) to {args.out}"
           + (f" and the true robot to {args.truth}" if args.truth else ""))
     return EXIT_OK
-
-
-def _quaternion(rotation):
-    import numpy as np
-    import pinocchio as pin
-
-    q = pin.Quaternion(rotation).coeffs()  # x, y, z, w
-    return np.asarray(q) * (1.0 if q[3] >= 0 else -1.0)
 
 
 def _run_plan(args) -> int:
@@ -444,8 +478,13 @@ def _run_plan(args) -> int:
     check_outputs([args.out, *([args.report] if args.report else [])], [str(robot.urdf_path)])
     _check_positive("--n", args.n)
     collision = None if args.no_collision_check else self_collision(robot, args.srdf, args.package_dir)
+    def progress(text: str) -> None:
+        print(f"plan: {text}", file=sys.stderr, flush=True)
+
+    # Progress for a person at a terminal; a script's stderr keeps to the one error line of bad input.
     result = plan(robot, args.n, args.candidates, args.criterion, args.measure, args.markers, args.noise,
-                  args.seed, args.margin, collision, _workspace(args))
+                  args.seed, args.margin, collision, _workspace(args),
+                  progress=progress if sys.stderr.isatty() else None)
     n, empty = len(result.joint_positions), np.full((len(result.joint_positions), 1, 3), np.nan)
     markers = np.full((n, args.markers, 3), np.nan) if args.measure == "position" else empty
     orientations = np.full((n, 1, 4), np.nan) if args.measure == "pose" else None

@@ -28,6 +28,12 @@ def se3(rotation: np.ndarray | None = None, translation: np.ndarray | None = Non
     return pin.SE3(r, t)
 
 
+def quaternion_xyzw(rotation: np.ndarray) -> np.ndarray:
+    """The unit quaternion (x, y, z, w) of a rotation matrix, with w >= 0 (the files' convention)."""
+    q = np.asarray(pin.Quaternion(np.asarray(rotation, dtype=float)).coeffs())
+    return q if q[3] >= 0 else -q
+
+
 def joint_motion(axis: np.ndarray, value: float, prismatic: bool) -> pin.SE3:
     """The joint's own motion: rotation about / translation along ``axis``."""
     if prismatic:

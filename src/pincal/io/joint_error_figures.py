@@ -1,40 +1,20 @@
-"""Figures of the errors that follow the joints: calibrated joint corrections, and residuals against each reading.
+"""The calibrated joint corrections as a figure: each joint's correction against its reading.
 
-Non-geometric errors show up as structure in the residuals plotted against
-a joint's reading (a sine over a joint's turn, a sag where gravity loads
-it). Kept apart from :mod:`pincal.io.html_report`, which adds these to its
-figures: each drawing takes the report's ``new_figure(width, height)``.
+Residuals against each reading are in :mod:`pincal.io.figures_residuals`;
+this shows what the joint error model takes out of them.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import numpy as np
 
-#: Colour of the calibrated model, as the report's.
-AFTER = "#1f77b4"
+from pincal.io.figure_style import AFTER, new_figure
+
 #: Points of the harmonic curve across a joint's range.
 CURVE_POINTS = 200
-
-CAPTIONS = {
-    "07_joint_corrections": "Calibrated joint correction [mrad] of each joint at each measured row against the "
-    "joint's reading (model angle = reading + offset + correction); the harmonic part, a function of the joint's "
-    "own reading, as a curve with its 1-sigma band. Not in the URDF: see the joint-correction file.",
-    "08_residuals_by_joint": "Calibrated position error norm of every measured point against each chain joint's "
-    "reading: errors that follow a joint's reading are what the model does not hold (a joint error model may).",
-}
-
-
-def joint_error_drawings(result, new_figure: Callable) -> list[tuple[str, bool, Callable, str]]:
-    """(name, full width, draw, caption) of the figures for ``result`` (the corrections only with joint errors)."""
-    drawings = []
-    if result.param.has_joint_errors:
-        drawings.append(("07_joint_corrections", True, lambda: _fig_corrections(result, new_figure),
-                         CAPTIONS["07_joint_corrections"]))
-    drawings.append(("08_residuals_by_joint", True, lambda: _fig_residuals_by_joint(result, new_figure),
-                     CAPTIONS["08_residuals_by_joint"]))
-    return drawings
+CAPTION = ("Calibrated joint correction of each joint at each measured row against the joint's reading (model angle "
+           "= reading + offset + correction); the harmonic part, a function of the joint's own reading, as a curve "
+           "with its 1σ band. Not in the URDF: see the joint-correction file.")
 
 
 def _grid(figure, count: int, columns: int = 4):
@@ -45,11 +25,12 @@ def _grid(figure, count: int, columns: int = 4):
     return axes[:count]
 
 
-def _fig_corrections(result, new_figure):
-    """(7) Each joint's correction at the data rows, and its harmonic curve with the 1-sigma band."""
-    param, phi = result.param, result.phi
-    readings = _point_readings(result, per_row=True)
-    corrections = np.concatenate([result.joint_correction(m.joint_positions, getattr(m, "payload", None))
+def joint_corrections(result):
+    """Each joint's correction at the data rows, and its harmonic curve with the 1-sigma band."""
+    param = result.param
+    readings = _row_readings(result)
+    corrections = np.concatenate([result.joint_correction(np.atleast_2d(m.joint_positions)[: m.n_rows],
+                                                          getattr(m, "payload", None))
                                   for m in result.problem.measurements]) * 1e3
     joints = sorted({t.joint for t in param.error_terms})
     figure = new_figure(10.0, 2.4 * -(-len(joints) // 4) + 0.4)
@@ -85,26 +66,6 @@ def _harmonic_curve(result, k: int, terms: list[int], q: np.ndarray) -> tuple[np
     return curve, band
 
 
-def _fig_residuals_by_joint(result, new_figure):
-    """(8) Calibrated error norm of every measured point against each joint's reading."""
-    readings = _point_readings(result)
-    after = np.linalg.norm(result.errors_after, axis=-1) * 1e3
-    chain = result.param.robot.chain
-    figure = new_figure(10.0, 2.4 * -(-len(chain) // 4) + 0.4)
-    for k, ax in enumerate(_grid(figure, len(chain))):
-        ax.plot(readings[:, k], after, ".", ms=4, color=AFTER)
-        ax.set_ylim(bottom=0.0)
-        ax.set_title(chain[k].name, fontsize=9)
-        ax.set_xlabel(f"reading [{chain[k].unit}]")
-        ax.set_ylabel("calibrated error [mm]")
-    figure.suptitle("Calibrated residuals against each joint's reading")
-    return figure
-
-
-def _point_readings(result, per_row: bool = False) -> np.ndarray:
-    """(R, n) the readings of the row of every measured point (``per_row``: of every data row)."""
-    parts = []
-    for model in result.problem.measurements:
-        rows = np.arange(model.n_rows) if per_row else np.asarray(model.group_rows())
-        parts.append(np.atleast_2d(model.joint_positions)[rows])
-    return np.concatenate(parts)
+def _row_readings(result) -> np.ndarray:
+    """(N, n) the readings of every data row, model after model."""
+    return np.concatenate([np.atleast_2d(m.joint_positions)[: m.n_rows] for m in result.problem.measurements])
