@@ -209,7 +209,7 @@ def test_negative_compliances_are_held_at_zero(robots):
     name = "panda_joint4.compliance"
     i = result.param.index(name)
     assert name in result.identifiability.at_bound
-    assert result.phi[i] == 0.0 and result.std[i] == 0.0 and not result.identifiability.free[i]
+    assert result.phi[i] == 0.0 and np.isnan(result.std[i]) and not result.identifiability.free[i]
     others = [result.param.index(f"{robot.chain[t.joint].name}.compliance") for t in truth.joint_errors.terms]
     assert np.all(result.phi[others] >= 0.0)
 

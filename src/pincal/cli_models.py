@@ -126,6 +126,11 @@ def urdf_note(result) -> str | None:
     return URDF_NOTE.format(models=", ".join(m.name for m in result.param.error_models))
 
 
+def _std(value: float) -> float | None:
+    """A standard deviation for a file: None where the data does not identify the weight (held, or on its bound)."""
+    return float(value) if value == value else None
+
+
 def joint_corrections_document(result) -> dict:
     """The joint-correction file: the calibrated joint errors, or a statement that there are none."""
     from pincal.joint_correction import JOINT_ERRORS_FORMULA
@@ -137,7 +142,7 @@ def joint_corrections_document(result) -> dict:
                 "joints": {name: {} for name in result.param.robot.joint_names}}
     document = errors.as_document()
     std = dict(zip(result.param.names, result.std))
-    document["std"] = {joint: {kind: float(std[f"{joint}.{kind}"]) for kind in terms}
+    document["std"] = {joint: {kind: _std(std[f"{joint}.{kind}"]) for kind in terms}
                        for joint, terms in document["joints"].items()}
     document["formula"] = JOINT_ERRORS_FORMULA
     return document
