@@ -127,7 +127,7 @@ def test_validate_refits_the_instrument_and_refuses_bad_input(campaign, tmp_path
     assert err.startswith("error: ") and "2 marker(s), the calibration 1" in err and "two.csv" in err
     negative = ["validate", str(report), "--data", str(tmp_path / "two.csv"), "--same-target", "-1"]
     assert main(negative) == EXIT_USER_ERROR
-    assert "--same-target must be a tolerance" in capsys.readouterr().err
+    assert "--same-target must be a finite number" in capsys.readouterr().err
 
 
 def test_visits_within_the_tolerance_are_one_target():

@@ -204,7 +204,7 @@ def small_bag(ur10, tmp_path_factory):
     (["--joints", "/tracker/marker1", "--measure", "/tracker/marker1"], "--joints: /tracker/marker1 is geometry"),
     (["--measure", "tf:a"], "a tf edge is written tf:PARENT->CHILD"),
     (["--measure", "tf:a->b"], "no topic /tf in the bag"),
-    (["--measure", "/tracker/marker1", "--min-still", "-1"], "min_duration must be a positive number"),
+    (["--measure", "/tracker/marker1", "--min-still", "-1"], "--min-still must be a finite number in (0, 3600] s"),
     (["--measure", "/tracker/marker1", "--min-still", "100"], "no still phase gave a row (still for"),
 ])
 def test_import_errors(small_bag, tmp_path, capsys, argv, message):

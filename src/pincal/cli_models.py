@@ -153,24 +153,17 @@ def simulated_perturbation(robot, args):
     from pincal.joint_errors import check_inertias
     from pincal.simulate import Perturbation
 
-    for flag, value in (("--harmonic", args.harmonic), ("--compliance", args.compliance)):
-        if not (value >= 0.0 and value < float("inf")):
-            raise PincalError(f"{flag} must be a non-negative number, not {value}")
     if args.compliance > 0:
         check_inertias(robot)
-    if args.truth_joint_errors:
-        from pincal.io.parameters import check_document_path
-
-        check_document_path(args.truth_joint_errors)
     return Perturbation(harmonic=args.harmonic, compliance=args.compliance), payload(args.payload, allow_column=False)
 
 
-def write_truth_joint_errors(truth, path) -> None:
+def truth_joint_errors_bytes(truth, path) -> bytes:
     """The simulated truth's joint errors in the joint-correction file format (kind none without any)."""
-    from pincal.io.parameters import write_document
+    from pincal.io.parameters import document_bytes
 
     if truth.joint_errors is None:
         document = {"kind": "none", "joints": {name: {} for name in truth.robot.joint_names}}
     else:
         document = truth.joint_errors.as_document()
-    write_document(document, path)
+    return document_bytes(document, path)

@@ -10,8 +10,8 @@ import numpy as np
 
 from pincal.errors import DataError
 from pincal.io.bags import read_bag
-from pincal.io.files import check_outputs
-from pincal.io.measurements_csv import write_measurements
+from pincal.io.files import check_outputs, write_atomically
+from pincal.io.measurements_csv import measurements_bytes
 from pincal.recording import Recording, StillRows, StillSettings, still_rows
 
 #: Name of the CSV column holding each row's time in the recording [s] (calibrate ignores it).
@@ -48,6 +48,15 @@ def import_bag(
         OutputError: ``out`` is the bag or cannot be written.
     """
     check_outputs([out], [bag])
+    result, table = bag_table(bag, joints_topic, measure, settings)
+    write_atomically(out, table)
+    return result
+
+
+def bag_table(
+    bag: str | os.PathLike, joints_topic: str, measure: Sequence[str], settings: StillSettings = StillSettings()
+) -> tuple[BagImport, bytes]:
+    """What :func:`import_bag` reads, and the CSV file it writes (as bytes, for a run's outputs)."""
     recording = read_bag(bag, joints_topic, measure)
     rows = still_rows(recording, settings)
     if rows.n_rows == 0:
@@ -55,9 +64,9 @@ def import_bag(
         why = "; ".join(reasons[:3]) if reasons else "the joints never stood still"
         raise DataError(f"{bag}: no still phase gave a row ({why})")
     times = [round(p.time, 6) for p in rows.phases]
-    write_measurements(out, rows.joint_names, rows.joint_positions, rows.points, rows.orientations,
-                       extra_columns={TIME_COLUMN: times})
-    return BagImport(recording, rows, settings)
+    table = measurements_bytes(rows.joint_names, rows.joint_positions, rows.points, rows.orientations,
+                               extra_columns={TIME_COLUMN: times})
+    return BagImport(recording, rows, settings), table
 
 
 def import_summary(result: BagImport, out: str) -> list[str]:
