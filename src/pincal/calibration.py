@@ -12,15 +12,16 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from pincal.errors import DataError, IdentifiabilityError, PincalError
-from pincal.gauge import ScaleGauge
+from pincal.gauge import ScaleGauge, first_axis_turn
 from pincal.identifiability import RANK_TOLERANCE, Identifiability, identify, scale_is_observable
 from pincal.joint_errors import JointErrorModel
-from pincal.measurements import MeasurementModel
-from pincal.noise_level import NOISE_MODES, NoiseLevel
-from pincal.parametrisation import Parametrisation, parametrise
+from pincal.measurements import MeasurementModel, PointDistance
+from pincal.noise_level import NoiseLevel
+from pincal.parametrisation import Parametrisation
 from pincal.prior import DEFAULT_PRIOR, Prior
 from pincal.problem import CalibrationProblem
-from pincal.registration import initial_parameters
+from pincal.sessions import bind, campaign_parametrisation, check_campaign
+from pincal.start import initial_campaign
 from pincal.robust import RobustLoss, RobustProblem
 from pincal.result import CalibrationResult, StageResult
 from pincal.robot import Robot
@@ -34,7 +35,7 @@ class Stage:
 
     Attributes:
         name: Shown in reports.
-        blocks: Parameter blocks freed (``"base"``, ``"tool"``, ``"plane"``, ``"joint"``).
+        blocks: Parameter blocks freed (``"base"``, ``"tool"``, ``"plane"``, ``"point"``, ``"joint"``).
         joint_kinds: If given, only these joint parameter kinds are freed.
     """
 
@@ -52,9 +53,9 @@ class Stage:
         )
 
 
-BASE_AND_TOOL = Stage("base and tool", frozenset({"base", "tool", "plane"}))
-OFFSETS = Stage("encoder offsets", frozenset({"base", "tool", "plane", "joint"}), frozenset({"offset"}))
-FULL = Stage("full geometry", frozenset({"base", "tool", "plane", "joint"}))
+BASE_AND_TOOL = Stage("base and tool", frozenset({"base", "tool", "plane", "point"}))
+OFFSETS = Stage("encoder offsets", frozenset({"base", "tool", "plane", "point", "joint"}), frozenset({"offset"}))
+FULL = Stage("full geometry", frozenset({"base", "tool", "plane", "point", "joint"}))
 #: Calibrate the worst-known quantities first, then everything.
 DEFAULT_STAGES = (BASE_AND_TOOL, OFFSETS, FULL)
 #: After the geometry: the joint error weights, with everything else.
@@ -72,6 +73,7 @@ class _Settings:
     prior: Prior | None
     robust: RobustLoss | None
     noise: str
+    known_distances: tuple[PointDistance, ...] = ()
 
 
 @dataclass(frozen=True, eq=False)
@@ -99,13 +101,17 @@ def calibrate(
     robust: RobustLoss | None = None,
     noise: str = "estimate",
     joint_errors: Sequence[JointErrorModel] = (),
+    remounted: bool = False,
+    known_distances: Sequence[PointDistance] = (),
 ) -> CalibrationResult:
     """Estimate the robot's geometry, base placement and marker points (and joint errors, if asked for).
 
     Args:
         robot: The robot and its chain (nominal geometry).
-        measurements: One measurement model (marker positions, or poses), or
-            several (instruments with different noise, plane contacts...).
+        measurements: One measurement model, or several (instruments with
+            different noise, other kinds, other sessions: each model names
+            its session; models of several sessions share the joint geometry
+            and each session gets its own measurement frame placement).
         stages: Solves in sequence; the first must free only base and tool
             (its result is the nominal model's best fit, ``rms_before``).
         options: Solver stopping rules.
@@ -128,13 +134,16 @@ def calibrate(
             weights with everything else (compliances bounded below by zero).
             The result is the geometric calibration continued by that stage
             (:func:`add_joint_errors`).
+        remounted: The markers (and measured frames) were re-mounted between
+            sessions: each session gets its own marker points and frames.
+        known_distances: Known distances between fixed points (they fix the scale).
 
     Raises:
         DataError: Too few measurements for the parameters, or to estimate the noise.
         IdentifiabilityError: The data identifies no geometric parameter.
     """
-    settings = _Settings(options, rank_tolerance, prior, robust, noise)
-    state = _geometry(robot, _as_models(measurements), stages, settings)
+    settings = _Settings(options, rank_tolerance, prior, robust, noise, tuple(known_distances))
+    state = _geometry(robot, _as_models(measurements), stages, settings, remounted)
     if joint_errors:
         state = _with_joint_errors(state, joint_errors, settings)
     return _finish(state, settings)
@@ -150,20 +159,23 @@ def calibrate_geometry_then(
     prior: Prior | None = DEFAULT_PRIOR,
     robust: RobustLoss | None = None,
     noise: str = "estimate",
+    remounted: bool = False,
+    known_distances: Sequence[PointDistance] = (),
 ) -> list[CalibrationResult | PincalError]:
     """One geometric calibration, continued by each set of joint error models in ``candidates``.
 
     The same as :func:`calibrate` with ``joint_errors=candidate`` for each
     candidate (an empty one is the geometric result), with the geometric
-    stages solved once for all: what model selection needs.
+    stages solved once for all: what model selection needs. The other
+    arguments are those of :func:`calibrate`.
 
     Returns:
         Per candidate its result, or the error that stopped its joint error
         stage (too few measurements for its weights, say). Errors of the
         geometric stages are raised.
     """
-    settings = _Settings(options, rank_tolerance, prior, robust, noise)
-    geometry = _geometry(robot, _as_models(measurements), stages, settings)
+    settings = _Settings(options, rank_tolerance, prior, robust, noise, tuple(known_distances))
+    geometry = _geometry(robot, _as_models(measurements), stages, settings, remounted)
     out: list[CalibrationResult | PincalError] = []
     for candidate in candidates:
         try:
@@ -173,12 +185,11 @@ def calibrate_geometry_then(
     return out
 
 
-def _geometry(robot: Robot, models: tuple, stages: tuple[Stage, ...], settings: _Settings) -> _FitState:
+def _geometry(robot: Robot, models: tuple, stages: tuple[Stage, ...], settings: _Settings, remounted: bool) -> _FitState:
     """The geometric stages from the closed-form start."""
-    planes = sorted({name for m in models for name in getattr(m, "plane_names", ())})
-    n_markers = max([m.n_markers for m in models if m.tool_kind == "points"], default=0)
-    param = parametrise(robot, n_markers, "points", planes, frame=any(m.tool_kind == "pose" for m in models))
-    param, phi = initial_parameters(param, models)
+    check_campaign(models, settings.known_distances)
+    param = campaign_parametrisation(robot, models, remounted)
+    param, phi = initial_campaign(param, models)
     state = _run_stages(_FitState(param, phi, NoiseLevel.of(settings.noise, models)), stages, settings, first=True)
     if not any(state.identifiability.identified[s].any() for s in param.joint_slices):
         raise IdentifiabilityError("the data identifies no joint parameter: the configurations are too few or too alike")
@@ -219,13 +230,15 @@ def _run_stages(state: _FitState, stages: tuple[Stage, ...], settings: _Settings
             hold = prior is None and last and (round_ > 0 or noise == "known")
             if round_ > 0 and not changed and not (hold and not held and identifiability.weak):
                 break
-            problem = CalibrationProblem(param, level.models, prior)
+            problem = CalibrationProblem(param, bind(param, level.models), prior, settings.known_distances)
             residual, jacobian = problem.measurement_jacobian(phi)
             candidates = stage.candidates(param)
             gauge = _scale_gauge(param, residual, jacobian, candidates, phi, settings.rank_tolerance)
             test = None if opening else NoiseLevelTest(tolerances, readings, level.ratio, hold)
+            turn = first_axis_turn(param, candidates)
             identifiability = identify(
-                jacobian, param, candidates, settings.rank_tolerance, gauge.direction(phi) if gauge else None, test
+                jacobian, param, candidates, settings.rank_tolerance, gauge.direction(phi) if gauge else None, test,
+                () if turn is None else (turn,),
             )
             _check_redundancy(problem, identifiability, stage)
             if hold:

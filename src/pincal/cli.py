@@ -27,6 +27,12 @@ _ONE_BLAS_THREAD = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"
 _EPILOG_CALIBRATE = """examples:
   pincal calibrate ur10 --data tracker.csv --tool tool0 --out ur10_cal.urdf --report report.json
   pincal calibrate robot.urdf --data mocap.csv --tool flange --out cal.urdf --report r.json --noise 1e-4
+  pincal calibrate ur10 --data day1.csv --data day2.csv:noise=2e-5 --remounted --out cal.urdf --report r.json
+  pincal calibrate panda --data fixture.csv --point-distance A,B,0.05 --out cal.urdf --report r.json
+
+--data FILE[:KEY=VALUE,...], keys noise=SIGMA, lever=L, session=NAME, units=m|mm,
+angles=rad|deg, pose-direction=frame-in-instrument|instrument-in-frame: each file is a session
+(named after the file, or session=NAME; a 'session' column splits a file).
 """
 
 
@@ -81,20 +87,35 @@ def _parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     _robot_arguments(cal)
-    cal.add_argument("--data", required=True, help="measurements CSV (joint columns; x,y,z or x1..zK; qx,qy,qz,qw)")
+    cal.add_argument("--data", required=True, action="append", metavar="FILE[:KEY=VALUE,...]",
+                     help="measurements CSV (joint columns; x,y,z or x1..zK; qx,qy,qz,qw; plane, point, pair, "
+                     "distance, session); repeat for several files / sessions; per-file keys: noise, lever, "
+                     "session, pose-direction, units, angles")
     cal.add_argument("--out", required=True, help="corrected URDF to write")
     cal.add_argument("--report", required=True, help="report JSON to write")
     cal.add_argument("--noise", type=float,
-                     help="instrument noise per coordinate [m] (default: estimated from the residuals)")
+                     help="instrument noise per coordinate [m] (default: estimated from the residuals; per file "
+                     "FILE:noise=SIGMA, relative weights when the noise is estimated)")
     cal.add_argument(
         "--lever", type=float, default=0.1, help="pose rows: metres that one radian of orientation error weighs (0.1)"
     )
     cal.add_argument("--units", choices=("m", "mm"), default="m",
-                     help="lengths in the data file: m (default) or mm (converted; coordinates and prismatic joints)")
+                     help="lengths in the data files: m (default) or mm (converted; coordinates, distances and "
+                     "prismatic joints)")
     cal.add_argument("--angles", choices=("rad", "deg"), default="rad",
-                     help="angles in the data file: rad (default) or deg (converted; revolute joints and phix..phiz)")
+                     help="angles in the data files: rad (default) or deg (converted; revolute joints and phix..phiz)")
     cal.add_argument("--force", action="store_true",
                      help="write the outputs even where the data look wrong (units) or the result is worse than nominal")
+    cal.add_argument("--pose-direction", choices=("frame-in-instrument", "instrument-in-frame"),
+                     default="frame-in-instrument",
+                     help="pose rows give the measured frame in the instrument frame (default), or the instrument "
+                     "in the measured frame (a wrist camera's view of a fixed board)")
+    cal.add_argument("--remounted", action="store_true",
+                     help="the markers were re-mounted between sessions: each session gets its own marker points "
+                     "(and measured frames)")
+    cal.add_argument("--point-distance", action="append", default=[], metavar="A,B,D[,SIGMA]",
+                     help="known distance D [m] between fixed points A and B (it fixes the scale), with its "
+                     "uncertainty SIGMA [m] (default 1e-6); repeatable")
     cal.add_argument("--max-iterations", type=int, default=50, help="iteration cap per stage (default 50)")
     cal.add_argument("--allow-unconverged", action="store_true", help="exit 0 even if the fit did not converge")
     talk = cal.add_mutually_exclusive_group()
@@ -153,26 +174,50 @@ def _parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     _robot_arguments(ide)
-    ide.add_argument("--measure", choices=("position", "pose"), default="position")
+    ide.add_argument("--measure", choices=("position", "pose", "fixture", "ballbar", "gauge"), default="position",
+                     help="position (markers), pose, fixture (two sockets at --sessions placements, their distance "
+                     "known unless --unknown-distance), ballbar (three pivots), gauge (distances between pairs of rows)")
     ide.add_argument("--markers", type=int, default=1, help="markers on the tool (position)")
-    ide.add_argument("--rows", type=int, default=100, help="random configurations to analyse (default 100)")
+    ide.add_argument("--rows", type=int, default=100,
+                     help="configurations to analyse (default 100; per session, per pivot, or pairs)")
+    ide.add_argument("--sessions", type=int, help="instrument or fixture placements (default 1; fixture 6)")
+    ide.add_argument("--remounted", action="store_true", help="markers re-mounted between sessions")
+    ide.add_argument("--frames", type=int, default=1, help="measured frames per row (pose)")
+    ide.add_argument("--unknown-distance", action="store_true", help="fixture: its sockets' distance is not known")
     ide.add_argument("--seed", type=int, default=0)
     ide.set_defaults(run=_run_identify)
 
     sim = commands.add_parser(
         "simulate", help="simulate a perturbed robot and a measurement campaign",
         epilog="examples:\n  pincal simulate ur10 --n 60 --out ur10.csv --truth ur10_true.urdf\n"
-        "  pincal simulate panda --n 100 --instrument camera --out fr3_like.csv --seed 3\n",
+        "  pincal simulate panda --n 100 --instrument camera --out fr3_like.csv --seed 3\n"
+        "  pincal simulate ur10 --n 30 --sessions 3 --remounted --markers 2 --out sessions.csv\n"
+        "  pincal simulate panda --n 40 --instrument fixture --sessions 6 --out fixture.csv\n"
+        "  pincal simulate tiago --n 30 --instrument ballbar --out ballbar.csv\n"
+        "  pincal simulate panda --n 60 --instrument camera --frames 2 --pose-direction instrument-in-frame "
+        "--out two_cameras.csv\n",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     _robot_arguments(sim)
-    sim.add_argument("--n", type=int, required=True, help="number of rows (configurations)")
+    sim.add_argument("--n", type=int, required=True,
+                     help="rows per session (tracker, mocap, camera, fixture), per pivot (ballbar), or pairs (gauge)")
     sim.add_argument("--out", required=True, help="measurements CSV to write")
-    sim.add_argument("--instrument", choices=("tracker", "mocap", "camera"), default="tracker",
-                     help="tracker (10 um), mocap (0.1 mm) or camera (poses: 0.3 mm, 1 mrad); default tracker")
+    sim.add_argument("--instrument", choices=("tracker", "mocap", "camera", "fixture", "ballbar", "gauge"),
+                     default="tracker",
+                     help="tracker (10 um), mocap (0.1 mm), camera (poses: 0.3 mm, 1 mrad), fixture (two sockets "
+                     "--spacing apart, moved to --sessions placements; 10 um seating), ballbar (three pivots, "
+                     "1 um), gauge (distances between pairs of rows, 5 um); default tracker")
     sim.add_argument("--noise", type=float, help="noise per position coordinate [m] (default: the instrument's)")
     sim.add_argument("--rotation-noise", type=float, help="camera: noise per orientation axis [rad]")
     sim.add_argument("--markers", type=int, default=1)
+    sim.add_argument("--sessions", type=int, help="instrument (or fixture) placements (default 1; fixture 6)")
+    sim.add_argument("--remounted", action="store_true", help="markers re-mounted between sessions")
+    sim.add_argument("--frames", type=int, default=1, help="camera: measured frames per row (default 1)")
+    sim.add_argument("--pose-direction", choices=("frame-in-instrument", "instrument-in-frame"),
+                     default="frame-in-instrument", help="camera: write the measured frame in the instrument frame "
+                     "(default) or the instrument in the measured frame")
+    sim.add_argument("--spacing", type=float, default=0.05, help="fixture: distance between its sockets [m] (0.05)")
+    sim.add_argument("--length", type=float, default=0.3, help="ballbar: the bar's length [m] (0.3)")
     sim.add_argument("--seed", type=int, default=0)
     sim.add_argument("--truth", help="write the simulated true robot as a URDF here")
     from pincal.cli_models import add_simulate_arguments
@@ -201,6 +246,11 @@ def _parser() -> argparse.ArgumentParser:
     pln.add_argument("--box", metavar="X0,Y0,Z0,X1,Y1,Z1", help="box the marker must stay in (root frame) [m]")
     pln.add_argument("--cone", metavar="AX,AY,AZ,DX,DY,DZ,ANGLE",
                      help="instrument's cone of view: apex, direction, half angle [m, rad] (root frame)")
+    pln.add_argument("--socket", action="append", default=[], metavar="NAME,X,Y,Z",
+                     help="fixture plan: a socket's centre in the root frame [m] (repeatable): the configurations "
+                     "seat the tool ball in the sockets (inverse kinematics), written with a point column")
+    pln.add_argument("--tool-point", metavar="X,Y,Z", default="0,0,0",
+                     help="fixture plan: the ball's centre in the tool frame [m] (default 0,0,0)")
     pln.add_argument("--seed", type=int, default=0)
     _collision_arguments(pln)
     pln.add_argument("--report", metavar="PLAN.json", help="also write the plan's figures as JSON")
@@ -273,18 +323,18 @@ def _robot_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _run_calibrate(args) -> int:
+    from dataclasses import replace
+
     from pincal import cli_models
     from pincal.errors import PincalError
-    from pincal.io.checks import data_warnings
-    from pincal.io.units import Units, unit_problems
+    from pincal.io.data_files import load_campaign, parse_data_argument
+    from pincal.io.units import Units
     from pincal.verdict import refusals
-    from pincal.io.measurements_csv import read_measurements
     from pincal.io.outputs import Outputs
     from pincal.io.report import report_dict
     from pincal.io.strict_json import strict_json
-    from pincal.measurements.from_table import model_from_table
     from pincal.options import check_fit_size
-    from pincal.parametrisation import parametrise
+    from pincal.sessions import campaign_parametrisation
     from pincal.robot import load_robot
     from pincal.robust import RobustLoss
     from pincal.solver import SolverOptions
@@ -299,7 +349,12 @@ def _run_calibrate(args) -> int:
         from pincal.io.report_figures import figure_names, render_figures
 
     robot = load_robot(args.robot, args.tool)
-    with Outputs(inputs=[robot.urdf_path, args.data]) as outputs:
+    noise = 1e-5 if args.noise is None else args.noise  # estimated: only the files' relative weights matter
+    units = Units(args.units, args.angles)
+    files = [parse_data_argument(d, noise, args.lever, args.pose_direction, units) for d in args.data]
+    if cli_models.payload_per_row(args):  # --payload column: each row's mass from the files' payload column
+        files = [replace(f, options=replace(f.options, payload=True)) for f in files]
+    with Outputs(inputs=[robot.urdf_path, *(f.path for f in files)]) as outputs:
         out, report_path = outputs.file(args.out, "--out"), outputs.file(args.report, "--report")
         optional = {
             flag: outputs.file(path, flag)
@@ -311,44 +366,43 @@ def _run_calibrate(args) -> int:
         figures = outputs.folder(args.figures, [f"{n}.png" for n in figure_names()], "--figures") if args.figures else None
         if args.ur_yaml:
             check_ur_layout(robot)
-        units = Units(args.units, args.angles)
-        table = units.to_si(robot, read_measurements(args.data, robot.joint_names, rpy_unit=units.angle_scale))
-        payload = cli_models.payload_column(table, args)
-        ignored = table.ignored_columns + (("payload",) if table.payload is not None and payload is None else ())
-        if ignored:
-            print(f"note: ignoring columns {', '.join(ignored)} of {args.data}", file=sys.stderr)
-        wrong_units = unit_problems(robot, table)
-        if wrong_units and not args.force:
-            raise PincalError(f"{wrong_units[0]}, or --force to read the file as it is")
-        suspicious = wrong_units + data_warnings(robot, table)
-        for warning in suspicious:
+        known = [_point_distance(text) for text in args.point_distance]
+        campaign = load_campaign(robot, files, {f"--point-distance {k.a},{k.b}": k.length for k in known}, args.force)
+        for note in campaign.notes:
+            print(f"note: {note}", file=sys.stderr)
+        for warning in campaign.warnings:
             print(f"warning: {warning}", file=sys.stderr)
-        planes = sorted({p for p in table.planes or () if p})
-        check_fit_size(table, parametrise(robot, table.n_markers, "points", planes, table.orientations is not None).size)
-        measurements = model_from_table(table, 1e-5 if args.noise is None else args.noise, args.lever, payload)
-        if args.holdout and isinstance(measurements, list):
-            raise PincalError("--holdout works on one kind of rows; use --cv for tables of several kinds")
+        models = campaign.models
+        size = campaign_parametrisation(robot, models, args.remounted).size
+        for table in campaign.tables:
+            check_fit_size(table, size)
+        measurements = models[0] if len(models) == 1 else models
         options = {
             "options": SolverOptions(max_iterations=args.max_iterations),
             "prior": _prior(args.prior),
             "robust": RobustLoss(args.robust, args.robust_factor) if args.robust else None,
             "noise": "estimate" if args.noise is None else "known" if args.noise_known else "stated",
+            "remounted": args.remounted,
+            "known_distances": tuple(known),
         }
         if args.verbose:
-            print(f"calibrating {robot.source} from {table.n_rows} rows of {args.data}", file=sys.stderr, flush=True)
+            rows = sum(t.n_rows for t in campaign.tables)
+            print(f"calibrating {robot.source} from {rows} rows of {', '.join(f.path for f in files)}", file=sys.stderr,
+                  flush=True)
         fitted = cli_models.fit(robot, measurements, args, options)
         result = fitted.result
         validation = _validation(robot, measurements, args, options, fitted.refit)
-        inputs = {"robot": args.robot, "data": args.data, "tool": args.tool, "offsets": args.offsets,
-                  "model": args.model}
-        report = report_dict(result, inputs, validation, table.lines, fitted.selection)
+        data = [f.path for f in files]
+        inputs = {"robot": args.robot, "data": data[0] if len(data) == 1 else data, "tool": args.tool,
+                  "offsets": args.offsets, "model": args.model}
+        report = report_dict(result, inputs, validation, parts=campaign.parts, selection=fitted.selection)
         reasons = refusals(result, report["uncertainty"]["predicted_accuracy"]["rms"], validation)
         if reasons and not args.force:
             more = f" (and {len(reasons) - 1} more reason(s) in the report of a --force run)" if len(reasons) > 1 else ""
             raise PincalError(f"refusing to write the calibration: {reasons[0]}{more}; --force writes it anyway")
         for reason in reasons:
             print(f"warning: {reason} (written because of --force)", file=sys.stderr)
-        report["warnings"] = suspicious + reasons + report["warnings"]
+        report["warnings"] = list(campaign.warnings) + reasons + report["warnings"]
         origins = result.joint_origins(fold_offsets=args.offsets == "folded")
         outputs.write(out, robot.urdf.patched(origins, cli_models.urdf_note(result)))
         outputs.write(report_path, strict_json(report).encode())
@@ -381,6 +435,7 @@ def _validation(robot, measurements, args, options, fit=None):
     """Cross-validation (--cv K) or a held-out fraction (--holdout F), if asked for (of ``fit``: the --model procedure)."""
     import numpy as np
 
+    from pincal.errors import PincalError
     from pincal.validation import cross_validate, held_out
 
     if args.cv:
@@ -391,9 +446,30 @@ def _validation(robot, measurements, args, options, fit=None):
                               **options)
     if not args.holdout:
         return None
-    count = max(1, int(round(args.holdout * measurements.n_rows)))
-    rows = np.sort(np.random.default_rng(0).choice(measurements.n_rows, count, replace=False))
-    return held_out(robot, measurements, rows, fit=fit, **options)
+    if not 0.0 < args.holdout < 1.0:
+        raise PincalError(f"--holdout takes a fraction between 0 and 1, not {args.holdout}")
+    models = measurements if isinstance(measurements, list) else [measurements]
+    rng = np.random.default_rng(0)
+    rows = [np.sort(rng.choice(m.n_rows, max(1, int(round(args.holdout * m.n_rows))), replace=False)) for m in models]
+    return held_out(robot, measurements, rows if isinstance(measurements, list) else rows[0], fit=fit, **options)
+
+
+def _point_distance(text: str):
+    """``A,B,D[,SIGMA]``: a known distance between two fixed points."""
+    from pincal.errors import PincalError
+    from pincal.measurements import PointDistance
+
+    parts = [p.strip() for p in text.split(",")]
+    try:
+        numbers = [float(v) for v in parts[2:]]
+    except ValueError:
+        numbers = []
+    if len(parts) not in (3, 4) or not all(parts[:2]) or len(numbers) != len(parts) - 2:
+        raise PincalError(f"--point-distance takes A,B,D or A,B,D,SIGMA (point names, metres), not '{text}'")
+    try:
+        return PointDistance(parts[0], parts[1], *numbers)
+    except PincalError as exc:
+        raise PincalError(f"--point-distance {text}: {exc}") from None
 
 
 def _prior(text: str):
@@ -443,59 +519,62 @@ def _run_identify(args) -> int:
     from pincal.options import check_sizes
     from pincal.robot import load_robot
 
+    sessions = args.sessions if args.sessions is not None else (6 if args.measure == "fixture" else 1)
     robot = load_robot(args.robot, args.tool)
     check_sizes("identify", args, robot)
-    print(strict_json(identify_report(robot, args.measure, args.markers, args.rows, args.seed)), end="")
+    report = identify_report(robot, args.measure, args.markers, args.rows, args.seed, sessions,
+                             args.remounted, args.frames, not args.unknown_distance)
+    print(strict_json(report), end="")
     return EXIT_OK
 
 
 def _run_simulate(args) -> int:
     import numpy as np
 
+    from pincal.campaigns import simulated_campaign
     from pincal.collision import self_collision
-    from pincal.io.measurements_csv import measurements_bytes
+    from pincal.io.campaign_csv import campaign_bytes
     from pincal.io.outputs import Outputs
     from pincal.options import check_sizes
     from pincal.robot import load_robot
     from pincal.cli_models import simulated_perturbation, truth_joint_errors_bytes
-    from pincal.simulate import INSTRUMENTS, perturbed_truth, simulate_campaign, simulate_pose_campaign
-    from pincal.transforms import quaternion_xyzw
+    from pincal.simulate import INSTRUMENTS, perturbed_truth
 
     robot = load_robot(args.robot, args.tool)
     check_sizes("simulate", args, robot)
     perturbation, payload = simulated_perturbation(robot, args)
+    sessions = args.sessions if args.sessions is not None else (6 if args.instrument == "fixture" else 1)
     with Outputs(inputs=[robot.urdf_path, args.srdf]) as outputs:
         out = outputs.file(args.out, "--out")
         truth_path = outputs.file(args.truth, "--truth") if args.truth else None
         errors_path = outputs.file(args.truth_joint_errors, "--truth-joint-errors") if args.truth_joint_errors else None
         instrument = INSTRUMENTS[args.instrument]
         noise = instrument.noise if args.noise is None else args.noise
+        rotation_noise = args.rotation_noise if args.rotation_noise is not None else (instrument.rotation_noise or 0.0)
         collision = None if args.no_collision_check else self_collision(robot, args.srdf, args.package_dir)
         rng = np.random.default_rng(args.seed)
         truth = perturbed_truth(robot, rng, perturbation, n_markers=args.markers, payload=payload)
-        if instrument.rotation_noise is not None:
-            rotation_noise = instrument.rotation_noise if args.rotation_noise is None else args.rotation_noise
-            poses = simulate_pose_campaign(truth, args.n, noise, rotation_noise, rng, collision=collision)
-            quaternions = np.array([quaternion_xyzw(r) for r in poses.rotations])[:, None, :]
-            rows = (poses.joint_positions, poses.positions[:, None, :], quaternions)
-        else:
-            campaign = simulate_campaign(truth, args.n, noise, rng, collision=collision)
-            rows = (campaign.joint_positions, campaign.points, None)
+        models = simulated_campaign(truth, args.instrument, args.n, noise, rng, sessions, args.remounted, args.frames,
+                                    rotation_noise, args.spacing, args.length, collision)
         if truth_path is not None:
             outputs.write(truth_path, robot.urdf.patched(truth.joint_origins()))
         if errors_path is not None:
             outputs.write(errors_path, truth_joint_errors_bytes(truth, args.truth_joint_errors))
-        outputs.write(out, measurements_bytes(robot.joint_names, *rows))
+        outputs.write(out, campaign_bytes(robot.joint_names, models, args.pose_direction))
         outputs.commit()
     checked = "no collision check" if collision is None else "collision-free"
-    print(f"wrote {args.n} rows ({instrument.name}, noise {noise:g} m, {checked}) to {args.out}"
+    rows = sum(2 * m.n_rows if hasattr(m, "joint_positions_b") else m.n_rows for m in models)
+    print(f"wrote {rows} rows ({instrument.name}, noise {noise:g} m, {checked}) to {args.out}"
           + (f" and the true robot to {args.truth}" if args.truth else ""))
+    if args.instrument == "fixture":
+        print(f"calibrate with --point-distance A,B,{args.spacing:g} (the sockets' distance fixes the scale)")
     return EXIT_OK
 
 
 def _run_plan(args) -> int:
     import numpy as np
 
+    from pincal.errors import PincalError
     from pincal.collision import self_collision
     from pincal.io.measurements_csv import measurements_bytes
     from pincal.io.outputs import Outputs
@@ -506,22 +585,35 @@ def _run_plan(args) -> int:
 
     robot = load_robot(args.robot, args.tool)
     check_sizes("plan", args, robot)
+    sockets = dict(_socket(text) for text in args.socket)
+    if len(sockets) != len(args.socket):
+        raise PincalError("--socket: the same socket name is given twice")
     with Outputs(inputs=[robot.urdf_path, args.srdf]) as outputs:
         out = outputs.file(args.out, "--out")
         report = outputs.file(args.report, "--report") if args.report else None
         collision = None if args.no_collision_check else self_collision(robot, args.srdf, args.package_dir)
+        if sockets:
+            from pincal.fixture_plan import plan_fixture
 
-        def progress(text: str) -> None:
-            print(f"plan: {text}", file=sys.stderr, flush=True)
+            tool_point = _numbers(args.tool_point, 3, "--tool-point")
+            result, labels = plan_fixture(robot, args.n, sockets, tool_point, args.candidates, args.criterion,
+                                          args.noise, args.seed, args.margin, collision)
+            n = len(result.joint_positions)
+            table = measurements_bytes(robot.joint_names, result.joint_positions, np.full((n, 0, 3), np.nan),
+                                       extra_columns={"point": list(labels)})
+        else:
+            def progress(text: str) -> None:
+                print(f"plan: {text}", file=sys.stderr, flush=True)
 
-        # Progress for a person at a terminal; a script's stderr keeps to the one error line of bad input.
-        result = plan(robot, args.n, args.candidates, args.criterion, args.measure, args.markers, args.noise,
-                      args.seed, args.margin, collision, _workspace(args),
-                      progress=progress if sys.stderr.isatty() else None)
-        n, empty = len(result.joint_positions), np.full((len(result.joint_positions), 1, 3), np.nan)
-        markers = np.full((n, args.markers, 3), np.nan) if args.measure == "position" else empty
-        orientations = np.full((n, 1, 4), np.nan) if args.measure == "pose" else None
-        outputs.write(out, measurements_bytes(robot.joint_names, result.joint_positions, markers, orientations))
+            # Progress for a person at a terminal; a script's stderr keeps to the one error line of bad input.
+            result = plan(robot, args.n, args.candidates, args.criterion, args.measure, args.markers, args.noise,
+                          args.seed, args.margin, collision, _workspace(args),
+                          progress=progress if sys.stderr.isatty() else None)
+            n, empty = len(result.joint_positions), np.full((len(result.joint_positions), 1, 3), np.nan)
+            markers = np.full((n, args.markers, 3), np.nan) if args.measure == "position" else empty
+            orientations = np.full((n, 1, 4), np.nan) if args.measure == "pose" else None
+            table = measurements_bytes(robot.joint_names, result.joint_positions, markers, orientations)
+        outputs.write(out, table)
         summary = {
             "configurations": n, "candidates": result.candidates, "criterion": result.criterion,
             "identifiable_parameters": result.identifiable, "observability": result.indices.as_dict(),
@@ -541,14 +633,31 @@ def _run_plan(args) -> int:
     return EXIT_OK
 
 
-def _workspace(args):
+def _numbers(text: str, count: int, flag: str):
     import numpy as np
 
     from pincal.options import numbers
+
+    return np.array(numbers(text, count, flag))
+
+
+def _socket(text: str):
+    """``NAME,X,Y,Z``: a socket and its centre [m]."""
+    from pincal.errors import PincalError
+
+    name, _, rest = text.partition(",")
+    if not name.strip():
+        raise PincalError(f"--socket takes NAME,X,Y,Z, not '{text}'")
+    return name.strip(), _numbers(rest, 3, f"--socket {name.strip()}")
+
+
+def _workspace(args):
+    import numpy as np
+
     from pincal.planning import Workspace
 
-    box = np.array(numbers(args.box, 6, "--box")) if args.box else None
-    cone = np.array(numbers(args.cone, 7, "--cone")) if args.cone else None
+    box = _numbers(args.box, 6, "--box") if args.box else None
+    cone = _numbers(args.cone, 7, "--cone") if args.cone else None
     return Workspace(
         box_min=box[:3] if box is not None else None,
         box_max=box[3:] if box is not None else None,

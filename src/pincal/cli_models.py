@@ -108,15 +108,9 @@ def fit(robot, measurements, args, options: dict) -> ModelFit:
     return ModelFit(selection.result, selection, refit)
 
 
-def payload_column(table, args):
-    """The data's per-row payload masses if ``--payload column`` asks for them (else None)."""
-    from pincal.errors import DataError
-
-    if args.payload is None or payload(args.payload).per_row is False:
-        return None
-    if table.payload is None:
-        raise DataError(f"{table.source}: --payload column needs a 'payload' column (mass per row [kg])")
-    return table.payload
+def payload_per_row(args) -> bool:
+    """True if ``--payload column`` asks for each row's mass from the data's ``payload`` column."""
+    return args.payload is not None and payload(args.payload).per_row is not False
 
 
 def urdf_note(result) -> str | None:
@@ -153,6 +147,10 @@ def simulated_perturbation(robot, args):
     from pincal.joint_errors import check_inertias
     from pincal.simulate import Perturbation
 
+    if (args.harmonic > 0 or args.compliance > 0) and args.instrument in ("fixture", "ballbar"):
+        # Their rows seat the ball by inverse kinematics on the geometry: a joint error would unseat it.
+        raise PincalError(f"--harmonic and --compliance are simulated with the tracker, mocap, camera and gauge "
+                          f"instruments, not --instrument {args.instrument}")
     if args.compliance > 0:
         check_inertias(robot)
     return Perturbation(harmonic=args.harmonic, compliance=args.compliance), payload(args.payload, allow_column=False)

@@ -1,4 +1,4 @@
-"""Holding fixed what the data cannot see: the overall scale of plane-contact calibrations.
+"""Holding fixed what the data cannot see: the overall scale of plane-contact calibrations, the arm's turn.
 
 Plane contacts carry no length: scaling the arm, the tool and the planes
 together moves no contact off its plane, and the cost even falls to zero
@@ -43,3 +43,34 @@ class ScaleGauge:
         """``phi`` rescaled so that its joint lengths have the reference norm."""
         norm = float(np.linalg.norm(phi[self.param.length_mask()]))
         return self.param.scaled(phi, self.reference / norm) if norm > 0 else phi
+
+
+def first_axis_turn(param: Parametrisation, candidates: np.ndarray) -> np.ndarray | None:
+    """(P,) the arm turned about its first fixed axis and every session's frame turned back, or None.
+
+    The first joint's offset when it turns (its axis is fixed in the URDF
+    root); after a first joint that slides, the next link's ``theta`` (a turn
+    about the slide's own axis line, which the slide leaves in place). With
+    the bases turned back about the same line, no measurement sees it at any
+    parameter values (it is why the first joint's offset merges with the
+    base), but fixed points' residuals, vectors in the root frame, turn with
+    it. None when the stage does not free all of the direction's parameters.
+    """
+    from pincal.sessions import base_blocks
+
+    first = param.links[0]
+    if not first.joint.prismatic:
+        axis = first.nominal_placement.rotation @ first.joint.axis
+        centre, index = first.nominal_placement.translation, param.joint_slices[0].stop - 1  # the offset
+    elif len(param.links) > 1 and "theta" in param.links[1].kinds:
+        line = first.nominal_placement * param.links[1].previous_axis_frame  # the slide's axis frame, in the root
+        axis, centre = line.rotation[:, 2], line.translation
+        index = param.joint_slices[1].start + param.links[1].kinds.index("theta")
+    else:
+        return None
+    twist = np.concatenate([np.cross(centre, axis), axis])
+    out = np.zeros(param.size)
+    out[index] = 1.0
+    for _, indices in base_blocks(param):
+        out[indices] = -twist  # B exp(-twist): the frame turned back about the same line
+    return out if np.all(candidates[out != 0]) else None

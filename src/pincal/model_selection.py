@@ -19,8 +19,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-import numpy as np
-
 from pincal.calibration import calibrate_geometry_then
 from pincal.errors import PincalError
 from pincal.fold_refit import one_step_cross_validation

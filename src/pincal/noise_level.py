@@ -8,6 +8,7 @@ import numpy as np
 
 from pincal.errors import DataError
 from pincal.parametrisation import Parametrisation
+from pincal.sessions import bind
 
 #: How the noise level is taken: estimated from the residuals (the stated noises are then only
 #: relative weights), stated (weights as given; the covariance still scaled by the residuals),
@@ -56,7 +57,7 @@ class NoiseLevel:
         """
         if self.mode == "known":
             return self, False
-        residual = np.concatenate([_inliers(m, m.compute_error(param, phi), robust) for m in self.models])
+        residual = np.concatenate([_inliers(m, m.compute_error(param, phi), robust) for m in bind(param, self.models)])
         dof = residual.size - n_free
         if dof <= 0:
             raise DataError(

@@ -87,6 +87,8 @@ def _number_text(value: float | None) -> str:
 
 _SEED = Range("--seed", 0, 2**63 - 1)
 _MARKERS = Range("--markers", 1, 10_000)
+_SESSIONS = Range("--sessions", 1, 10_000)
+_FRAMES = Range("--frames", 1, 100)
 
 #: Numeric options per command. Noise below 1 nm is below any instrument and above 1 m is no
 #: measurement; the lever weighs orientation against position, 1 mm to 1 km per radian.
@@ -99,9 +101,13 @@ RANGES: dict[str, tuple[Range, ...]] = {
         Range("--cv", 2, 100_000, off=0),
         Range("--holdout", 0.0, 1.0, low_open=True, high_open=True, off=0.0),
     ),
-    "identify": (_MARKERS, Range("--rows", 1), _SEED),
+    "identify": (_MARKERS, Range("--rows", 1), _SEED, _SESSIONS, _FRAMES),
     "simulate": (
         Range("--n", 1),
+        _SESSIONS,
+        _FRAMES,
+        Range("--spacing", 0.0, 10.0, "m", low_open=True),
+        Range("--length", 0.0, 10.0, "m", low_open=True),
         Range("--noise", 0.0, 1.0, "m"),
         Range("--rotation-noise", 0.0, 1.0, "rad"),
         _MARKERS,

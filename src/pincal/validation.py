@@ -86,8 +86,13 @@ def fold_parts(models, folds: int, seed: int = 0) -> list[list[np.ndarray]]:
     return [[np.sort(order[i::folds]) for order in orders] for i in range(folds)]
 
 
-def held_out(robot, measurements, rows: np.ndarray, fit=None, **calibrate_options) -> Validation:
-    """Calibrate on all rows but ``rows`` and judge on ``rows`` (one measurement model)."""
+def held_out(robot, measurements, rows, fit=None, **calibrate_options) -> Validation:
+    """Calibrate (``fit``, default :func:`pincal.calibrate`) on all rows but ``rows`` and judge on ``rows``.
+
+    ``rows``: the row indices of one measurement model, or a list of them, one per model of a list.
+    """
+    if isinstance(measurements, (list, tuple)):
+        return _evaluate(robot, tuple(measurements), [[np.asarray(r) for r in rows]], calibrate_options, fit=fit)
     return _evaluate(robot, (measurements,), [[np.asarray(rows)]], calibrate_options, fit=fit)
 
 
@@ -97,6 +102,7 @@ def _models(measurements) -> tuple:
 
 def _evaluate(robot, models, parts, calibrate_options, progress=None, fit=None) -> Validation:
     from pincal.calibration import calibrate
+    from pincal.sessions import bind_one
 
     fit = fit or calibrate
     nominal, calibrated, rows = [], [], []
@@ -104,7 +110,7 @@ def _evaluate(robot, models, parts, calibrate_options, progress=None, fit=None) 
         train = [m.subset(np.setdiff1d(np.arange(m.n_rows), t)) for m, t in zip(models, tests)]
         result = fit(robot, train if len(train) > 1 else train[0], **calibrate_options)
         for model, test in zip(models, tests):
-            judged = model.subset(test)
+            judged = bind_one(result.param, model.subset(test))  # evaluated on its session's view
             nominal.append(judged.position_errors(result.param, result.stages[0].solver.phi))
             calibrated.append(judged.position_errors(result.param, result.phi))
         rows.append(np.concatenate(tests))

@@ -27,7 +27,7 @@ class Units:
     """The units a file is written in.
 
     Attributes:
-        length: ``"m"`` or ``"mm"``: marker coordinates and prismatic joint readings.
+        length: ``"m"`` or ``"mm"``: marker coordinates, distances and prismatic joint readings.
         angle: ``"rad"`` or ``"deg"``: revolute joint readings and roll-pitch-yaw columns.
     """
 
@@ -47,7 +47,10 @@ class Units:
         scales = np.array([length if j.prismatic else angle for j in robot.chain])
         joints, points = table.joint_positions * scales, table.points * length
         joints.flags.writeable = points.flags.writeable = False
-        return replace(table, joint_positions=joints, points=points)
+        distances = None if table.distances is None else table.distances * length
+        if distances is not None:
+            distances.flags.writeable = False
+        return replace(table, joint_positions=joints, points=points, distances=distances)
 
 
 def unit_problems(robot: Robot, table) -> list[str]:
@@ -57,6 +60,10 @@ def unit_problems(robot: Robot, table) -> list[str]:
     if coordinates.size and _median(coordinates) > MILLIMETRE_HINT:
         out.append(f"{table.source}: marker coordinates look like millimetres (median |value| "
                    f"{_median(coordinates):.0f}, a robot's workspace is a few metres): give --units mm to convert")
+    distances = np.abs(table.distances[np.isfinite(table.distances)]) if table.distances is not None else np.zeros(0)
+    if distances.size and _median(distances) > MILLIMETRE_HINT:
+        out.append(f"{table.source}, column 'distance': lengths look like millimetres (median {_median(distances):.0f}): "
+                   "give --units mm to convert")
     for k, joint in enumerate(robot.chain):
         readings = np.abs(table.joint_positions[:, k])
         if not joint.prismatic and readings.max() > DEGREE_HINT:

@@ -12,7 +12,7 @@ can be stacked.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -33,18 +33,23 @@ class PositionMeasurements:
         sigma: Standard deviation of one measured coordinate [m].
         payload: (N,) payload mass per row [kg] for joint error models that use
             it (compliance), or None (the model's own payload).
+        session: The session (instrument placement) the rows belong to.
     """
 
     joint_positions: np.ndarray
     points: np.ndarray
     sigma: float = 1e-5
     payload: np.ndarray | None = None
+    session: str = ""
     _last: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     #: The tool block this model needs: marker points.
     tool_kind = "points"
     #: Residuals per measured point (one group for robust losses).
     group_size = 3
+    n_frames = 0
+    plane_names = ()
+    point_names = ()
 
     def group_rows(self) -> np.ndarray:
         """Row index of each residual group (seen markers, row-major)."""
@@ -53,7 +58,7 @@ class PositionMeasurements:
     def subset(self, rows: np.ndarray):
         """The same instrument restricted to ``rows`` (indices or mask)."""
         payload = None if self.payload is None else self.payload[rows]
-        return PositionMeasurements(self.joint_positions[rows], self.points[rows], self.sigma, payload)
+        return replace(self, joint_positions=self.joint_positions[rows], points=self.points[rows], payload=payload)
 
     @property
     def n_rows(self) -> int:

@@ -1,0 +1,116 @@
+"""Joint errors in every kind of measurement and across sessions: analytic columns and recovery."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from conftest import random_se3, rms
+from pincal.calibration import calibrate
+from pincal.campaigns import session_truths, simulate_sessions
+from pincal.joint_errors import Compliance, Harmonic, Payload
+from pincal.measurements import (
+    BallBar, DistanceMeasurements, FixedPoints, PlaneContacts, PoseMeasurements, PositionMeasurements,
+)
+from pincal.parametrisation import parametrise
+from pincal.sessions import bind, campaign_parametrisation
+from pincal.simulate import Perturbation, perturbed_truth
+
+MODELS = (Harmonic(2), Compliance(Payload(2.0, (0.01, -0.02, 0.05))))
+STEP = 1e-6
+
+
+def _numeric_jacobian(model, param, phi):
+    """Central differences, each joint error weight stepped in its own scale (compliances are small numbers)."""
+    columns = []
+    for i in range(param.size):
+        inside = param.error_slice.start <= i < param.error_slice.stop
+        step = STEP / param.error_terms[i - param.error_slice.start].scale if inside else STEP
+        delta = np.zeros(param.size)
+        delta[i] = step
+        plus = model.compute_error(param, param.retract(phi, delta))
+        minus = model.compute_error(param, param.retract(phi, -delta))
+        columns.append(-(plus - minus) / (2.0 * step))
+    return np.column_stack(columns)
+
+
+def _assert_jacobian(model, param, phi):
+    residual, jacobian = model.linearize(param, phi)
+    np.testing.assert_allclose(residual, model.compute_error(param, phi), rtol=0, atol=1e-9)
+    numeric = _numeric_jacobian(model, param, phi)
+    # Columns that are zero (a distance sees no base) are judged against the largest column: at 1e-5 of it,
+    # rounding in residuals weighted by 1/sigma = 1e5; a wrong column is off by its own size.
+    errors = np.abs(jacobian - numeric).max(axis=0) / np.maximum(np.abs(jacobian).max(axis=0), 1e-6 * np.abs(jacobian).max())
+    assert errors.max() < 1e-5, {n: e for n, e in zip(param.names, errors) if e >= 1e-5}
+    moved = np.abs(jacobian[:, param.error_slice]).max(axis=0)
+    assert np.all(moved > 0), [n for n, m in zip(param.names[param.error_slice], moved) if not m > 0]
+
+
+def _weights(param, phi, rng):
+    phi = phi.copy()
+    for block in param.joint_slices:
+        phi[block] += rng.normal(0.0, 1e-2, block.stop - block.start)
+    phi[param.error_slice] = [rng.normal(0.0, 1e-3) / t.scale for t in param.error_terms]
+    return phi
+
+
+@pytest.mark.parametrize("name, tool", [("ur10", "tool0"), ("panda", "panda_link8")])
+def test_every_kind_s_joint_error_columns_match_central_differences(robots, name, tool):
+    robot = robots(name, tool)
+    rng = np.random.default_rng(5)
+    q = robot.random_joint_positions(6, rng)
+    names = ("A", "B", "A", "B", "A", "B")
+    param = parametrise(robot, 1, "points", ("table",), 2, ("A", "B"), joint_errors=MODELS)
+    phi = param.with_base_and_tool(param.nominal, random_se3(rng), rng.uniform(-0.1, 0.1, (1, 3)))
+    for k in range(2):
+        phi = param.with_frame(phi, random_se3(rng, 0.1), k)
+    phi[param.point_slice] = rng.uniform(-1.0, 1.0, 6)
+    phi = _weights(param, phi, rng)
+    blank = PoseMeasurements(q, np.zeros((6, 2, 3)), np.tile(np.eye(3), (6, 2, 1, 1)), 1e-4, 0.2)
+    positions, rotations = blank.predict(param, phi)  # measured near the prediction: the small-error rotation rates hold
+    frames = PoseMeasurements(q, positions + rng.normal(0, 1e-3, positions.shape), rotations, 1e-4, 0.2)
+    for model in (FixedPoints(q, names, 2e-5), BallBar(q, names, rng.uniform(0.2, 0.8, 6), 1e-5),
+                  PlaneContacts(q, ("table",) * 6, 1e-5), frames,
+                  DistanceMeasurements(q[:3], q[3:], np.full(3, 0.4), 1e-5)):
+        _assert_jacobian(model, param, phi)
+
+
+def test_session_views_share_the_one_block_of_weights(robots):
+    robot = robots("panda", "panda_link8")
+    rng = np.random.default_rng(6)
+    q = robot.random_joint_positions(6, rng)
+    models = [PositionMeasurements(q, rng.normal(0, 0.5, (6, 2, 3)), 1e-5, session=s) for s in ("s1", "s2")]
+    param = campaign_parametrisation(robot, models, remounted=True).with_joint_errors(MODELS)
+    weights = param.names[param.error_slice]
+    assert len(weights) == len(set(weights)) and all(not n.startswith("session.") for n in weights)
+    for view in param.sessions:
+        assert view.param.names[view.param.error_slice] == weights
+        assert list(view.indices[view.param.error_slice]) == list(range(param.error_slice.start, param.size))
+    phi = param.nominal.copy()
+    for view in param.sessions:
+        local = view.param.with_base_and_tool(view.local(phi), random_se3(rng), rng.uniform(-0.1, 0.1, (2, 3)))
+        phi[view.indices] = local
+    phi = _weights(param, phi, rng)
+    for model in bind(param, models):
+        _assert_jacobian(model, param, phi)
+
+
+def test_two_tracker_sessions_recover_a_harmonic_truth(robots):
+    robot = robots("ur10", "tool0")
+    rng = np.random.default_rng(1)
+    truth = perturbed_truth(robot, rng, Perturbation(harmonic=1e-3), n_markers=2)
+    truths = session_truths(truth, 2, rng, remounted=False)
+    noise = 20e-6
+    result = calibrate(robot, simulate_sessions(truths, 50, noise, rng), joint_errors=(Harmonic(),))
+    assert result.converged and [s.name for s in result.param.sessions] == ["s1", "s2"]
+    off = []
+    for term, weight in zip(truth.joint_errors.terms, truth.joint_errors.weights):
+        i = result.param.index(f"{robot.chain[term.joint].name}.{term.kind}")
+        if result.identifiability.identified[i] and not abs(result.phi[i] - weight) < 3 * result.std[i]:
+            off.append((term.kind, weight, result.phi[i], result.std[i]))
+    assert not off
+    view = result.param.session("s1")
+    q = robot.random_joint_positions(200, rng, 0.05)
+    measured = truths[0].measure(q, noise, rng)
+    errors = PositionMeasurements(q, measured).position_errors(view.param, view.local(result.phi))
+    assert rms(errors) < 1.15 * np.sqrt(3) * noise
