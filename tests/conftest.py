@@ -7,11 +7,16 @@ import shutil
 import sys
 from pathlib import Path
 
-import numpy as np
-import pinocchio as pin
-import pytest
+# One BLAS thread, as the pincal command line runs (before numpy is imported): the suite's matrices are small,
+# and with two xdist workers on two cores, waiting BLAS threads make decompositions tens of times slower.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("MKL_NUM_THREADS", "1")
 
-from pincal.robot import Robot, load_robot
+import numpy as np  # noqa: E402
+import pinocchio as pin  # noqa: E402
+import pytest  # noqa: E402
+
+from pincal.robot import Robot, load_robot  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 #: Real data shipped with the repository (data/README.md: sources, licences).

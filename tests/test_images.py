@@ -222,7 +222,7 @@ def test_image_rows_on_the_command_line(capsys, tmp_path):
     (images,) = report["observations"]
     assert images["unit"] == "px" and images["count"] == 30 * 54 and 0.25 < images["rms_after"] < 0.35
     assert "0.3 px per coordinate" in out or "px per coordinate" in out
-    assert (tmp_path / "figures" / "11_observation_residuals.png").exists()
+    assert (tmp_path / "figures" / "12_observation_residuals.png").exists()
     for fragments, suffix in (
         (["need the camera and its target"], ""),
         (["no key 'cy'"], ":camera={bad},board=9x6x0.03"),

@@ -147,6 +147,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     cal.add_argument("--offsets-file", metavar="OFFSETS.yaml", help="write the encoder offsets (YAML or JSON)")
     cal.add_argument("--parameters", metavar="PARAMS.yaml", help="write all parameters with std (YAML or JSON)")
+    _model_arguments(cal)
     cal.add_argument("--html", metavar="REPORT.html", help="also write a self-contained HTML report with figures")
     cal.add_argument("--figures", metavar="DIR", help="also save the report's figures as PNG files in DIR")
     cal.add_argument(
@@ -231,6 +232,9 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--length", type=float, default=0.3, help="ballbar, theodolite: the bar's length [m] (0.3)")
     sim.add_argument("--seed", type=int, default=0)
     sim.add_argument("--truth", help="write the simulated true robot as a URDF here")
+    from pincal.cli_models import add_simulate_arguments
+
+    add_simulate_arguments(sim)
     _collision_arguments(sim)
     sim.set_defaults(run=_run_simulate)
 
@@ -273,6 +277,13 @@ def _parser() -> argparse.ArgumentParser:
     demo.set_defaults(run=_run_demo)
     _use_commands(commands)
     return parser
+
+
+def _model_arguments(parser: argparse.ArgumentParser) -> None:
+    """--model, --payload, ...: joint errors beyond geometry (pincal.cli_models)."""
+    from pincal.cli_models import add_calibrate_arguments
+
+    add_calibrate_arguments(parser)
 
 
 def _import_bag_parser(commands) -> None:
@@ -324,7 +335,9 @@ def _robot_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _run_calibrate(args) -> int:
-    from pincal.calibration import calibrate
+    from dataclasses import replace
+
+    from pincal import cli_models
     from pincal.errors import PincalError
     from pincal.io.data_files import load_campaign, parse_data_argument
     from pincal.io.units import Units
@@ -339,7 +352,7 @@ def _run_calibrate(args) -> int:
     from pincal.solver import SolverOptions
 
     # Optional outputs import their modules (YAML, UR, matplotlib) only when asked for.
-    if args.offsets_file or args.parameters:
+    if args.offsets_file or args.parameters or args.joint_corrections:
         from pincal.io.parameters import document_bytes, offsets_document, parameters_document
     if args.ur_yaml:
         from pincal.ur_calibration import check_ur_layout, ur_kinematics_of, ur_yaml_bytes
@@ -351,12 +364,15 @@ def _run_calibrate(args) -> int:
     noise = 1e-5 if args.noise is None else args.noise  # estimated: only the files' relative weights matter
     units = Units(args.units, args.angles)
     files = [parse_data_argument(d, noise, args.lever, args.pose_direction, units) for d in args.data]
+    if cli_models.payload_per_row(args):  # --payload column: each row's mass from the files' payload column
+        files = [replace(f, options=replace(f.options, payload=True)) for f in files]
     with Outputs(inputs=[robot.urdf_path, *(p for f in files for p in (f.path, *f.inputs))]) as outputs:
         out, report_path = outputs.file(args.out, "--out"), outputs.file(args.report, "--report")
         optional = {
             flag: outputs.file(path, flag)
             for flag, path in (("--offsets-file", args.offsets_file), ("--parameters", args.parameters),
-                               ("--ur-yaml", args.ur_yaml), ("--html", args.html))
+                               ("--ur-yaml", args.ur_yaml), ("--html", args.html),
+                               ("--joint-corrections", args.joint_corrections))
             if path
         }
         figures = outputs.folder(args.figures, [f"{n}.png" for n in figure_names()], "--figures") if args.figures else None
@@ -389,12 +405,13 @@ def _run_calibrate(args) -> int:
             rows = sum(t.n_rows for t in campaign.tables)
             print(f"calibrating {robot.source} from {rows} rows of {', '.join(f.path for f in files)}", file=sys.stderr,
                   flush=True)
-        result = calibrate(robot, measurements, **options)
-        validation = _validation(robot, measurements, args, options)
+        fitted = cli_models.fit(robot, measurements, args, options)
+        result = fitted.result
+        validation = _validation(robot, measurements, args, options, fitted.refit)
         data = [f.path for f in files]
         inputs = {"robot": args.robot, "data": data[0] if len(data) == 1 else data, "tool": args.tool,
-                  "offsets": args.offsets}
-        report = report_dict(result, inputs, validation, parts=campaign.parts)
+                  "offsets": args.offsets, "model": args.model}
+        report = report_dict(result, inputs, validation, parts=campaign.parts, selection=fitted.selection)
         reasons = refusals(result, report["uncertainty"]["predicted_accuracy"]["rms"], validation)
         if reasons and not args.force:
             more = f" (and {len(reasons) - 1} more reason(s) in the report of a --force run)" if len(reasons) > 1 else ""
@@ -403,12 +420,15 @@ def _run_calibrate(args) -> int:
             print(f"warning: {reason} (written because of --force)", file=sys.stderr)
         report["warnings"] = list(campaign.warnings) + reasons + report["warnings"]
         origins = result.joint_origins(fold_offsets=args.offsets == "folded")
-        outputs.write(out, robot.urdf.patched(origins))
+        outputs.write(out, robot.urdf.patched(origins, cli_models.urdf_note(result)))
         outputs.write(report_path, strict_json(report).encode())
         if args.offsets_file:
             outputs.write(optional["--offsets-file"], document_bytes(offsets_document(result), args.offsets_file))
         if args.parameters:
             outputs.write(optional["--parameters"], document_bytes(parameters_document(result), args.parameters))
+        if args.joint_corrections:
+            outputs.write(optional["--joint-corrections"],
+                          document_bytes(cli_models.joint_corrections_document(result), args.joint_corrections))
         if args.ur_yaml:
             outputs.write(optional["--ur-yaml"], ur_yaml_bytes(ur_kinematics_of(robot, origins), args.ur_yaml))
         if args.html:
@@ -420,15 +440,15 @@ def _run_calibrate(args) -> int:
     if not args.quiet:
         from pincal.io.summary import summary_text
 
-        print(summary_text(result, report, validation, verbose=args.verbose))
+        print(summary_text(result, report, validation, verbose=args.verbose, selection=fitted.selection))
     if not result.converged and not args.allow_unconverged:
         print("error: the fit did not converge (outputs written; see the report's stages)", file=sys.stderr)
         return EXIT_NOT_CONVERGED
     return EXIT_OK
 
 
-def _validation(robot, measurements, args, options):
-    """Cross-validation (--cv K) or a held-out fraction (--holdout F), if asked for."""
+def _validation(robot, measurements, args, options, fit=None):
+    """Cross-validation (--cv K) or a held-out fraction (--holdout F), if asked for (of ``fit``: the --model procedure)."""
     import numpy as np
 
     from pincal.errors import PincalError
@@ -438,7 +458,8 @@ def _validation(robot, measurements, args, options):
         def progress(done: int, total: int) -> None:
             print(f"cross-validation: fold {done} of {total} done", file=sys.stderr, flush=True)
 
-        return cross_validate(robot, measurements, args.cv, progress=progress if args.verbose else None, **options)
+        return cross_validate(robot, measurements, args.cv, progress=progress if args.verbose else None, fit=fit,
+                              **options)
     if not args.holdout:
         return None
     if not 0.0 < args.holdout < 1.0:
@@ -446,7 +467,7 @@ def _validation(robot, measurements, args, options):
     models = measurements if isinstance(measurements, list) else [measurements]
     rng = np.random.default_rng(0)
     rows = [np.sort(rng.choice(m.n_rows, max(1, int(round(args.holdout * m.n_rows))), replace=False)) for m in models]
-    return held_out(robot, measurements, rows if isinstance(measurements, list) else rows[0], **options)
+    return held_out(robot, measurements, rows if isinstance(measurements, list) else rows[0], fit=fit, **options)
 
 
 def _point_distance(text: str):
@@ -552,25 +573,30 @@ def _run_simulate(args) -> int:
     from pincal.io.outputs import Outputs
     from pincal.options import check_sizes
     from pincal.robot import load_robot
+    from pincal.cli_models import simulated_perturbation, truth_joint_errors_bytes
     from pincal.simulate import INSTRUMENTS, perturbed_truth
 
     robot = load_robot(args.robot, args.tool)
     check_sizes("simulate", args, robot)
     default_sessions = {"fixture": 6, "theodolite": 2, "cameras": 2}.get(args.instrument, 1)
+    perturbation, payload = simulated_perturbation(robot, args)
     sessions = args.sessions if args.sessions is not None else default_sessions
     with Outputs(inputs=[robot.urdf_path, args.srdf]) as outputs:
         out = outputs.file(args.out, "--out")
         truth_path = outputs.file(args.truth, "--truth") if args.truth else None
+        errors_path = outputs.file(args.truth_joint_errors, "--truth-joint-errors") if args.truth_joint_errors else None
         instrument = INSTRUMENTS[args.instrument]
         noise = instrument.noise if args.noise is None else args.noise
         rotation_noise = args.rotation_noise if args.rotation_noise is not None else (instrument.rotation_noise or 0.0)
         collision = None if args.no_collision_check else self_collision(robot, args.srdf, args.package_dir)
         rng = np.random.default_rng(args.seed)
-        truth = perturbed_truth(robot, rng, n_markers=args.markers)
+        truth = perturbed_truth(robot, rng, perturbation, n_markers=args.markers, payload=payload)
         models = simulated_campaign(truth, args.instrument, args.n, noise, rng, sessions, args.remounted, args.frames,
                                     rotation_noise, args.spacing, args.length, collision)
         if truth_path is not None:
             outputs.write(truth_path, robot.urdf.patched(truth.joint_origins()))
+        if errors_path is not None:
+            outputs.write(errors_path, truth_joint_errors_bytes(truth, args.truth_joint_errors))
         outputs.write(out, campaign_bytes(robot.joint_names, models, args.pose_direction))
         camera_files = _camera_files(outputs, args, models)
         outputs.commit()

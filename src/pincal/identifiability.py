@@ -51,6 +51,8 @@ class Identifiability:
         names: All parameter names.
         weak: Parameters the exact rank allows but the data cannot pin down at
             its noise level (held at nominal; see :mod:`pincal.weak_directions`).
+        at_bound: Parameters the fit put on their bound and held there
+            (compliances that the data would make negative): not free.
     """
 
     free: np.ndarray
@@ -58,6 +60,7 @@ class Identifiability:
     singular_values: np.ndarray
     names: tuple[str, ...]
     weak: tuple[WeakParameter, ...] = ()
+    at_bound: tuple[str, ...] = ()
 
     @property
     def identified(self) -> np.ndarray:
@@ -96,7 +99,10 @@ def preference_groups(param: Parametrisation) -> list[tuple[list[int], bool]]:
     the columns are taken most independent first: which component of a
     partly seen placement is held (a two-socket fixture cannot see its turn
     about the line through the sockets) is a choice of gauge, and holding the
-    one that direction moves most keeps the rest well conditioned.
+    one that direction moves most keeps the rest well conditioned. Joint
+    error weights come last: a term that duplicates geometry (the constant
+    part of ``cos q`` of a joint that does not move is its encoder offset) is
+    the one reported, merged with the geometric parameter.
     """
     blocks = [p.block for p in param.parameters]
     features = [i for i, b in enumerate(blocks) if b == "plane"] + [i for i, b in enumerate(blocks) if b == "point"]
@@ -107,7 +113,7 @@ def preference_groups(param: Parametrisation) -> list[tuple[list[int], bool]]:
     bases = list(sessions.values())
     bases = bases[1:] + bases[:1]
     tool = [i for i, b in enumerate(blocks) if b == "tool"]
-    rest = [i for i, b in enumerate(blocks) if b not in ("plane", "point", "base", "tool")]  # joints, in chain order
+    rest = [i for i, b in enumerate(blocks) if b not in ("plane", "point", "base", "tool")]  # joints, then joint errors
     return [(features, False), *((base, True) for base in bases), (tool, False), (rest, False)]
 
 

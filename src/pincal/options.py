@@ -112,6 +112,8 @@ RANGES: dict[str, tuple[Range, ...]] = {
         Range("--rotation-noise", 0.0, 1.0, "rad"),
         _MARKERS,
         _SEED,
+        Range("--harmonic", 0.0, 0.1, "rad"),
+        Range("--compliance", 0.0, 0.1, "rad/(N m)"),
     ),
     "plan": (
         Range("--n", 1),
@@ -173,9 +175,26 @@ def _calibrate(args: argparse.Namespace) -> None:
     if args.cv and args.holdout:
         raise PincalError("give --cv or --holdout, not both")
     prior_values(args.prior)
-    for flag, path in (("--offsets-file", args.offsets_file), ("--parameters", args.parameters)):
+    for flag, path in (("--offsets-file", args.offsets_file), ("--parameters", args.parameters),
+                       ("--joint-corrections", args.joint_corrections)):
         if path:
             check_document_path(path, flag)
+    _payload(args)
+
+
+def _payload(args: argparse.Namespace) -> None:
+    """``--payload`` parses (calibrate: also ``column``; simulate: a mass)."""
+    from pincal.cli_models import payload
+
+    payload(args.payload, allow_column=args.command == "calibrate")
+
+
+def _simulate(args: argparse.Namespace) -> None:
+    from pincal.io.parameters import check_document_path
+
+    if args.truth_joint_errors:
+        check_document_path(args.truth_joint_errors, "--truth-joint-errors")
+    _payload(args)
 
 
 def _plan(args: argparse.Namespace) -> None:
@@ -194,7 +213,8 @@ def _plan(args: argparse.Namespace) -> None:
 
 
 #: Checks that involve several options, or what an option's text says, per command.
-MEANINGS: dict[str, Callable[[argparse.Namespace], None]] = {"calibrate": _calibrate, "plan": _plan}
+MEANINGS: dict[str, Callable[[argparse.Namespace], None]] = {"calibrate": _calibrate, "plan": _plan,
+                                                             "simulate": _simulate}
 
 
 def check_options(command: str, args: argparse.Namespace) -> None:

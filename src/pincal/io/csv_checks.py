@@ -48,6 +48,7 @@ class Layout:
         ignored: Names of the columns nothing reads.
         bearings: hz, zenith columns per target (bearing rows).
         pixels: u, v columns per target point (image rows).
+        payload: The ``payload`` column (mass per row [kg]), or None.
     """
 
     joints: tuple[int, ...]
@@ -58,6 +59,7 @@ class Layout:
     ignored: tuple[str, ...]
     bearings: tuple[tuple[int, ...], ...] = ()
     pixels: tuple[tuple[int, ...], ...] = ()
+    payload: int | None = None
 
     @property
     def plane(self) -> int | None:
@@ -78,7 +80,7 @@ def layout(header: list[str], at: str, joint_names: tuple[str, ...]) -> Layout:
         raise DataError(f"{at}: no column for chain joint(s) {listed(missing)}")
 
     groups: dict[str, dict[int | None, dict[str, int]]] = {kind: {} for kind in AXES}
-    names, distance, ignored = {}, None, []
+    names, distance, payload, ignored = {}, None, None, []
     for i, name in enumerate(header):
         if name in joint_names:
             continue  # a joint may be named like a marker column; the chain wins
@@ -91,6 +93,8 @@ def layout(header: list[str], at: str, joint_names: tuple[str, ...]) -> Layout:
             names[name] = i
         elif name in LENGTH_COLUMNS:
             distance = i
+        elif name == "payload":
+            payload = i
         else:
             ignored.append(name)
 
@@ -125,6 +129,7 @@ def layout(header: list[str], at: str, joint_names: tuple[str, ...]) -> Layout:
         ignored=tuple(ignored),
         bearings=bearings,
         pixels=pixels,
+        payload=payload,
     )
 
 

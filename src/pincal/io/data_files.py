@@ -181,8 +181,9 @@ def load_campaign(robot, files: list[DataFile], known_lengths: dict[str, float] 
     tables, parts, notes, warnings = [], [], [], []
     for f in files:
         table = f.units.to_si(robot, read_measurements(f.path, robot.joint_names, rpy_unit=f.units.angle_scale))
-        if table.ignored_columns:
-            notes.append(f"ignoring columns {', '.join(table.ignored_columns)} of {f.path}")
+        ignored = table.ignored_columns + (("payload",) if table.payload is not None and not f.options.payload else ())
+        if ignored:
+            notes.append(f"ignoring columns {', '.join(ignored)} of {f.path}")
         wrong = unit_problems(robot, table)
         if wrong and not force:
             raise PincalError(f"{wrong[0]}, or --force to read the file as it is")

@@ -24,6 +24,8 @@ File contract
 * An optional ``distance`` column: a length per row in metres (empty where none).
 * Without marker columns, a ``plane``, ``point`` or ``distance`` column
   must say what the rows measure.
+* An optional ``payload`` column holds the payload mass of each row [kg]
+  (for the compliance joint error model); every cell is then required.
 * Every other column is ignored and its name returned.
 
 Checking the header and the cells is :mod:`pincal.io.csv_checks`; writing
@@ -70,7 +72,8 @@ class MeasurementTable:
     name per row ('' where empty) from the ``plane``, ``point``, ``pair`` and
     ``session`` columns, or are None without that column; ``distances`` (N,)
     the ``distance`` column [m] (NaN where empty) or None. ``lines`` is the
-    1-based file line of each row, for later messages.
+    1-based file line of each row, for later messages. ``payload`` is (N,)
+    payload masses [kg], or None without a ``payload`` column.
     """
 
     source: str
@@ -87,6 +90,7 @@ class MeasurementTable:
     distances: np.ndarray | None = None
     angles: np.ndarray | None = None
     pixels: np.ndarray | None = None
+    payload: np.ndarray | None = None
 
     @property
     def n_rows(self) -> int:
@@ -183,6 +187,7 @@ def _parse(
     distances = np.full(n_rows, np.nan) if columns.distance is not None else None
     observed = {what: np.full((n_rows, len(groups), 2), np.nan) if groups else None
                 for what, groups in (("bearing", columns.bearings), ("image point", columns.pixels))}
+    payload = np.empty(n_rows)
     for r, (line, cells) in enumerate(records):
         at = f"{source}, line {line}"
         if len(cells) != len(header):
@@ -213,6 +218,8 @@ def _parse(
                 pair = row.group(group, f"{what} {k + 1}")
                 if pair is not None:
                     values[r, k] = pair
+        if columns.payload is not None:
+            payload[r] = row.number(columns.payload)
     named = {name: tuple(values) for name, values in names.items()}
     return MeasurementTable(
         source=source,
@@ -229,6 +236,7 @@ def _parse(
         distances=None if distances is None else _read_only(distances),
         angles=None if observed["bearing"] is None else _read_only(observed["bearing"]),
         pixels=None if observed["image point"] is None else _read_only(observed["image point"]),
+        payload=None if columns.payload is None else _read_only(payload),
     )
 
 
@@ -261,6 +269,7 @@ def _parse_plain(records, header, columns: Layout, source: str, joint_names) -> 
         planes=None,
         ignored_columns=columns.ignored,
         lines=_read_only(np.array([line for line, _ in records], dtype=np.int64)),
+        payload=None if columns.payload is None else _read_only(values[:, columns.payload].copy()),
     )
 
 

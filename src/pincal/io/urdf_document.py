@@ -98,8 +98,9 @@ class UrdfDocument:
         """The document decoded (for Pinocchio's parser, which takes text)."""
         return decode_urdf(self.data, self.encoding, self.source)[2]
 
-    def patched(self, origins: Mapping[str, pinocchio.SE3]) -> bytes:
-        """These bytes with the given joint origins spliced in, checked to read back as intended.
+    def patched(self, origins: Mapping[str, pinocchio.SE3], note: str | None = None) -> bytes:
+        """These bytes with the given joint origins (and ``note`` as a comment after ``<robot>``) spliced in,
+        checked to read back as intended.
 
         Raises:
             RobotError: A joint is unknown, or the edited text does not parse
@@ -108,7 +109,7 @@ class UrdfDocument:
         """
         from pincal.io.urdf_export import patch_joint_origins
 
-        data = patch_joint_origins(self.data, origins, self.source)
+        data = patch_joint_origins(self.data, origins, self.source, note)
         try:
             edited = UrdfDocument.parse(data, self.source)
         except RobotError as exc:

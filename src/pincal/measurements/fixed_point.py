@@ -20,7 +20,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from pincal.kinematics import measurement_frame_state, tool_points_in_frame
+from pincal.kinematics import add_joint_error_columns, joint_error_features, measurement_frame_state, tool_points_in_frame
 from pincal.parametrisation import Parametrisation
 from pincal.twists import parameter_twists
 
@@ -116,6 +116,7 @@ def point_offsets(model, param: Parametrisation, phi: np.ndarray, weight: float 
     transposed = np.zeros((param.size, n_rows, 3))
     q = param.base_slice.stop
     transposed[:q] = parameter_twists(param, phi, state, weight).point_velocities(tool)[:, :, 0] @ rotation
+    add_joint_error_columns(param, transposed, joint_error_features(model._last, param, model.joint_positions))
     b = param.base_slice.start
     transposed[b : b + 3] = weight * np.eye(3)[:, None, :]
     transposed[b + 3 : b + 6] = weight * np.cross(np.eye(3)[:, None, :], y[None])  # e_j x y

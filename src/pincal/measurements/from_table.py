@@ -57,6 +57,8 @@ class ReadOptions:
         camera: The camera of image rows (:class:`~pincal.measurements.camera.CameraModel`), or None.
         target: (J, 3) the target's points [m] of image rows, or None.
         mount: How the camera of image rows is mounted (``fixed`` or ``wrist``).
+        payload: Read each row's payload mass [kg] from the table's ``payload``
+            column (for the compliance joint error model; marker and pose rows).
     """
 
     sigma: float
@@ -68,6 +70,7 @@ class ReadOptions:
     camera: object = None
     target: np.ndarray | None = field(default=None, compare=False)
     mount: str = "fixed"
+    payload: bool = False
 
     def __post_init__(self) -> None:
         if not (self.sigma > 0 and np.isfinite(self.sigma)):
@@ -99,9 +102,12 @@ class TablePart:
     lines: np.ndarray
 
 
-def model_from_table(table, sigma: float, lever: float = 0.1):
-    """The measurement model(s) of a table, one session: one model, or a list when it holds several kinds."""
-    models = [part.model for part in parts_from_table(table, ReadOptions(sigma, lever))]
+def model_from_table(table, sigma: float, lever: float = 0.1, payload: bool = False):
+    """The measurement model(s) of a table, one session: one model, or a list when it holds several kinds.
+
+    ``payload``: read each row's payload mass from the table's ``payload`` column.
+    """
+    models = [part.model for part in parts_from_table(table, ReadOptions(sigma, lever, payload=payload))]
     return models[0] if len(models) == 1 else models
 
 
@@ -109,6 +115,8 @@ def parts_from_table(table, options: ReadOptions) -> list[TablePart]:
     """The models of a :class:`~pincal.io.measurements_csv.MeasurementTable`, by session and kind."""
     kinds = _row_kinds(table)
     sessions = _row_sessions(table, options)
+    if options.payload:
+        _check_payload(table, kinds)
     parts = []
     for session in dict.fromkeys(sessions):
         for kind in dict.fromkeys(kinds):
@@ -187,8 +195,22 @@ def _part(model, table, rows: np.ndarray) -> TablePart:
     return TablePart(model, table.source, np.asarray(table.lines)[rows])
 
 
+def _check_payload(table, kinds: list[str]) -> None:
+    if table.payload is None:
+        raise DataError(f"{table.source}: --payload column needs a 'payload' column (mass per row [kg])")
+    other = [r for r, kind in enumerate(kinds) if kind not in ("markers", "poses")]
+    if other:
+        raise DataError(f"{_at(table, other[0])}: a payload per row is read with marker and pose rows only, "
+                        f"not {kinds[other[0]]} (give --payload MASS)")
+
+
+def _payload(table, rows, options: ReadOptions) -> np.ndarray | None:
+    return np.array(table.payload[rows]) if options.payload else None
+
+
 def _markers(table, rows, options: ReadOptions, session: str) -> list[TablePart]:
-    model = PositionMeasurements(table.joint_positions[rows], table.points[rows], options.sigma, session=session)
+    model = PositionMeasurements(table.joint_positions[rows], table.points[rows], options.sigma,
+                                 _payload(table, rows, options), session=session)
     return [_part(model, table, rows)]
 
 
@@ -210,7 +232,7 @@ def _poses(table, rows, options: ReadOptions, session: str) -> list[TablePart]:
     if positions.shape[1] == 1:  # one measured frame: the (N, 3) arrays of a single-frame model
         positions, rotations = positions[:, 0], rotations[:, 0]
     model = PoseMeasurements(table.joint_positions[rows], positions, rotations, options.sigma, options.lever,
-                             session=session)
+                             _payload(table, rows, options), session=session)
     return [_part(model, table, rows)]
 
 

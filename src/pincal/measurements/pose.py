@@ -16,7 +16,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import pinocchio as pin
 
-from pincal.kinematics import measurement_frame_state
+from pincal.kinematics import add_joint_error_columns, joint_error_features, measurement_frame_state
 from pincal.parametrisation import Parametrisation
 from pincal.twists import parameter_twists
 
@@ -34,6 +34,7 @@ class PoseMeasurements:
             frame, or (N, K, 3, 3).
         sigma: Standard deviation of one position coordinate [m].
         lever: Length [m] that converts orientation errors into position-like errors.
+        payload: (N,) payload mass per row [kg] for joint error models that use it, or None.
         session: The session (instrument placement) the rows belong to.
     """
 
@@ -42,6 +43,7 @@ class PoseMeasurements:
     rotations: np.ndarray
     sigma: float = 1e-4
     lever: float = 0.1
+    payload: np.ndarray | None = None
     session: str = ""
     _last: dict = field(default_factory=dict, init=False, repr=False, compare=False)
     _frames: tuple = field(default=(), init=False, repr=False, compare=False)
@@ -85,7 +87,9 @@ class PoseMeasurements:
 
     def subset(self, rows: np.ndarray):
         """The same instrument restricted to ``rows`` (indices or mask)."""
-        return replace(self, joint_positions=self.joint_positions[rows], positions=self.positions[rows], rotations=self.rotations[rows])
+        payload = None if self.payload is None else self.payload[rows]
+        return replace(self, joint_positions=self.joint_positions[rows], positions=self.positions[rows],
+                       rotations=self.rotations[rows], payload=payload)
 
     @property
     def n_rows(self) -> int:
@@ -106,7 +110,7 @@ class PoseMeasurements:
         return np.stack([p for p, _ in poses], axis=1), np.stack([r for _, r in poses], axis=1)
 
     def _state(self, param: Parametrisation, phi: np.ndarray):
-        return measurement_frame_state(self._last, param, phi, self.joint_positions)
+        return measurement_frame_state(self._last, param, phi, self.joint_positions, self.payload)
 
     def position_errors(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:
         """(R, 3) measured minus predicted origin of every seen frame [m]."""
@@ -148,6 +152,8 @@ class PoseMeasurements:
             start = param.frame_slice.start + 6 * k
             transposed[start : start + 3, :, k, :3] = weight * rotations.transpose(2, 0, 1)
             transposed[start + 3 : start + 6, :, k, 3:] = weight * self.lever * np.eye(3)[:, None, :]
+        if param.has_joint_errors:
+            add_joint_error_columns(param, transposed, joint_error_features(self._last, param, self.joint_positions, self.payload))
         seen = self.seen
         if not seen.all():
             transposed = transposed[:, seen]
