@@ -254,7 +254,7 @@ def test_result_keeps_its_model_geometric_and_predicts_with_everything(robots):
 
 def test_robust_loss_and_figures_with_joint_errors(robots):
     """Outliers are named with joint errors in the fit, the harmonics still recovered; the report draws their figures."""
-    from pincal.io.report_figures import render_figures
+    from pincal.io.report_figures import figure_names, render_figures
     from pincal.io.report import report_dict
     from pincal.robust import RobustLoss
 
@@ -272,3 +272,4 @@ def test_robust_loss_and_figures_with_joint_errors(robots):
         assert abs(result.phi[i] - weight) < 3 * result.std[i]
     names = [f.name for f in render_figures(result, report_dict(result))]
     assert names[-1] == "11_joint_corrections" and "05_residuals_against_joints" in names
+    assert set(names) <= set(figure_names())  # a --figures folder declares them before the fit
