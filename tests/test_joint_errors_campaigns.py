@@ -114,3 +114,31 @@ def test_two_tracker_sessions_recover_a_harmonic_truth(robots):
     measured = truths[0].measure(q, noise, rng)
     errors = PositionMeasurements(q, measured).position_errors(view.param, view.local(result.phi))
     assert rms(errors) < 1.15 * np.sqrt(3) * noise
+
+
+@pytest.mark.parametrize("name, tool", [("ur10", "tool0"), ("panda", "panda_link8")])
+def test_bearing_and_image_rows_joint_error_columns_match_central_differences(robots, name, tool):
+    """Angles and pixels reach the joint errors through the targets' chain rule, like the point rows."""
+    import pinocchio as pin
+
+    from pincal.campaigns_images import WRIST_CAMERA, looking_at, marker_body
+    from pincal.measurements.bearing import ARCSEC, Bearings, angles_of
+    from pincal.measurements.image import ImagePoints
+
+    robot = robots(name, tool)
+    rng = np.random.default_rng(8)
+    q = robot.random_joint_positions(1, rng, 0.2) + rng.uniform(-0.1, 0.1, (5, len(robot.chain)))
+    param = parametrise(robot, 3, joint_errors=MODELS)
+    phi = _weights(param, param.with_base_and_tool(param.nominal, random_se3(rng), rng.uniform(-0.1, 0.1, (3, 3))), rng)
+    angles = angles_of(Bearings(q, np.zeros((5, 3, 2))).targets(param, phi)) + rng.normal(0, 1e-3, (5, 3, 2))
+    _assert_jacobian(Bearings(q, angles, 5 * ARCSEC), param, phi)
+
+    param = parametrise(robot, 0, "pose", (), 1, joint_errors=MODELS)
+    layout = marker_body(rng)
+    phi = _weights(param, param.with_base_and_tool(param.nominal, pin.SE3.Identity(), param.tool_placement(param.nominal, 0)), rng)
+    probe = ImagePoints(q, np.zeros((5, 8, 2)), layout, WRIST_CAMERA, "fixed", 0.3)
+    p, _ = probe._probe.predict_frames(param, phi)
+    base = looking_at(p[0, 0] + np.array([1.2, 0.5, 0.6]), p[0, 0]).inverse()  # a camera that sees the target
+    phi = param.with_base_and_tool(phi, base, param.tool_placement(phi, 0))
+    pixels = probe.predict(param, phi) + rng.normal(0.0, 2.0, (5, 8, 2))
+    _assert_jacobian(ImagePoints(q, pixels, layout, WRIST_CAMERA, "fixed", 0.3), param, phi)
