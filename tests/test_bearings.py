@@ -168,10 +168,20 @@ def test_theodolite_on_the_command_line(capsys, tmp_path):
     code, out, err = run(capsys, "simulate", "ur10", "--tool", "tool0", "--out", data, "--no-collision-check",
                          "--instrument", "theodolite", "--n", "60", "--length", "1", "--seed", "2")
     assert code == 0 and "--scale-bar 2,3,1 " in out and "rad" in out, err
+    lines = data.read_text().splitlines()
+    cells = lines[11].split(",")
+    cells[6] = repr(float(cells[6]) + 2e-3)  # hz1 of file line 12 off by 400 arc seconds: a mis-sighting
+    spoiled = tmp_path / "spoiled.csv"
+    spoiled.write_text("\n".join(lines[:11] + [",".join(cells)] + lines[12:]) + "\n")
+    code, report, _, err = calibrate(capsys, tmp_path, "ur10", "--tool", "tool0", "--data", f"{spoiled}:arcsec=5",
+                                     "--scale-bar", "2,3,1", "--robust", "huber")
+    assert code == 0 and [o["line"] for o in report["outliers"]] == [12], err
     code, report, _, err = calibrate(capsys, tmp_path, "ur10", "--tool", "tool0", "--data", f"{data}:arcsec=5",
-                                     "--scale-bar", "2,3,1")
+                                     "--scale-bar", "2,3,1", "--cv", "3")
     assert code == 0, err
     assert report["scale_identifiable"] is True and report["sessions"]
+    # Held out: the measured direction at the predicted range, so the scatter is 5 arcsec at ~3 m (73 um).
+    assert report["validation"]["folds"] == 3 and report["validation"]["rms_calibrated"] < 2e-4
     code, report, out, err = calibrate(capsys, tmp_path, "ur10", "--tool", "tool0", "--data", f"{data}:arcsec=5",
                                        "--force")
     assert code == 0 and report["scale_identifiable"] is False and "cannot tell the overall scale" in out, err

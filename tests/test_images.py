@@ -217,8 +217,10 @@ def test_image_rows_on_the_command_line(capsys, tmp_path):
     options = out.splitlines()[-1].split(f"--data {data}:")[1]
     assert read_camera(tmp_path / "wrist.camera.yaml") == WRIST_CAMERA and "mount=wrist" in options
     code, report, out, err = calibrate(capsys, tmp_path, "panda", "--data", f"{data}:{options}", "--figures",
-                                       tmp_path / "figures")
+                                       tmp_path / "figures", "--cv", "3", "--robust", "huber")
     assert code == 0, err
+    assert report["validation"]["folds"] == 3 and report["validation"]["rms_calibrated"] < 5e-4
+    assert report["robust_threshold"] > 0 and len(report["outliers"]) <= 2
     (images,) = report["observations"]
     assert images["unit"] == "px" and images["count"] == 30 * 54 and 0.25 < images["rms_after"] < 0.35
     assert "0.3 px per coordinate" in out or "px per coordinate" in out
