@@ -230,3 +230,20 @@ def test_every_axis_has_a_unit_and_every_per_axis_plot_a_frame(panda, positions,
             titles = " ".join([figure.get_suptitle()] + [ax.get_title() for ax in figure.axes])
             if "residual" in titles.lower() and "per row" not in titles:
                 assert "frame" in titles, (drawing.name, titles)
+
+
+@pytest.mark.parametrize("low, high, labelled", [(0.3, 400.0, {"0.5", "2", "5", "20", "50", "200"}),
+                                                 (0.3, 0.9, {"0.3", "0.4", "0.5", "0.6", "0.7", "0.8", "0.9"}),
+                                                 (1e-3, 1e3, set())])
+def test_log_axes_label_minor_ticks_only_where_there_is_room(low, high, labelled):
+    """A convergence plot over three decades labelled every minor tick: 0.4-0.9 stacked on each other."""
+    from pincal.io.figure_style import new_figure, plain_log_ticks
+
+    figure = new_figure(6.0, 4.0)
+    ax = figure.add_subplot()
+    ax.semilogy([0, 1], [low, high])
+    ax.set_ylim(low, high)
+    plain_log_ticks(ax.yaxis)
+    figure.canvas.draw()
+    shown = {t.get_text() for t in ax.yaxis.get_minorticklabels() if t.get_text() and low <= t.get_position()[1] <= high}
+    assert shown == labelled

@@ -30,3 +30,7 @@ def test_defaults_converge_on_real_data(robots, name, robot_name, tool):
     predicted = uncertainty(result).predicted_rms
     assert 0 < predicted < result.rms_before and refusals(result, predicted) == []
     assert result.rms_after < 0.8 * result.rms_before
+    # Parameters the data pins down less well than their tolerance are left to the prior: no std from the data.
+    assert result.identifiability.weak or name != "talos.csv"
+    for row in result.parameter_table():
+        assert (row["std"] is None) == (not row["identifiable"]) and (row["std"] is None or row["std"] > 0), row

@@ -33,6 +33,10 @@ def test_five_percent_outliers_named_and_harmless(robots, name, tool):
     assert _held_out(robot, truth, robust, np.random.default_rng(0)) < 1.3 * reference
     assert _held_out(robot, truth, plain, np.random.default_rng(0)) > 3 * reference  # least squares is spoiled
     assert robust.rms_after_inliers < 40e-6 < robust.rms_after
+    # The noise, and the covariance with it, come from the inliers: bent by Huber's loss, the outliers' residuals
+    # still inflated them severalfold.
+    for fit in (robust, calibrate(robot, dirty, robust=RobustLoss("huber"))):
+        assert 0.8 < fit.noise * fit.problem.measurements[0].sigma / 20e-6 < 1.25, fit.noise
 
 
 def test_no_outliers_in_clean_data(robots):

@@ -78,13 +78,19 @@ class CalibrationResult:
         problem = target.problem if robust else target
         residual, jacobian = target.linearize(phi)
         residual = residual[: problem.n_residuals]  # the prior's rows are not measurements
+        if robust:
+            from pincal.robust import inlier_residuals
+
+            residual = inlier_residuals(target, phi)
         covariance, noise = _covariance(residual, jacobian, identifiability.identified, noise_known)
         std = np.sqrt(np.diag(covariance))
         for name, block in base_blocks(problem.param):  # base translations: std in the measurement frame
             rotation = _base_rotation(problem.param, phi, name)
             t = block[:3]
             std[t] = np.sqrt(np.diag(rotation @ covariance[np.ix_(t, t)] @ rotation.T))
-        std = np.where(identifiability.free, std, np.nan)
+        # The covariance spans the identified parameters only: any other (held, or a weak one left to the
+        # prior) has no standard deviation from the data, which NaN says and 0 would not.
+        std = np.where(identifiability.identified, std, np.nan)
         return cls(
             problem=problem,
             phi=phi,
@@ -269,7 +275,7 @@ class CalibrationResult:
                     "name": p.name,
                     "unit": p.unit,
                     "value": float(value),
-                    "std": float(self.std[i]) if self.identifiability.free[i] else None,
+                    "std": float(self.std[i]) if self.identifiability.identified[i] else None,
                     "nominal": float(self.param.nominal[i]) if p.block in ("joint", "error") else None,
                     "identifiable": bool(self.identifiability.identified[i]),
                 }

@@ -129,6 +129,19 @@ class RobustProblem:
         return out
 
 
+def inlier_residuals(problem: RobustProblem, phi: np.ndarray) -> np.ndarray:
+    """The plain measurement residuals at ``phi`` of the groups within the loss's threshold.
+
+    What the noise is estimated from: an outlier's residual, even bent by the
+    loss, would inflate the estimate (and the covariance and predicted accuracy with it).
+    """
+    parts = []
+    for model in problem.measurements:
+        groups = model.compute_error(problem.param, phi).reshape(-1, model.group_size)
+        parts.append(groups[np.linalg.norm(groups, axis=1) <= problem.threshold].reshape(-1))
+    return np.concatenate(parts)
+
+
 def _norms(model, residual: np.ndarray) -> np.ndarray:
     return np.linalg.norm(residual.reshape(-1, model.group_size), axis=1)
 

@@ -104,15 +104,29 @@ def plot_clipped(ax, x: np.ndarray, values: np.ndarray, limits: tuple[float, flo
 
 
 def plain_log_ticks(axis) -> None:
-    """Tick labels of a log axis as plain numbers (0.5, 2, 30), not powers of ten with factors."""
+    """Tick labels of a log axis as plain numbers (0.5, 2, 30), not powers of ten with factors.
+
+    Minor ticks are labelled only where there is room: all of them within
+    one decade, 2 and 5 up to four decades, none beyond (stacked labels
+    otherwise hide each other).
+    """
     from matplotlib.ticker import FuncFormatter
 
     def plain(value: float, _position) -> str:
         return f"{value:g}"
 
-    formatter = FuncFormatter(plain)
-    axis.set_major_formatter(formatter)
-    axis.set_minor_formatter(formatter)
+    def minor(value: float, _position) -> str:
+        low, high = sorted(axis.get_view_interval())
+        if not (value > 0 and low > 0):
+            return ""
+        decades = np.log10(high / low)
+        mantissa = round(value / 10.0 ** np.floor(np.log10(value) + 1e-9))
+        if decades <= 1.0 or (decades <= 4.0 and mantissa in (2, 5)):
+            return f"{value:g}"
+        return ""
+
+    axis.set_major_formatter(FuncFormatter(plain))
+    axis.set_minor_formatter(FuncFormatter(minor))
 
 
 def beyond_note(count: int) -> str:

@@ -133,10 +133,10 @@ def _fixed(value: float, decimals: int = 6) -> str:
 
 
 def _small(value: float, unit: str, sign: bool = False) -> str:
-    """A small quantity (change or std) in mm or mrad."""
+    """A small quantity (change or std) in thousandths of its unit: mm, mrad, mrad/(N m)."""
     value = round(value * 1e3, 4) + 0.0
     text = f"{value:+.4f}" if sign else f"{value:.4f}"
-    return f"{text} {'mm' if unit == 'm' else 'mrad'}"
+    return f"{text} {'mm' if unit == 'm' else 'm' + unit}"
 
 
 def _table(header: list[str] | None, rows: list[list[str]], css: list[str] | None = None, cls: str = "") -> str:
@@ -338,6 +338,7 @@ def _figures_html(figures: list[RenderedFigure]) -> str:
 def _parameter_table(result) -> str:
     """Every parameter: nominal, value, change, std, identifiability (grey when not identifiable)."""
     merges = {u.name: u.merges_with for u in result.identifiability.unidentifiable}
+    weak = {w.name: w for w in result.identifiability.weak}
     rows, css = [], []
     for p in result.parameter_table():
         nominal = p["nominal"]
@@ -346,6 +347,8 @@ def _parameter_table(result) -> str:
             status = "yes"
         elif merges.get(p["name"]):
             status = "no: merges with " + ", ".join(merges[p["name"]])
+        elif p["name"] in weak:
+            status = f"no: the data pin it down only to {weak[p['name']].ratio:.2g} times its tolerance"
         else:
             status = "no: moves nothing measured" if p["name"] in merges else "no: not freed in the last stage"
         rows.append([
@@ -355,9 +358,11 @@ def _parameter_table(result) -> str:
             _e(status),
         ])
         css.append("" if p["identifiable"] else "fixed")
-    note = ("<p class=\"note\">Nominal and value in the parameter's unit (m or rad); change (value − nominal) "
-            "and std (1σ) in mm or mrad. Base and tool parameters have no nominal value: they are "
-            "estimated from the data. Grey rows are not identifiable: they stay at their start value.</p>")
+    note = ("<p class=\"note\">Nominal and value in the parameter's unit; change (value − nominal) "
+            "and std (1σ) in thousandths of it (mm, mrad, mrad/(N m)). Base and tool parameters have no nominal "
+            "value: they are estimated from the data. Grey rows are not identified by the data: they stay at "
+            "their start value, or, where the data pin them down less well than their tolerance, the prior "
+            "holds them near nominal (no std from the data).</p>")
     header = ["name", "unit", "nominal", "value", "change", "std", "identifiable"]
     return note + _table(header, rows, css, cls="parameters")
 
