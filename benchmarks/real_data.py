@@ -2,7 +2,9 @@
 
 Each set is split into the same K folds for every method (seeded); each fold
 is fitted on the other rows and judged on its own. "geometry" is pincal's
-geometric model (``--model geometric``); "chosen" is the joint error model
+geometric model (``--model geometric``: pose rows' orientations weighed as
+``--orientation-weight auto`` chooses, "(w)" where that is the estimated
+weight); "chosen" is the joint error model
 that ``pincal calibrate``'s default (``--model auto``) chooses on all rows,
 and "auto" that model's held-out error (what ``pincal calibrate --cv 5``
 reports: the model written, fitted fold by fold). "nested" chooses the
@@ -33,7 +35,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import pincal  # noqa: E402
 from fd_baseline import fit_baseline  # noqa: E402
 from pincal.measurements.from_table import model_from_table  # noqa: E402
-from pincal.model_selection import calibrate_auto, candidates, select_model  # noqa: E402
+from pincal.model_selection import calibrate_auto, candidates, refit_chosen, select_model  # noqa: E402
 from pincal.validation import cross_validate  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
@@ -81,7 +83,7 @@ def main() -> None:
                         help="data sets to run (default: all that are present)")
     args = parser.parse_args()
     print(f"{args.folds}-fold cross-validated RMS position error [mm] (seed {args.seed})")
-    print(f"{'data set':12s} {'rows':>5s} {'nominal':>9s} {'geometry':>9s} {'chosen':>11s} {'auto':>9s} {'change':>7s} "
+    print(f"{'data set':12s} {'rows':>5s} {'nominal':>9s} {'geometry':>9s} {'chosen':>13s} {'auto':>9s} {'change':>7s} "
           f"{'nested':>9s} {'change':>7s} {'FD 6/joint':>11s} {'geometry s':>11s} {'nested s':>9s} {'FD s':>7s}")
     for name, robot_name, tool in SETS:
         if name not in args.sets:
@@ -94,13 +96,16 @@ def main() -> None:
         robot = pincal.load_robot(robot_name, tool)
         table = pincal.read_measurements(path, robot.joint_names)
         measurements = model_from_table(table, 1e-5)  # a relative weight: the level is estimated
-        start = time.perf_counter()
-        validation = cross_validate(robot, measurements, args.folds, args.seed)
-        pincal_seconds = time.perf_counter() - start
         tried, _ = candidates(robot)
-        chosen = select_model(robot, measurements, tried).chosen
+        selection = select_model(robot, measurements, tried)
+        start = time.perf_counter()  # --model geometric: pose rows weighed as the selection chose
+        validation = cross_validate(robot, measurements, args.folds, args.seed, fit=refit_chosen((), selection.weighting))
+        pincal_seconds = time.perf_counter() - start
+        chosen = selection.chosen
         models = next(c.models for c in tried if c.name == chosen)
-        auto = cross_validate(robot, measurements, args.folds, args.seed, joint_errors=models)
+        if selection.weighting is not None and selection.weighting.chosen == "estimated":
+            chosen += " (w)"  # pose rows: the orientation weight estimated from the residuals
+        auto = cross_validate(robot, measurements, args.folds, args.seed, fit=refit_chosen(models, selection.weighting))
         start = time.perf_counter()
         nested = cross_validate(robot, measurements, args.folds, args.seed,
                                 fit=lambda r, m, **kw: calibrate_auto(r, m, tried, **kw))
@@ -110,7 +115,7 @@ def main() -> None:
         baseline_seconds = time.perf_counter() - start
         geometry = validation.rms_calibrated
         print(
-            f"{name:12s} {table.n_rows:5d} {validation.rms_nominal * 1e3:9.3f} {geometry * 1e3:9.3f} {chosen:>11s} "
+            f"{name:12s} {table.n_rows:5d} {validation.rms_nominal * 1e3:9.3f} {geometry * 1e3:9.3f} {chosen:>13s} "
             f"{auto.rms_calibrated * 1e3:9.3f} {auto.rms_calibrated / geometry - 1:+7.1%} "
             f"{nested.rms_calibrated * 1e3:9.3f} {nested.rms_calibrated / geometry - 1:+7.1%} {baseline * 1e3:11.3f} "
             f"{pincal_seconds:11.2f} {nested_seconds:9.2f} {baseline_seconds:7.2f}", flush=True

@@ -15,7 +15,7 @@ import numpy as np
 import pinocchio as pin
 
 from pincal.measurements.camera import CameraModel
-from pincal.measurements.image import ImagePoints, checkerboard
+from pincal.measurements.image import ImagePoints
 from pincal.simulate import Truth
 from pincal.transforms import se3
 

@@ -411,7 +411,8 @@ def _run_calibrate(args) -> int:
         data = [f.path for f in files]
         inputs = {"robot": args.robot, "data": data[0] if len(data) == 1 else data, "tool": args.tool,
                   "offsets": args.offsets, "model": args.model}
-        report = report_dict(result, inputs, validation, parts=campaign.parts, selection=fitted.selection)
+        report = report_dict(result, inputs, validation, parts=campaign.parts, selection=fitted.selection,
+                             weighting=fitted.weighting)
         reasons = refusals(result, report["uncertainty"]["predicted_accuracy"]["rms"], validation)
         if reasons and not args.force:
             more = f" (and {len(reasons) - 1} more reason(s) in the report of a --force run)" if len(reasons) > 1 else ""

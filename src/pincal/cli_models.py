@@ -35,6 +35,12 @@ def add_calibrate_arguments(parser: argparse.ArgumentParser) -> None:
                         "'column[,X,Y,Z]' takes each row's mass from the data's payload column")
     parser.add_argument("--joint-corrections", metavar="CORRECTIONS.yaml",
                         help="write the configuration-dependent joint corrections (YAML or JSON)")
+    parser.add_argument(
+        "--orientation-weight", choices=("auto", "stated", "estimated"), default="auto",
+        help="pose rows: weigh orientations by the stated lever, by one estimated from the residuals (the ratio "
+        "of position to orientation scatter), or auto (default: estimated only when its 5-fold held-out error "
+        "is 5%% lower; stated whenever --noise is given)",
+    )
 
 
 def add_simulate_arguments(parser: argparse.ArgumentParser) -> None:
@@ -76,36 +82,47 @@ class ModelFit:
         result: The calibration on all rows.
         selection: The :class:`~pincal.model_selection.ModelSelection` (auto), else None.
         refit: ``refit(robot, measurements, **options)``: the model that was written, fitted to other
-            rows (for --cv and --holdout; with auto, the model auto chose on all rows).
+            rows (for --cv and --holdout; with auto, the model auto chose on all rows; an estimated
+            orientation weight estimated again on those rows).
+        weighting: The :class:`~pincal.pose_weighting.WeightingChoice` of pose rows, or None.
     """
 
     result: object
     selection: object
     refit: object
+    weighting: object = None
 
 
 def fit(robot, measurements, args, options: dict) -> ModelFit:
     """Calibrate with the model ``--model`` names (choosing it by held-out error for auto)."""
-    from pincal.calibration import calibrate
-    from pincal.model_selection import candidates, named_candidate, select_model
+    from pincal.model_selection import candidates, named_candidate, refit_chosen, select_model
+    from pincal.pose_weighting import has_poses, reweighted, select_weighting
 
     chosen = payload(args.payload)
+    weighting = args.orientation_weight
+    if weighting == "auto" and options.get("noise", "estimate") != "estimate":
+        weighting = "stated"  # --noise states the noise of every row, orientations included
     if args.model != "auto":
         models = named_candidate(args.model, robot, chosen, args.harmonic_order).models
-
-        def refit(robot, data, **kwargs):
-            return calibrate(robot, data, joint_errors=models, **kwargs)
-
-        return ModelFit(refit(robot, measurements, **options), None, refit)
+        choice = None
+        if has_poses(measurements) and weighting != "stated":
+            choice = select_weighting(robot, measurements, weighting=weighting, **options)
+        refit = refit_chosen(models, choice)
+        if choice is not None and not models:  # geometric: the weighting's own fit is the calibration
+            return ModelFit(choice.result, None, refit, choice)
+        factor = 1.0 if choice is None else choice.lever_factor
+        return ModelFit(_fitted(models, reweighted(measurements, factor), robot, options), None, refit, choice)
     tried, skipped = candidates(robot, chosen, args.harmonic_order)
-    selection = select_model(robot, measurements, tried, **options)
+    selection = select_model(robot, measurements, tried, weighting=weighting, **options)
     selection = replace(selection, skipped=skipped + selection.skipped)
     models = next(c.models for c in tried if c.name == selection.chosen)
+    return ModelFit(selection.result, selection, refit_chosen(models, selection.weighting), selection.weighting)
 
-    def refit(robot, data, **kwargs):
-        return calibrate(robot, data, joint_errors=models, **kwargs)
 
-    return ModelFit(selection.result, selection, refit)
+def _fitted(models, measurements, robot, options):
+    from pincal.calibration import calibrate
+
+    return calibrate(robot, measurements, joint_errors=models, **options)
 
 
 def payload_per_row(args) -> bool:

@@ -23,6 +23,7 @@ from pincal.calibration import calibrate_geometry_then
 from pincal.errors import PincalError
 from pincal.fold_refit import one_step_cross_validation
 from pincal.joint_errors import Compliance, Harmonic, JointErrorModel, Payload, check_inertias
+from pincal.pose_weighting import WeightingChoice, has_poses, reweighted, select_weighting
 from pincal.result import CalibrationResult
 from pincal.robot import Robot
 
@@ -77,6 +78,8 @@ class ModelSelection:
         folds: Folds of the held-out errors.
         margin: The margin of the rule.
         skipped: (candidate, reason) of candidates that could not be tried.
+        weighting: How pose rows' orientations were weighed
+            (:class:`~pincal.pose_weighting.WeightingChoice`), None without pose rows.
     """
 
     scores: tuple[CandidateScore, ...]
@@ -85,6 +88,7 @@ class ModelSelection:
     folds: int
     margin: float
     skipped: tuple[tuple[str, str], ...] = ()
+    weighting: WeightingChoice | None = None
 
     def as_dict(self) -> dict:
         return {
@@ -149,9 +153,14 @@ def select_model(
     folds: int = FOLDS,
     margin: float = MARGIN,
     seed: int = 0,
+    weighting: str = "auto",
     **calibrate_options,
 ) -> ModelSelection:
     """Fit every candidate to all rows, judge each by its K-fold held-out error, choose by the rule.
+
+    With pose rows, how their orientations weigh is decided first, on the
+    geometric model (:func:`pincal.pose_weighting.select_weighting`, the same
+    margin), and every candidate is fitted with it.
 
     Args:
         robot: The robot.
@@ -160,9 +169,18 @@ def select_model(
         folds: Folds of the held-out error (fewer when a measurement model has fewer rows).
         margin: See :data:`MARGIN`.
         seed: Seed of the assignment of rows to folds.
+        weighting: Pose rows' orientation weight: ``auto`` (chosen by held-out
+            error; stated when the noise is not estimated), ``stated`` (the
+            levers as given) or ``estimated`` (from the residuals).
         **calibrate_options: As for :func:`pincal.calibrate` (prior, robust, noise, options...).
     """
     skipped: tuple[tuple[str, str], ...] = ()
+    choice = None
+    if weighting == "auto" and calibrate_options.get("noise", "estimate") != "estimate":
+        weighting = "stated"  # a stated noise level states the orientations' too
+    if has_poses(measurements) and weighting != "stated":
+        choice = select_weighting(robot, measurements, folds, margin, seed, weighting, **calibrate_options)
+        measurements = reweighted(measurements, choice.lever_factor)
     if tried is None:
         tried, skipped = candidates(robot)
     tried = tuple(tried)
@@ -180,7 +198,24 @@ def select_model(
         scores.append(CandidateScore(candidate.name, outcome.identifiability.n_identifiable, outcome.rms_after, held_out))
     eligible = [c for c in tried if c.name in results]
     chosen = choose(scores, eligible, margin)
-    return ModelSelection(tuple(scores), chosen, results[chosen], folds, margin, skipped)
+    return ModelSelection(tuple(scores), chosen, results[chosen], folds, margin, skipped, choice)
+
+
+def refit_chosen(models: Sequence[JointErrorModel], weighting: WeightingChoice | None = None):
+    """``refit(robot, measurements, **options)``: the chosen model fitted to other rows (for cross-validation).
+
+    An estimated orientation weight is estimated again on those rows (the
+    procedure, not the number from all rows).
+    """
+    from pincal.calibration import calibrate
+    from pincal.pose_weighting import estimate_lever
+
+    def refit(robot, data, **options):
+        if weighting is not None and weighting.chosen == "estimated":
+            return estimate_lever(calibrate, robot, data, joint_errors=models, **options)[0]
+        return calibrate(robot, data, joint_errors=models, **options)
+
+    return refit
 
 
 def calibrate_auto(robot: Robot, measurements, tried: Sequence[Candidate] | None = None, **calibrate_options) -> CalibrationResult:
@@ -189,4 +224,4 @@ def calibrate_auto(robot: Robot, measurements, tried: Sequence[Candidate] | None
 
 
 __all__ = ["Candidate", "CandidateScore", "MARGIN", "MODEL_NAMES", "ModelSelection", "calibrate_auto", "candidates",
-           "choose", "named_candidate", "select_model"]
+           "choose", "named_candidate", "refit_chosen", "select_model"]

@@ -16,7 +16,7 @@ from pincal.uncertainty import uncertainty
 
 def report_dict(
     result: CalibrationResult, inputs: dict[str, str] | None = None, validation=None, row_lines=None, parts=None,
-    selection=None,
+    selection=None, weighting=None,
 ) -> dict:
     """Everything a user or a check needs from a calibration, JSON-ready.
 
@@ -27,7 +27,8 @@ def report_dict(
     ``row_lines`` maps the first model's rows to the file lines they came
     from, ``parts`` (:class:`~pincal.measurements.from_table.TablePart`, one
     per model) every model's rows to their file and line (for naming outliers).
-    ``selection`` is the :class:`~pincal.model_selection.ModelSelection` that chose the model, if any.
+    ``selection`` is the :class:`~pincal.model_selection.ModelSelection` that chose the model, if any;
+    ``weighting`` the :class:`~pincal.pose_weighting.WeightingChoice` of pose rows' orientation weight.
     """
     from pincal import __version__
 
@@ -123,6 +124,8 @@ def report_dict(
                               for name in ident.at_bound]
     if selection is not None:
         report["model_selection"] = selection.as_dict()
+    if weighting is not None:
+        report["pose_weighting"] = weighting.as_dict()
     if validation is not None:
         report["validation"] = validation.as_dict()
     if tool is not None:

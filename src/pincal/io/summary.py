@@ -65,6 +65,7 @@ def summary_text(result: CalibrationResult, report: dict, validation=None, verbo
                  f"condition number {ident.condition_number:.4g}, {_noise_text(result, report)}")
     lines += _accuracy_lines(report, validation)
     lines += _model_lines(result, selection)
+    lines += weighting_lines(report.get("pose_weighting"))
     lines += _weak_lines(result)
     if result.robust_threshold is not None:
         outliers = report["outliers"]
@@ -121,6 +122,21 @@ def selection_lines(selection) -> list[str]:
     lines += [f"  {name:12s} not tried: {reason}" for name, reason in selection.skipped]
     return lines
 
+
+
+def weighting_lines(weighting: dict | None) -> list[str]:
+    """How pose rows' orientations were weighed, and the held-out errors that decided it."""
+    if not weighting:
+        return []
+    scores = {c["weighting"]: c for c in weighting["candidates"]}
+    stated, estimated = scores["stated"], scores["estimated"]
+    chosen = scores[weighting["chosen"]]
+    how = (f"estimated: the levers x{chosen['lever_factor']:.3g}" if weighting["chosen"] == "estimated"
+           else "the stated lever")
+    return [f"orientation weight of pose rows: {how} (calibrated scatter {chosen['position_noise'] * 1e3:.3g} mm "
+            f"per coordinate, {chosen['orientation_noise'] * 1e3:.3g} mrad per axis); held-out RMS "
+            f"{stated['rms_held_out'] * 1e3:.4f} mm stated, {estimated['rms_held_out'] * 1e3:.4f} mm estimated "
+            f"({weighting['rule']})"]
 
 
 def _model_lines(result: CalibrationResult, selection) -> list[str]:
