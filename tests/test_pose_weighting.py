@@ -79,8 +79,9 @@ def test_ur10_poses_on_the_command_line(capsys, tmp_path):
 
     data = DATA / "ur10.csv"
     out = ["--out", str(tmp_path / "c.urdf"), "--report", str(tmp_path / "r.json")]
-    assert main(["calibrate", "ur10", "--tool", "tool0", "--data", str(data), *out]) == 0
+    assert main(["calibrate", "ur10", "--tool", "tool0", "--data", str(data), *out, "--html", str(tmp_path / "r.html")]) == 0
     report = json.loads((tmp_path / "r.json").read_text())
+    assert "orientation weight</td><td>estimated: the levers x" in (tmp_path / "r.html").read_text()
     weighting = report["pose_weighting"]
     held = {c["weighting"]: c["rms_held_out"] for c in weighting["candidates"]}
     assert weighting["chosen"] == "estimated" and held["estimated"] < 0.95 * held["stated"]

@@ -419,6 +419,11 @@ def _settings(report: dict) -> str:
     threshold = report.get("robust_threshold")
     rows.append(["robust threshold", "least squares (no robust loss)" if threshold is None
                  else _e(f"{threshold:.4g} × the stated noise (group norm)")])
+    weighting = report.get("pose_weighting")
+    if weighting:
+        from pincal.io.summary import weighting_lines
+
+        rows.append(["orientation weight", _e(weighting_lines(weighting)[0].split(": ", 1)[1])])
     stage_rows = [
         [_e(s["name"]), _e(s["free_parameters"]), _e(s["iterations"]), _e(f"{s['cost']:.6g}"),
          "yes" if s["converged"] else '<span class="bad">no</span>', _e(s["message"])]
