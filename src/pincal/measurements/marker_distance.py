@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pincal.errors import DataError
-from pincal.measurements.point_distance import KNOWN_DISTANCE_SIGMA
+from pincal.measurements.point_distance import KNOWN_DISTANCE_SIGMA, length_residual
 from pincal.parametrisation import Parametrisation
 
 
@@ -48,13 +48,8 @@ class MarkerDistance:
         return np.array([self.length - np.linalg.norm(self._difference(param, phi))]) / self.sigma
 
     def linearize(self, param: Parametrisation, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        difference = self._difference(param, phi)
-        distance = np.linalg.norm(difference)
-        jacobian = np.zeros((1, param.size))
-        a, b = (param.tool_slice.start + 3 * k for k in (self.a, self.b))
-        jacobian[0, a : a + 3] = difference / distance / self.sigma
-        jacobian[0, b : b + 3] = -difference / distance / self.sigma
-        return np.array([self.length - distance]) / self.sigma, jacobian
+        columns = [param.tool_slice.start + 3 * k for k in (self.a, self.b)]
+        return length_residual(self._difference(param, phi), columns, param.size, self.length, self.sigma)
 
     def _difference(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:
         if max(self.a, self.b) >= param.n_markers:

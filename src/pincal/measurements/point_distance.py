@@ -50,16 +50,25 @@ class PointDistance:
         return np.array([self.length - np.linalg.norm(self._difference(param, phi))]) / self.sigma
 
     def linearize(self, param: Parametrisation, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        difference = self._difference(param, phi)
-        distance = np.linalg.norm(difference)
-        jacobian = np.zeros((1, param.size))
-        a, b = (param.point_slice.start + 3 * param.points.index(n) for n in (self.a, self.b))
-        jacobian[0, a : a + 3] = difference / distance / self.sigma
-        jacobian[0, b : b + 3] = -difference / distance / self.sigma
-        return np.array([self.length - distance]) / self.sigma, jacobian
+        columns = [param.point_slice.start + 3 * param.points.index(n) for n in (self.a, self.b)]
+        return length_residual(self._difference(param, phi), columns, param.size, self.length, self.sigma)
 
     def _difference(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:
         for name in (self.a, self.b):
             if name not in param.points:
                 raise DataError(f"the known distance names point '{name}', which no row visits")
         return param.point(phi, param.points.index(self.a)) - param.point(phi, param.points.index(self.b))
+
+
+def length_residual(difference: np.ndarray, columns, size: int, length: float, sigma: float):
+    """Weighted residual (known length minus ``|difference|``) and its (1, size) Jacobian.
+
+    ``difference`` [m] is point a minus point b, whose three coordinates
+    start at ``columns`` (a, b) of the parameter vector.
+    """
+    distance = np.linalg.norm(difference)
+    jacobian = np.zeros((1, size))
+    a, b = columns
+    jacobian[0, a : a + 3] = difference / distance / sigma
+    jacobian[0, b : b + 3] = -difference / distance / sigma
+    return np.array([length - distance]) / sigma, jacobian
