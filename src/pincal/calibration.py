@@ -245,7 +245,7 @@ def _run_stages(state: _FitState, stages: tuple[Stage, ...], settings: _Settings
                 phi = _weak_at_nominal(param, phi, identifiability)
             target = RobustProblem.at(problem, settings.robust, phi) if settings.robust else problem
             solved, identifiability = _solve_bounded(target, phi, identifiability, settings.options, gauge)
-            name = stage.name if round_ == 0 else f"{stage.name} (noise re-estimated)"
+            name = stage.name if round_ == 0 else f"{stage.name} (noise re-estimated{'' if round_ == 1 else f', {round_}'})"
             results.append(StageResult(name, identifiability.free, solved))
             phi, scale_seen, n_free, held = solved.phi, gauge is None, identifiability.n_identifiable, hold
     return _FitState(param, phi, level, tuple(results), identifiability, target, scale_seen, n_free, held)
