@@ -64,7 +64,8 @@ def self_collision(robot: Robot, srdf: str | os.PathLike | None = None, package_
     if failure is not None:
         reason = printed.first_error() or " ".join(str(failure).split())
         raise RobotError(f"{robot.urdf_path.name}: cannot load its collision meshes ({reason}); "
-                         "give the folder holding its packages (--package-dir)")
+                         "give the folder holding its packages (--package-dir), or allow self-colliding "
+                         "configurations (--no-collision-check)")
     geometry.addAllCollisionPairs()
     srdf_path = Path(srdf) if srdf else _find_srdf(robot)
     if srdf_path is not None:
