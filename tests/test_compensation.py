@@ -191,6 +191,13 @@ def test_a_correction_that_does_not_converge_is_a_reason(robots):
     assert all(r.startswith("the joint correction does not converge (|c + e(c) - theta| =") for r in result.reasons)
 
 
+def _targets_as_measured(result, robot, targets):
+    """(N, 3) where the tracker should see the marker at the nominal targets: the calibrated base places them."""
+    nominal = nominal_tool_poses(robot, targets)
+    return (nominal[:, :3, :3] @ result.tool_points[0] + nominal[:, :3, 3]) @ result.base_placement.rotation.T \
+        + result.base_placement.translation
+
+
 def test_calibration_result_compensates_the_measured_robot(robots):
     """End to end: a noise-free campaign, pincal's calibration, compensation judged by the instrument."""
     robot = robots("ur10", "tool0")
@@ -200,10 +207,7 @@ def test_calibration_result_compensates_the_measured_robot(robots):
     targets = regular_targets(robot, 300, rng)
     compensation = result.compensate(targets)
     assert compensation.reached.all()
-    # The calibrated base places the nominal targets in the measurement frame, where the tracker sees the marker.
-    nominal = nominal_tool_poses(robot, targets)
-    wanted = (nominal[:, :3, :3] @ result.tool_points[0] + nominal[:, :3, 3]) @ result.base_placement.rotation.T \
-        + result.base_placement.translation
+    wanted = _targets_as_measured(result, robot, targets)
     measured = truth.measure(compensation.commands)[:, 0]
     assert np.linalg.norm(measured - wanted, axis=1).max() < 1e-9
     assert np.median(np.linalg.norm(truth.measure(targets)[:, 0] - wanted, axis=1)) > 1e-3
@@ -225,9 +229,7 @@ def test_a_calibrated_harmonic_model_compensates_the_measured_robot(robots):
     targets = regular_targets(robot, 200, rng)
     compensation = result.compensate(targets)
     assert compensation.reached.all()
-    nominal = nominal_tool_poses(robot, targets)
-    wanted = (nominal[:, :3, :3] @ result.tool_points[0] + nominal[:, :3, 3]) @ result.base_placement.rotation.T \
-        + result.base_placement.translation
+    wanted = _targets_as_measured(result, robot, targets)
     measured = truth.measure(compensation.commands)[:, 0]
     assert np.linalg.norm(measured - wanted, axis=1).max() < 1e-8
     geometric = pincal.calibrate(robot, pincal.simulate_campaign(truth, 60, 0.0, rng), prior=None).compensate(targets)

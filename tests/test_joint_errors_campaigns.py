@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from conftest import random_se3, rms
+from test_joint_errors import _numeric_jacobian  # central differences, each weight stepped in its own scale
 from pincal.calibration import calibrate
 from pincal.campaigns import session_truths, simulate_sessions
 from pincal.joint_errors import Compliance, Harmonic, Payload
@@ -17,21 +18,6 @@ from pincal.sessions import bind, campaign_parametrisation
 from pincal.simulate import Perturbation, perturbed_truth
 
 MODELS = (Harmonic(2), Compliance(Payload(2.0, (0.01, -0.02, 0.05))))
-STEP = 1e-6
-
-
-def _numeric_jacobian(model, param, phi):
-    """Central differences, each joint error weight stepped in its own scale (compliances are small numbers)."""
-    columns = []
-    for i in range(param.size):
-        inside = param.error_slice.start <= i < param.error_slice.stop
-        step = STEP / param.error_terms[i - param.error_slice.start].scale if inside else STEP
-        delta = np.zeros(param.size)
-        delta[i] = step
-        plus = model.compute_error(param, param.retract(phi, delta))
-        minus = model.compute_error(param, param.retract(phi, -delta))
-        columns.append(-(plus - minus) / (2.0 * step))
-    return np.column_stack(columns)
 
 
 def _assert_jacobian(model, param, phi):
