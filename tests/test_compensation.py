@@ -138,7 +138,6 @@ def _null_space_part(calibrated: CalibratedRobot, commands: np.ndarray, seeds: n
 
 def test_pose_targets_in_the_measurement_frame_and_along_a_path(robots):
     calibrated = true_robot(robots, "ur10", "tool0", seed=4)
-    robot = calibrated.robot
     path = np.linspace(0.0, 1.0, 50)[:, None] * np.array([0.8, 0.5, -0.6, 0.7, 0.4, 1.0]) + np.array(
         [0.1, -1.2, 1.4, -1.5, 1.2, 0.3])
     poses = true_tool_poses(calibrated, path)

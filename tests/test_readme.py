@@ -17,7 +17,6 @@ import subprocess
 import sys
 from dataclasses import dataclass
 
-import pytest
 
 from conftest import HIDE_SHARED, REPO
 
