@@ -260,7 +260,8 @@ def test_calibrate_ur_yaml_rebuilds_the_calibrated_urdf(tmp_path, capsys):
 
     from pincal.io.urdf_export import write_corrected_urdf
     from pincal.robot import load_robot
-    from pincal.ur_calibration import JOINTS, read_ur_yaml
+    from pincal.ur_files import read_ur_yaml
+    from pincal.ur_model import JOINTS
 
     data = tmp_path / "ur5.csv"
     assert main(["simulate", "ros_ur5", "--n", "60", "--out", str(data), "--seed", "3"]) == 0

@@ -124,7 +124,8 @@ def _run_calibrate(args) -> int:
     if args.offsets_file or args.parameters or args.joint_corrections:
         from pincal.io.parameters import document_bytes, offsets_document, parameters_document
     if args.ur_yaml:
-        from pincal.ur_calibration import check_ur_layout, ur_kinematics_of, ur_yaml_bytes
+        from pincal.ur_calibration import check_ur_layout, ur_kinematics_of
+        from pincal.ur_files import ur_yaml_bytes
     if args.html or args.figures:
         from pincal.io.html_report import html_report
         from pincal.io.report_figures import figure_names, render_figures

@@ -1,31 +1,13 @@
-"""Universal Robots factory calibrations: ur_calibration YAML, calibration.conf, ur_description URDFs.
+"""Universal Robots factory calibrations applied to ur_description URDFs, and the UR model a calibration is of.
 
-Frames, in ur_description's layout (tf_prefix ""), metres and radians:
-
-- ``base_link`` is REP-103 aligned (x forward); ``base_link_inertia`` and
-  ``base`` are both ``Rz(pi)`` from it and are the controller's *Base* frame,
-  which is also frame 0 of UR's DH chain.
-- Segment ``k`` (``shoulder``, ``upper_arm``, ``forearm``, ``wrist_1``,
-  ``wrist_2``, ``wrist_3``) is the placement of joint ``k``'s frame in the
-  child link frame of joint ``k - 1`` (``base_link_inertia`` for the
-  shoulder): the ``<origin>`` of joint :data:`JOINTS` ``[k]``. Every joint
-  turns about its frame's z axis.
-- ``wrist_3_link`` coincides with ``tool0`` (the fixed flange and tool0
-  rotations cancel) and with frame 6 of UR's DH chain: the flange.
-
-Angles. ur_calibration writes each segment's ``roll, pitch, yaw`` from Eigen
-``eulerAngles(0, 1, 2)``: ``R = Rx(roll) Ry(pitch) Rz(yaw)`` ("as_written").
-ur_description reads the same three numbers as URDF rpy:
-``R = Rz(yaw) Ry(pitch) Rx(roll)`` ("urdf"). The two differ by micrometres
-to tens of micrometres at the flange for real calibrations; this module keeps
-rotation matrices and converts angles only at the file boundary.
+The arm, its segments and angle conventions: :mod:`pincal.ur_model`; the
+files: :mod:`pincal.ur_files` (kinematics YAML, calibration.conf); UR's DH
+chain with calibration.conf deltas: :mod:`pincal.ur_dh`.
 """
 
 from __future__ import annotations
 
-import hashlib
 import math
-import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cache
@@ -37,21 +19,16 @@ import pinocchio as pin
 from pincal.catalogue import catalogue_urdf
 from pincal.catalogue import ur_model as catalogue_ur_model
 from pincal.errors import DataError, RobotError
-from pincal.io.files import check_outputs, write_atomically
-from pincal.io.safe_yaml import shown
-from pincal.io.urdf_export import read_joint_origins, rotation_to_rpy, write_patched_urdf
-from pincal.options import MAX_MAGNITUDE
+from pincal.io.files import check_outputs
+from pincal.io.urdf_export import read_joint_origins, write_patched_urdf
 from pincal.robot import Robot, load_robot
-from pincal.transforms import rot_x, rot_y, rot_z
+from pincal.transforms import rot_z, se3
+from pincal.ur_dh import ur_dh_kinematics
+from pincal.ur_files import read_calibration_conf, read_ur_yaml
+from pincal.ur_model import FLANGE_JOINT, JOINTS, SEGMENTS, UR_MODELS, URKinematics
 
 __all__ = [
-    "FLANGE_JOINT",
-    "JOINTS",
-    "SEGMENTS",
-    "UR_DH",
-    "UR_MODELS",
     "URImport",
-    "URKinematics",
     "apply_ur_calibration",
     "check_matches_model",
     "check_ur_layout",
@@ -60,63 +37,15 @@ __all__ = [
     "import_ur",
     "load_ur_arm",
     "model_kinematics",
-    "read_calibration_conf",
-    "read_ur_yaml",
     "ur_calibration_origins",
-    "ur_dh_kinematics",
+    "ur_kinematics_of",
     "ur_model_of",
-    "ur_yaml_bytes",
-    "write_ur_yaml",
 ]
 
-UR_MODELS = ("ur3", "ur3e", "ur5", "ur5e", "ur10", "ur10e", "ur16e")
-SEGMENTS = ("shoulder", "upper_arm", "forearm", "wrist_1", "wrist_2", "wrist_3")
-#: ur_calibration segment -> the ur_description joint whose <origin> it is.
-JOINTS = {
-    "shoulder": "shoulder_pan_joint",
-    "upper_arm": "shoulder_lift_joint",
-    "forearm": "elbow_joint",
-    "wrist_1": "wrist_1_joint",
-    "wrist_2": "wrist_2_joint",
-    "wrist_3": "wrist_3_joint",
-}
-#: Optional segment "flange" (DH frame 6 in wrist_3_link, only from calibration.conf with a6 or alpha6
-#: non-zero) is applied to this fixed joint: origin = flange * the nominal rpy (0, -pi/2, -pi/2).
-FLANGE_JOINT = "wrist_3-flange"
 _FLANGE_ORIGIN = pin.SE3(pin.rpy.rpyToMatrix(0.0, -math.pi / 2.0, -math.pi / 2.0), np.zeros(3))
-_KEYS = ("x", "y", "z", "roll", "pitch", "yaw")
-
-#: UR's published DH parameters: d [m] and a [m] of joints 1..6 (theta offsets are 0).
-UR_DH = {
-    "ur3": ((0.1519, 0.0, 0.0, 0.11235, 0.08535, 0.0819), (0.0, -0.24365, -0.21325, 0.0, 0.0, 0.0)),
-    "ur3e": ((0.15185, 0.0, 0.0, 0.13105, 0.08535, 0.0921), (0.0, -0.24355, -0.2132, 0.0, 0.0, 0.0)),
-    "ur5": ((0.089159, 0.0, 0.0, 0.10915, 0.09465, 0.0823), (0.0, -0.425, -0.39225, 0.0, 0.0, 0.0)),
-    "ur5e": ((0.1625, 0.0, 0.0, 0.1333, 0.0997, 0.0996), (0.0, -0.425, -0.3922, 0.0, 0.0, 0.0)),
-    "ur10": ((0.1273, 0.0, 0.0, 0.163941, 0.1157, 0.0922), (0.0, -0.612, -0.5723, 0.0, 0.0, 0.0)),
-    "ur10e": ((0.1807, 0.0, 0.0, 0.17415, 0.11985, 0.11655), (0.0, -0.6127, -0.57155, 0.0, 0.0, 0.0)),
-    "ur16e": ((0.1807, 0.0, 0.0, 0.17415, 0.11985, 0.11655), (0.0, -0.4784, -0.36, 0.0, 0.0, 0.0)),
-}
-#: DH alpha [rad] of joints 1..6, the same for every model.
-UR_DH_ALPHA = (math.pi / 2.0, 0.0, 0.0, math.pi / 2.0, -math.pi / 2.0, 0.0)
-_DELTAS = ("delta_theta", "delta_a", "delta_d", "delta_alpha")
-
 MODEL_TOLERANCE = 0.005  # [m] largest segment translation difference from the model's defaults
 FLANGE_TOLERANCE = 0.020  # [m] largest flange position difference from the model's nominal flange
 FLANGE_ANGLE_TOLERANCE = 0.1  # [rad] largest flange rotation difference from the nominal flange
-
-
-@dataclass(frozen=True)
-class URKinematics:
-    """A UR arm's calibrated geometry in ur_description's segment layout.
-
-    Attributes:
-        segments: Segment name (:data:`SEGMENTS`, optionally ``"flange"``) ->
-            placement, as truly meant: the joint frame in its parent link frame [m].
-        hash: The calibration's ``hash`` entry, if any.
-    """
-
-    segments: dict[str, pin.SE3]
-    hash: str | None = None
 
 
 @dataclass(frozen=True)
@@ -126,133 +55,6 @@ class URImport:
     model: str
     hash: str | None
     origins: dict[str, pin.SE3]
-
-
-# --- rotations ---------------------------------------------------------------------------
-
-
-_CONVENTIONS = {
-    "as_written": lambda roll, pitch, yaw: rot_x(roll) @ rot_y(pitch) @ rot_z(yaw),
-    "urdf": lambda roll, pitch, yaw: rot_z(yaw) @ rot_y(pitch) @ rot_x(roll),
-}
-
-
-def _se3(rotation: np.ndarray | None = None, translation=(0.0, 0.0, 0.0)) -> pin.SE3:
-    return pin.SE3(np.eye(3) if rotation is None else rotation, np.asarray(translation, dtype=float))
-
-
-# --- ur_calibration YAML -----------------------------------------------------------------
-
-
-def read_ur_yaml(path: str | Path, convention: str = "as_written") -> URKinematics:
-    """Read a ur_calibration kinematics YAML (``kinematics: {shoulder: {x, y, z, roll, pitch, yaw}, ...}``).
-
-    Args:
-        path: The YAML file.
-        convention: ``"as_written"`` (ur_calibration's meaning, ``R = Rx Ry Rz``)
-            or ``"urdf"`` (how ur_description reads it, ``R = Rz Ry Rx``; use it
-            for files written by :func:`write_ur_yaml`).
-
-    Raises:
-        DataError: The file is missing or not YAML, or a segment, key or number is missing or bad.
-    """
-    if convention not in _CONVENTIONS:
-        raise ValueError(f"convention must be one of {sorted(_CONVENTIONS)}, not {convention!r}")
-    data = _load_yaml(Path(path))
-    kinematics = data.get("kinematics") if isinstance(data, dict) else None
-    if not isinstance(kinematics, dict):
-        raise DataError(f"{path}: no 'kinematics' mapping at the top level")
-    compose = _CONVENTIONS[convention]
-    segments = {}
-    for name in SEGMENTS:
-        x, y, z, roll, pitch, yaw = _segment_values(kinematics, name, path)
-        segments[name] = _se3(compose(roll, pitch, yaw), (x, y, z))
-    digest = kinematics.get("hash")
-    return URKinematics(segments, None if digest is None else str(digest))
-
-
-def _load_yaml(path: Path):
-    from pincal.io.safe_yaml import load_yaml
-
-    return load_yaml(path, "kinematics file")
-
-
-def _segment_values(kinematics: dict, name: str, path) -> list[float]:
-    segment = kinematics.get(name)
-    if not isinstance(segment, dict):
-        raise DataError(f"{path}: kinematics has no segment '{name}' (x, y, z, roll, pitch, yaw)")
-    values = []
-    for key in _KEYS:
-        if key not in segment:
-            raise DataError(f"{path}: kinematics.{name} has no '{key}'")
-        values.append(_number(segment[key], f"{path}: kinematics.{name}.{key}"))
-    return values
-
-
-def _number(value, where: str) -> float:
-    # PyYAML reads "1e-05" (no dot) as a string, though ur_calibration means a number.
-    number = None
-    try:
-        if isinstance(value, (int, float)) and not isinstance(value, bool):
-            number = float(value)
-        elif isinstance(value, str):
-            number = float(value)
-    except (ValueError, OverflowError):
-        pass
-    if number is None or not math.isfinite(number):
-        raise DataError(f"{where} = {shown(value)} is not a finite number")
-    if abs(number) > MAX_MAGNITUDE:
-        raise DataError(f"{where} = {shown(value)} is beyond any robot (magnitudes above {MAX_MAGNITUDE:g} are refused)")
-    return number
-
-
-def write_ur_yaml(kinematics: URKinematics, path: str | Path) -> None:
-    """Write :func:`ur_yaml_bytes` of ``kinematics`` to ``path``, atomically."""
-    write_atomically(path, ur_yaml_bytes(kinematics, str(path)))
-
-
-def ur_yaml_bytes(kinematics: URKinematics, where: str = "kinematics YAML") -> bytes:
-    """``kinematics`` as a kinematics YAML that ur_description turns into exactly these placements.
-
-    The angles are each rotation's URDF rpy (``R = Rz(yaw) Ry(pitch) Rx(roll)``),
-    as ur_description reads them, at full precision; read the file back with
-    ``read_ur_yaml(path, convention="urdf")``. The key order is ur_calibration's;
-    ``hash`` is ``calib_`` and a decimal digest of the values. ``where`` names the file in messages.
-
-    Raises:
-        DataError: A segment is missing, or the kinematics has a flange correction
-            (a6 / alpha6 of a calibration.conf), which the format cannot hold.
-    """
-    if "flange" in kinematics.segments:
-        raise DataError(f"{where}: a flange correction (calibration.conf a6/alpha6) has no place in a kinematics YAML")
-    rows, values = [], []
-    for name in SEGMENTS:
-        if name not in kinematics.segments:
-            raise DataError(f"{where}: cannot write kinematics without segment '{name}'")
-        placement = kinematics.segments[name]
-        numbers = [*np.asarray(placement.translation, float), *rotation_to_rpy(placement.rotation)]
-        values += numbers
-        rows.append(f"  {name}: {{" + ", ".join(f"{k}: {_yaml_float(v)}" for k, v in zip(_KEYS, numbers)) + "}")
-    text = (
-        "# Written by pincal for ur_description: roll, pitch, yaw are URDF rpy, R = Rz(yaw) Ry(pitch) Rx(roll).\n"
-        "kinematics:\n" + "\n".join(rows) + f"\n  hash: {_digest(values)}\n"
-    )
-    return text.encode("utf-8")
-
-
-def _yaml_float(value: float) -> str:
-    """The shortest exact text of ``value`` that YAML 1.1 (PyYAML, xacro) also reads as a float."""
-    if not math.isfinite(value):
-        raise DataError(f"cannot write the non-finite value {value!r} into a kinematics YAML")
-    text = repr(float(value) if value != 0 else 0.0)
-    if "e" in text and "." not in text:
-        text = text.replace("e", ".0e")
-    return text
-
-
-def _digest(values: list[float]) -> str:
-    data = ",".join(_yaml_float(v) for v in values).encode("ascii")
-    return "calib_" + str(int.from_bytes(hashlib.sha256(data).digest()[:8], "big"))
 
 
 # --- models and checks -------------------------------------------------------------------
@@ -269,7 +71,7 @@ def _default_origins(model: str) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
 
 def model_kinematics(model: str) -> URKinematics:
     """The default kinematics of a UR model (``robots/ros_<model>.urdf``, from UR's default_kinematics.yaml)."""
-    return URKinematics({s: _se3(r, t) for s, (r, t) in zip(SEGMENTS, _default_origins(model))})
+    return URKinematics({s: se3(r, t) for s, (r, t) in zip(SEGMENTS, _default_origins(model))})
 
 
 def _translation_deviation(kinematics: URKinematics, model: str) -> tuple[float, str]:
@@ -345,7 +147,7 @@ def flange_pose(kinematics: URKinematics, joint_positions: np.ndarray) -> pin.SE
     """Placement of the flange (wrist_3_link, = tool0) in base_link_inertia (UR's Base) at the given readings [rad]."""
     pose = pin.SE3.Identity()
     for name, q in zip(SEGMENTS, joint_positions):
-        pose = pose * kinematics.segments[name] * _se3(rot_z(q))
+        pose = pose * kinematics.segments[name] * se3(rot_z(q))
     return pose * kinematics.segments.get("flange", pin.SE3.Identity())
 
 
@@ -493,139 +295,3 @@ def import_ur(
     return result
 
 
-# --- calibration.conf --------------------------------------------------------------------
-
-
-def read_calibration_conf(path: str | Path) -> dict[str, np.ndarray]:
-    """The ``[mounting]`` deltas of a UR controller's ``calibration.conf``.
-
-    Returns:
-        ``delta_theta`` [rad], ``delta_a`` [m], ``delta_d`` [m], ``delta_alpha``
-        [rad]: six values each, joints 1..6. Other keys and sections, comments
-        (``#``, ``;``) and whitespace are ignored.
-
-    Raises:
-        DataError: The file is unreadable, has no [mounting] section, or a delta
-            is missing, given twice, not six numbers.
-    """
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise DataError(f"{path}: cannot read: {getattr(exc, 'strerror', None) or exc}") from None
-    section, seen, deltas = None, False, {}
-    for number, raw in enumerate(text.splitlines(), start=1):
-        line = re.split(r"[#;]", raw, maxsplit=1)[0].strip()
-        header = re.fullmatch(r"\[\s*([^\]]*?)\s*\]", line)
-        if header:
-            section = header[1].lower()
-            seen = seen or section == "mounting"
-            continue
-        key, equals, value = (part.strip() for part in line.partition("="))
-        if section != "mounting" or not equals or key not in _DELTAS:
-            continue
-        if key in deltas:
-            raise DataError(f"{path}:{number}: {key} is given twice in [mounting]")
-        deltas[key] = _conf_vector(value, f"{path}:{number}: {key}")
-    if not seen:
-        raise DataError(f"{path}: no [mounting] section (is this a UR calibration.conf?)")
-    for key in _DELTAS:
-        if key not in deltas:
-            raise DataError(f"{path}: [mounting] has no {key}")
-    return deltas
-
-
-def _conf_vector(text: str, where: str) -> np.ndarray:
-    inner = re.fullmatch(r"\[(.*)\]", text)
-    items = [v for v in re.split(r"[,\s]+", inner[1].strip()) if v] if inner else None
-    if items is None:
-        raise DataError(f"{where} = {text!r} is not a list [v1, ..., v6]")
-    values = np.array([_number(v, where) for v in items])
-    if values.size != 6:
-        raise DataError(f"{where} has {values.size} values, expected 6")
-    return values
-
-
-def ur_dh_kinematics(model: str, deltas: Mapping[str, np.ndarray] | None = None) -> URKinematics:
-    """The exact ur_description segments of UR's DH chain with calibration.conf deltas.
-
-    The chain is ``T_i = Rz(theta_i + dtheta_i) Tz(d_i + dd_i) Tx(a_i + da_i)
-    Rx(alpha_i + dalpha_i)`` from UR's Base frame (base_link_inertia) to the
-    flange (DH frame 6 = wrist_3_link = tool0), with UR's nominal DH of ``model``.
-
-    Joint ``i``'s URDF frame sits on joint ``i``'s axis, turned by ``dtheta_i``;
-    each is then slid along its own axis, and a link frame spun about it
-    (moves that commute with the joint rotation, so the chain is unchanged),
-    so that every segment lands near its nominal value: the shoulder and
-    wrist_3 joints keep their full ``d``, a joint after a parallel axis lies
-    at its nominal height along that axis, other joints at the point of their
-    axis nearest the nominal one, and the upper arm and forearm link frames
-    are spun to point along their arm. Calibrations whose parallel axes put
-    ``d`` hundreds of metres out thus give ordinary segments. Non-zero
-    ``a_6``/``alpha_6`` give a ``flange`` segment (see :data:`FLANGE_JOINT`).
-
-    Args:
-        model: One of :data:`UR_MODELS`.
-        deltas: ``delta_theta``, ``delta_a``, ``delta_d``, ``delta_alpha`` (six
-            values each, as from :func:`read_calibration_conf`); a missing key is zeros.
-    """
-    theta, d, a, alpha = _calibrated_dh(model, deltas or {})
-    segments, pending = [], pin.SE3.Identity()  # pending: DH frame i-1 in link frame i-1
-    for k in range(6):
-        axis = pending * _se3(rot_z(theta[k]))
-        slide = d[k] if k in (0, 5) else _slide(axis, _nominal_translation(model, k))
-        segments.append(axis * _se3(translation=(0.0, 0.0, slide)))
-        pending = _se3(translation=(0.0, 0.0, d[k] - slide)) * _se3(translation=(a[k], 0.0, 0.0)) * _se3(rot_x(alpha[k]))
-    spins = [0.0] * 6
-    for k in (2, 3):  # the segments after a parallel axis: spin their parent link along the arm
-        spins[k - 1] = _spin(segments[k].translation, _nominal_translation(model, k))
-    result = {
-        name: _se3(rot_z(-spins[k - 1] if k else 0.0)) * segments[k] * _se3(rot_z(spins[k]))
-        for k, name in enumerate(SEGMENTS)
-    }
-    if not pending.isIdentity(1e-12):  # a6 or alpha6 beyond rounding
-        result["flange"] = pending
-    return URKinematics(result)
-
-
-def _calibrated_dh(model: str, deltas: Mapping[str, np.ndarray]) -> tuple[np.ndarray, ...]:
-    if model not in UR_DH:
-        raise RobotError(f"unknown UR model '{model}' (known: {', '.join(UR_MODELS)})")
-    values = {}
-    for key in _DELTAS:
-        values[key] = np.asarray(deltas.get(key, np.zeros(6)), dtype=float).reshape(-1)
-        if values[key].size != 6 or not np.all(np.isfinite(values[key])):
-            raise DataError(f"{key} must hold six finite numbers, got {values[key].tolist()}")
-    d, a = (np.array(v) for v in UR_DH[model])
-    return (
-        values["delta_theta"],
-        d + values["delta_d"],
-        a + values["delta_a"],
-        np.array(UR_DH_ALPHA) + values["delta_alpha"],
-    )
-
-
-def _nominal_translation(model: str, k: int) -> np.ndarray:
-    """Segment k's nominal translation, Tx(a_{k-1}) Rx(alpha_{k-1}) Tz(d_k), in its parent link frame [m]."""
-    d, a = UR_DH[model]
-    alpha = UR_DH_ALPHA[k - 1]
-    return np.array([a[k - 1], -math.sin(alpha) * d[k], math.cos(alpha) * d[k]])
-
-
-def _slide(axis: pin.SE3, target: np.ndarray) -> float:
-    """How far along its z axis to move ``axis`` (a frame on the joint axis) to approach ``target``.
-
-    An axis roughly parallel to the parent's z keeps the target's height along
-    the parent axis; any other takes the point nearest the target.
-    """
-    direction, origin = axis.rotation[:, 2], axis.translation
-    if abs(direction[2]) >= 0.5:
-        return float((target[2] - origin[2]) / direction[2])
-    return float(direction @ (target - origin))
-
-
-def _spin(translation: np.ndarray, target: np.ndarray) -> float:
-    """The turn about z that brings ``translation``'s xy part onto ``target``'s direction [rad]."""
-    if math.hypot(*translation[:2]) < 1e-9 or math.hypot(*target[:2]) < 1e-9:
-        return 0.0
-    angle = math.atan2(translation[1], translation[0]) - math.atan2(target[1], target[0])
-    return math.remainder(angle, 2.0 * math.pi)
