@@ -59,34 +59,34 @@ def _figures(stats: dict) -> str:
 
 def accuracy_html(summary: dict, result: Accuracy, title: str) -> str:
     """One self-contained page: the summary table, the per-target table and two figures."""
-    from pincal.io.html_report import _CSS, _e, _section, _table
+    from pincal.io.html_parts import CSS, escape, section, table
 
-    header = [_e(h) for h in ("[mm]", "mean", "RMS", "95th percentile", "max")]
+    header = [escape(h) for h in ("[mm]", "mean", "RMS", "95th percentile", "max")]
     rows = []
     for label, key in _ROWS:
         for model in ("nominal", "calibrated"):
-            rows.append([_e(f"{label}, {model}")] + _cells(summary[key][model]))
-    rows.append([_e("RP (repeatability per repeated target)")] + _cells(summary["RP"]))
-    facts = _table(None, [[_e(k), _e(v)] for k, v in (
+            rows.append([escape(f"{label}, {model}")] + _cells(summary[key][model]))
+    rows.append([escape("RP (repeatability per repeated target)")] + _cells(summary["RP"]))
+    facts = table(None, [[escape(k), escape(v)] for k, v in (
         ("validation data", summary["inputs"].get("data")), ("calibration", summary["inputs"].get("calibration")),
         ("rows", summary["rows"]), ("targets", summary["targets"]),
         ("targets visited more than once", summary["repeated_targets"]),
         ("measurement frame", "refitted per model on this data" if summary["registered"] else "as calibrated"))],
         cls="facts")
-    per_target = _table(
-        [_e(h) for h in ("target", "file line", "marker", "visits", "AP nominal [mm]", "AP calibrated [mm]",
+    per_target = table(
+        [escape(h) for h in ("target", "file line", "marker", "visits", "AP nominal [mm]", "AP calibrated [mm]",
                          "RP [mm]")],
-        [[_e(p["target"]), _e(p["line"]), _e(p["marker"]), _e(p["visits"]), _mm(p["AP_nominal"]),
+        [[escape(p["target"]), escape(p["line"]), escape(p["marker"]), escape(p["visits"]), _mm(p["AP_nominal"]),
           _mm(p["AP_calibrated"]), _mm(p["RP"])] for p in summary["per_target"]], cls="numbers")
     sections = [
-        f"<header>\n<h1>{_e(title)}</h1>\n{facts}\n</header>",
-        _section("summary", "Accuracy (ISO 9283 style)", _table(header, rows, cls="numbers") + _NOTE),
-        _section("figures", "Figures", _figures_html(result)),
-        _section("targets", "Per target", per_target),
+        f"<header>\n<h1>{escape(title)}</h1>\n{facts}\n</header>",
+        section("summary", "Accuracy (ISO 9283 style)", table(header, rows, cls="numbers") + _NOTE),
+        section("figures", "Figures", _figures_html(result)),
+        section("targets", "Per target", per_target),
     ]
     body = "\n".join(sections)
     return ("<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n"
-            f"<title>{_e(title)}</title>\n<style>{_CSS}</style>\n</head>\n<body>\n<main>\n{body}\n</main>\n"
+            f"<title>{escape(title)}</title>\n<style>{CSS}</style>\n</head>\n<body>\n<main>\n{body}\n</main>\n"
             "</body>\n</html>\n")
 
 
