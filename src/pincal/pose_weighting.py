@@ -117,17 +117,19 @@ def pose_scatter(result, measurements) -> tuple[float, float, float]:
     return tuple(float(np.sqrt(np.mean(np.concatenate(e) ** 2))) for e in (positions, orientations, levered))
 
 
-def estimate_lever(fit, robot, measurements, **options):
+def estimate_lever(fit, robot, measurements, stated=None, **options):
     """Fit with the lever re-estimated from the pose rows' scatter until it settles.
 
     ``fit(robot, measurements, **options)`` is the calibration (a joint
     error model included). One factor multiplies every pose model's lever
-    (files keep their stated ratios). Returns the last fit, the factor, and
-    the position [m] and orientation [rad] scatter at it.
+    (files keep their stated ratios); ``stated``, if given, is the fit with
+    the levers as stated (the first step, not repeated). Returns the last
+    fit, the factor, and the position [m] and orientation [rad] scatter at it.
     """
     factor, fits = 1.0, 0
     while True:
-        result = fit(robot, reweighted(measurements, factor), **options)
+        first = fits == 0 and stated is not None
+        result = stated if first else fit(robot, reweighted(measurements, factor), **options)
         fits += 1
         position, orientation, levered = pose_scatter(result, measurements)
         if not (position > 0 and levered > 0):
@@ -156,7 +158,7 @@ def select_weighting(robot, measurements, folds: int = 5, margin: float = 0.05, 
     robust = options.get("robust")
     folds = min(folds, min(m.n_rows for m in _models(measurements)))
     stated = calibrate(robot, measurements, **options)
-    estimated, factor, position, orientation = estimate_lever(calibrate, robot, measurements, **options)
+    estimated, factor, position, orientation = estimate_lever(calibrate, robot, measurements, stated, **options)
     scores = []
     for name, result, lever_factor in (("stated", stated, 1.0), ("estimated", estimated, factor)):
         p, o, _ = pose_scatter(result, reweighted(measurements, lever_factor))
