@@ -96,12 +96,10 @@ class ModelFit:
 def fit(robot, measurements, args, options: dict) -> ModelFit:
     """Calibrate with the model ``--model`` names (choosing it by held-out error for auto)."""
     from pincal.model_selection import candidates, named_candidate, refit_chosen, select_model
-    from pincal.pose_weighting import has_poses, reweighted, select_weighting
+    from pincal.pose_weighting import effective_weighting, has_poses, reweighted, select_weighting
 
     chosen = payload(args.payload)
-    weighting = args.orientation_weight
-    if weighting == "auto" and options.get("noise", "estimate") != "estimate":
-        weighting = "stated"  # --noise states the noise of every row, orientations included
+    weighting = effective_weighting(args.orientation_weight, options.get("noise", "estimate"))
     if args.model != "auto":
         models = named_candidate(args.model, robot, chosen, args.harmonic_order).models
         choice = None

@@ -23,7 +23,7 @@ from pincal.calibration import calibrate_geometry_then
 from pincal.errors import PincalError
 from pincal.fold_refit import one_step_cross_validation
 from pincal.joint_errors import Compliance, Harmonic, JointErrorModel, Payload, check_inertias
-from pincal.pose_weighting import WeightingChoice, has_poses, reweighted, select_weighting
+from pincal.pose_weighting import WeightingChoice, effective_weighting, has_poses, reweighted, select_weighting
 from pincal.result import CalibrationResult
 from pincal.robot import Robot
 
@@ -176,8 +176,7 @@ def select_model(
     """
     skipped: tuple[tuple[str, str], ...] = ()
     choice = None
-    if weighting == "auto" and calibrate_options.get("noise", "estimate") != "estimate":
-        weighting = "stated"  # a stated noise level states the orientations' too
+    weighting = effective_weighting(weighting, calibrate_options.get("noise", "estimate"))
     if has_poses(measurements) and weighting != "stated":
         choice = select_weighting(robot, measurements, folds, margin, seed, weighting, **calibrate_options)
         measurements = reweighted(measurements, choice.lever_factor)

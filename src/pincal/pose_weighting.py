@@ -87,6 +87,11 @@ class WeightingChoice:
         }
 
 
+def effective_weighting(weighting: str, noise: str) -> str:
+    """``auto`` is ``stated`` when the noise is not estimated: a stated noise states the orientations' too."""
+    return "stated" if weighting == "auto" and noise != "estimate" else weighting
+
+
 def has_poses(measurements) -> bool:
     """True if any measurement model holds pose rows."""
     return any(isinstance(m, PoseMeasurements) for m in _models(measurements))
@@ -159,11 +164,10 @@ def select_weighting(robot, measurements, folds: int = 5, margin: float = 0.05, 
     folds = min(folds, min(m.n_rows for m in _models(measurements)))
     stated = calibrate(robot, measurements, **options)
     estimated, factor, position, orientation = estimate_lever(calibrate, robot, measurements, stated, **options)
-    scores = []
-    for name, result, lever_factor in (("stated", stated, 1.0), ("estimated", estimated, factor)):
-        p, o, _ = pose_scatter(result, reweighted(measurements, lever_factor))
-        held = one_step_cross_validation(result, folds, seed, robust).rms_calibrated
-        scores.append(WeightingScore(name, lever_factor, p, o, held))
+    scatter = {"stated": pose_scatter(stated, measurements)[:2], "estimated": (position, orientation)}
+    scores = [WeightingScore(name, lever_factor, *scatter[name],
+                             one_step_cross_validation(result, folds, seed, robust).rms_calibrated)
+              for name, result, lever_factor in (("stated", stated, 1.0), ("estimated", estimated, factor))]
     chosen = choose_weighting(scores, margin) if weighting == "auto" else weighting
     return WeightingChoice(tuple(scores), chosen, margin, (stated, estimated))
 
@@ -180,5 +184,6 @@ def _models(measurements) -> list:
     return list(measurements) if isinstance(measurements, (list, tuple)) else [measurements]
 
 
-__all__ = ["WEIGHTINGS", "WeightingChoice", "WeightingScore", "choose_weighting", "estimate_lever", "has_poses",
+__all__ = ["WEIGHTINGS", "WeightingChoice", "WeightingScore", "choose_weighting", "effective_weighting",
+           "estimate_lever", "has_poses",
            "pose_scatter", "reweighted", "select_weighting"]

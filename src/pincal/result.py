@@ -77,11 +77,12 @@ class CalibrationResult:
         robust = getattr(target, "loss", None) is not None
         problem = target.problem if robust else target
         residual, jacobian = target.linearize(phi)
-        residual = residual[: problem.n_residuals]  # the prior's rows are not measurements
-        if robust:
+        if robust:  # the noise from the inliers' plain residuals: outliers, even bent by the loss, inflate it
             from pincal.robust import inlier_residuals
 
             residual = inlier_residuals(target, phi)
+        else:
+            residual = residual[: problem.n_residuals]  # the prior's rows are not measurements
         covariance, noise = _covariance(residual, jacobian, identifiability.identified, noise_known)
         std = np.sqrt(np.diag(covariance))
         for name, block in base_blocks(problem.param):  # base translations: std in the measurement frame

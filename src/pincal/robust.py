@@ -137,8 +137,9 @@ def inlier_residuals(problem: RobustProblem, phi: np.ndarray) -> np.ndarray:
     """
     parts = []
     for model in problem.measurements:
-        groups = model.compute_error(problem.param, phi).reshape(-1, model.group_size)
-        parts.append(groups[np.linalg.norm(groups, axis=1) <= problem.threshold].reshape(-1))
+        residual = model.compute_error(problem.param, phi)
+        kept = _norms(model, residual) <= problem.threshold
+        parts.append(residual.reshape(-1, model.group_size)[kept].reshape(-1))
     return np.concatenate(parts)
 
 

@@ -370,9 +370,9 @@ def _settings(report: dict) -> str:
                  else escape(f"{threshold:.4g} × the stated noise (group norm)")])
     weighting = report.get("pose_weighting")
     if weighting:
-        from pincal.io.summary import weighting_lines
+        from pincal.io.summary import weighting_text
 
-        rows.append(["orientation weight", escape(weighting_lines(weighting)[0].split(": ", 1)[1])])
+        rows.append(["orientation weight", escape(weighting_text(weighting))])
     stage_rows = [
         [escape(s["name"]), escape(s["free_parameters"]), escape(s["iterations"]), escape(f"{s['cost']:.6g}"),
          "yes" if s["converged"] else '<span class="bad">no</span>', escape(s["message"])]

@@ -126,17 +126,19 @@ def selection_lines(selection) -> list[str]:
 
 def weighting_lines(weighting: dict | None) -> list[str]:
     """How pose rows' orientations were weighed, and the held-out errors that decided it."""
-    if not weighting:
-        return []
+    return [f"orientation weight of pose rows: {weighting_text(weighting)}"] if weighting else []
+
+
+def weighting_text(weighting: dict) -> str:
+    """The report's ``pose_weighting`` in one sentence."""
     scores = {c["weighting"]: c for c in weighting["candidates"]}
     stated, estimated = scores["stated"], scores["estimated"]
     chosen = scores[weighting["chosen"]]
     how = (f"estimated: the levers x{chosen['lever_factor']:.3g}" if weighting["chosen"] == "estimated"
            else "the stated lever")
-    return [f"orientation weight of pose rows: {how} (calibrated scatter {chosen['position_noise'] * 1e3:.3g} mm "
-            f"per coordinate, {chosen['orientation_noise'] * 1e3:.3g} mrad per axis); held-out RMS "
-            f"{stated['rms_held_out'] * 1e3:.4f} mm stated, {estimated['rms_held_out'] * 1e3:.4f} mm estimated "
-            f"({weighting['rule']})"]
+    return (f"{how} (calibrated scatter {chosen['position_noise'] * 1e3:.3g} mm per coordinate, "
+            f"{chosen['orientation_noise'] * 1e3:.3g} mrad per axis); held-out RMS {stated['rms_held_out'] * 1e3:.4f} mm "
+            f"stated, {estimated['rms_held_out'] * 1e3:.4f} mm estimated ({weighting['rule']})")
 
 
 def _model_lines(result: CalibrationResult, selection) -> list[str]:
