@@ -25,7 +25,7 @@ DATA = REPO / "data"
 SHARED_DATA = Path(os.environ.get("PINCAL_SHARED_DATA", REPO.parent / "shared" / "data"))
 #: Set to a folder that does not exist, it hides the shared data from pincal's scripts and tests.
 HIDE_SHARED = {"PINCAL_SHARED_DATA": "/nonexistent/pincal-shared-data"}
-_NOT_COPIED = shutil.ignore_patterns(".git", ".venv", "out", "__pycache__", ".pytest_cache", ".hypothesis", "*.egg-info",
+_NOT_COPIED = shutil.ignore_patterns(".git", ".venv", ".venv-newest", "out", "__pycache__", ".pytest_cache", ".hypothesis", "*.egg-info",
                                      "build", "dist")
 
 

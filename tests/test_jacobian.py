@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 
 from conftest import ARM_IDS, ARMS, random_se3
+from jacobian_check import central_differences, jacobian_mismatch, mismatched_columns
 from pincal.measurements import PositionMeasurements
 from pincal.parametrisation import parametrise
 
 N_MARKERS = 2
 N_ROWS = 12
 STEP = 1e-6
-TOLERANCE = 1e-6
 
 
 def _random_problem(robot, seed: int, sigma: float = 1.0):
@@ -29,18 +29,6 @@ def _random_problem(robot, seed: int, sigma: float = 1.0):
     return param, phi, PositionMeasurements(readings, points, sigma), rng
 
 
-def _finite_difference_jacobian(measurements, param, phi):
-    """d(predicted)/d(phi) by central differences of compute_error through retract."""
-    columns = []
-    for i in range(param.size):
-        delta = np.zeros(param.size)
-        delta[i] = STEP
-        plus = measurements.compute_error(param, param.retract(phi, delta))
-        minus = measurements.compute_error(param, param.retract(phi, -delta))
-        columns.append(-(plus - minus) / (2.0 * STEP))  # error = measured - predicted
-    return np.column_stack(columns)
-
-
 @pytest.mark.parametrize("name, tool", ARMS, ids=ARM_IDS)
 def test_jacobian_matches_finite_differences(robots, name, tool):
     robot = robots(name, tool)
@@ -49,16 +37,11 @@ def test_jacobian_matches_finite_differences(robots, name, tool):
     assert jacobian.shape == (3 * N_ROWS * N_MARKERS, param.size)
     np.testing.assert_allclose(residual, measurements.compute_error(param, phi), rtol=0, atol=1e-12)
 
-    numeric = _finite_difference_jacobian(measurements, param, phi)
-    bad = []
-    for i, pname in enumerate(param.names):
-        scale = max(np.abs(jacobian[:, i]).max(), 1e-3)
-        error = np.abs(jacobian[:, i] - numeric[:, i]).max() / scale
-        if not error < TOLERANCE:
-            bad.append(f"{pname}: {error:.2e}")
-    assert not bad, f"{name}: Jacobian columns off: {bad}"
+    check = central_differences(measurements, param, phi)
+    bad = mismatched_columns(jacobian, check, param.names)
+    assert not bad, f"{name}: Jacobian columns off (miss / allowed): {bad}"
     # Every column moves something (a generic phi, two markers, many rows).
-    assert np.all(np.abs(numeric).max(axis=0) > 1e-6)
+    assert np.all(np.abs(check.numeric).max(axis=0) > 1e-6)
 
 
 def test_jacobian_check_can_fail(robots):
@@ -129,9 +112,7 @@ def test_missing_markers_drop_rows(robots, name, tool):
     np.testing.assert_allclose(e_part, r_part, rtol=0, atol=1e-12)
 
     # The finite-difference Jacobian of the partial residual is the kept rows.
-    numeric = _finite_difference_jacobian(partial, param, phi)
-    scale = np.maximum(np.abs(j_part).max(axis=0), 1e-3)
-    assert np.max(np.abs(numeric - j_part) / scale) < TOLERANCE
+    assert not mismatched_columns(j_part, central_differences(partial, param, phi), param.names)
 
 
 def test_prismatic_arm_setup(prismatic_arm):
@@ -144,23 +125,13 @@ def test_prismatic_arm_setup(prismatic_arm):
 def test_prismatic_arm_columns_other_than_prismatic_link_rotations(prismatic_arm):
     """Everything except the alpha / beta of a prismatic joint's link is right on the probe arm."""
     param, phi, measurements, _ = _random_problem(prismatic_arm, seed=7)
-    _, jacobian = measurements.linearize(param, phi)
-    numeric = _finite_difference_jacobian(measurements, param, phi)
-    suspect = {"j2.alpha", "j4.alpha", "j4.beta"}
-    for i, pname in enumerate(param.names):
-        if pname in suspect:
-            continue
-        scale = max(np.abs(jacobian[:, i]).max(), 1e-3)
-        assert np.abs(jacobian[:, i] - numeric[:, i]).max() / scale < TOLERANCE, pname
+    bad = jacobian_mismatch(measurements, param, phi)
+    assert not set(bad) - {"j2.alpha", "j4.alpha", "j4.beta"}, bad
 
 
 def test_prismatic_arm_jacobian_matches_finite_differences(prismatic_arm):
     param, phi, measurements, _ = _random_problem(prismatic_arm, seed=7)
-    _, jacobian = measurements.linearize(param, phi)
-    numeric = _finite_difference_jacobian(measurements, param, phi)
-    scale = np.maximum(np.abs(jacobian).max(axis=0), 1e-3)
-    error = np.abs(jacobian - numeric).max(axis=0) / scale
-    bad = {n: float(e) for n, e in zip(param.names, error) if not e < TOLERANCE}
+    bad = jacobian_mismatch(measurements, param, phi)
     assert not bad, bad
 
 
@@ -192,7 +163,7 @@ def test_pose_jacobian_matches_finite_differences(robots, name, tool):
     residual, jacobian = measurements.linearize(param, phi)
     assert jacobian.shape == (6 * N_ROWS, param.size)
     np.testing.assert_allclose(residual, measurements.compute_error(param, phi), rtol=0, atol=1e-9)
-    numeric = _finite_difference_jacobian(measurements, param, phi)
-    errors = np.abs(jacobian - numeric).max(axis=0) / np.maximum(np.abs(jacobian).max(axis=0), 1e-3)
-    assert errors.max() < 1e-5, dict(zip(param.names, errors.round(8)))
-    assert np.all(np.abs(numeric).max(axis=0) > 1e-6)
+    check = central_differences(measurements, param, phi)
+    # log3's derivative taken as the identity: off by about the orientation error (1e-8 rad here) in relative terms.
+    assert not mismatched_columns(jacobian, check, param.names, model_rtol=1e-7)
+    assert np.all(np.abs(check.numeric).max(axis=0) > 1e-6)

@@ -7,6 +7,7 @@ import pinocchio as pin
 import pytest
 
 from conftest import frame_positions, random_se3
+from jacobian_check import central_differences, mismatched_columns
 from pincal.calibration import calibrate
 from pincal.errors import PincalError, RobotError
 from pincal.joint_correction import JointErrorCorrection, correction_from_document
@@ -89,21 +90,19 @@ def test_predictions_are_pinocchio_at_the_corrected_angles(robots, name, tool):
     np.testing.assert_allclose(correction(q), corrections, rtol=0, atol=1e-15)
 
 
+def weight_steps(param) -> np.ndarray:
+    """(P,) central-difference steps: each joint error weight stepped in its own scale."""
+    steps = np.full(param.size, STEP)
+    steps[param.error_slice] = [STEP / t.scale for t in param.error_terms]
+    return steps
+
+
 def _numeric_jacobian(measurements, param, phi):
-    columns = []
-    for i in range(param.size):
-        step = STEP / param.error_terms[i - param.error_slice.start].scale if i >= param.error_slice.start else STEP
-        delta = np.zeros(param.size)
-        delta[i] = step
-        plus = measurements.compute_error(param, param.retract(phi, delta))
-        minus = measurements.compute_error(param, param.retract(phi, -delta))
-        columns.append(-(plus - minus) / (2.0 * step))
-    return np.column_stack(columns)
+    return central_differences(measurements, param, phi, weight_steps(param))
 
 
-def _worst_columns(analytic, numeric, names):
-    errors = np.abs(analytic - numeric).max(axis=0) / np.maximum(np.abs(analytic).max(axis=0), 1e-3)
-    return {n: float(e) for n, e in zip(names, errors) if not e < 1e-6}
+def _worst_columns(analytic, check, names, model_rtol=0.0):
+    return mismatched_columns(analytic, check, names, model_rtol)
 
 
 @pytest.mark.parametrize("name, tool", ARMS, ids=[a for a, _ in ARMS])

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from conftest import random_se3, rms
-from test_joint_errors import _numeric_jacobian  # central differences, each weight stepped in its own scale
+from jacobian_check import jacobian_mismatch
+from test_joint_errors import weight_steps  # each weight stepped in its own scale
 from pincal.calibration import calibrate
 from pincal.campaigns import session_truths, simulate_sessions
 from pincal.joint_errors import Compliance, Harmonic, Payload
@@ -23,11 +24,9 @@ MODELS = (Harmonic(2), Compliance(Payload(2.0, (0.01, -0.02, 0.05))))
 def _assert_jacobian(model, param, phi):
     residual, jacobian = model.linearize(param, phi)
     np.testing.assert_allclose(residual, model.compute_error(param, phi), rtol=0, atol=1e-9)
-    numeric = _numeric_jacobian(model, param, phi)
-    # Columns that are zero (a distance sees no base) are judged against the largest column: at 1e-5 of it,
-    # rounding in residuals weighted by 1/sigma = 1e5; a wrong column is off by its own size.
-    errors = np.abs(jacobian - numeric).max(axis=0) / np.maximum(np.abs(jacobian).max(axis=0), 1e-6 * np.abs(jacobian).max())
-    assert errors.max() < 1e-5, {n: e for n, e in zip(param.names, errors) if e >= 1e-5}
+    # Zero columns (a distance sees no base) are judged by the round-off of residuals weighted by 1/sigma.
+    bad = jacobian_mismatch(model, param, phi, weight_steps(param))
+    assert not bad, bad
     moved = np.abs(jacobian[:, param.error_slice]).max(axis=0)
     assert np.all(moved > 0), [n for n, m in zip(param.names[param.error_slice], moved) if not m > 0]
 

@@ -7,33 +7,20 @@ import pinocchio as pin
 import pytest
 
 from conftest import random_se3
+from jacobian_check import central_differences, mismatched_columns
 from pincal.measurements import BallBar, FixedPoints, PointDistance, PoseMeasurements, PositionMeasurements
 from pincal.parametrisation import parametrise
 from pincal.sessions import bind, campaign_parametrisation
 
 ARMS = [("ur10", "tool0"), ("panda", "panda_link8"), ("tiago", "arm_tool_link")]
-STEP = 1e-6
 
 
-def numeric_jacobian(model, param, phi):
-    """-d(residual)/d(phi) by central differences through the parametrisation's retraction."""
-    columns = []
-    for i in range(param.size):
-        delta = np.zeros(param.size)
-        delta[i] = STEP
-        plus = model.compute_error(param, param.retract(phi, delta))
-        minus = model.compute_error(param, param.retract(phi, -delta))
-        columns.append(-(plus - minus) / (2 * STEP))
-    return np.column_stack(columns)
-
-
-def assert_jacobian(model, param, phi, tolerance=1e-6):
+def assert_jacobian(model, param, phi, model_rtol=0.0):
+    """The analytic Jacobian against central differences (``model_rtol``: a stated approximation of it)."""
     residual, jacobian = model.linearize(param, phi)
     np.testing.assert_allclose(residual, model.compute_error(param, phi), rtol=0, atol=1e-9)
-    numeric = numeric_jacobian(model, param, phi)
-    scale = np.maximum(np.abs(jacobian).max(axis=0), 1e-3)
-    errors = np.abs(jacobian - numeric).max(axis=0) / scale
-    assert errors.max() < tolerance, {n: e for n, e in zip(param.names, errors) if e >= tolerance}
+    bad = mismatched_columns(jacobian, central_differences(model, param, phi), param.names, model_rtol)
+    assert not bad, bad
     return jacobian
 
 
@@ -92,7 +79,7 @@ def test_several_measured_frames_jacobian_with_unseen_frames(robots):
     positions[2, 1] = positions[5, 0] = np.nan  # frame 2 unseen in row 2, frame 1 in row 5
     model = PoseMeasurements(q, positions, turned, 2e-4, 0.2)
     assert model.n_residuals == 6 * 18 and model.group_rows().tolist().count(2) == 1
-    assert_jacobian(model, param, phi, 1e-5)
+    assert_jacobian(model, param, phi, model_rtol=1e-7)  # log3's derivative as the identity, at 1e-8 rad
 
 
 def _sessions(robot, rng, remounted):

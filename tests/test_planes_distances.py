@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from jacobian_check import jacobian_mismatch
 from pincal.calibration import calibrate
 from pincal.identifiability import scale_is_observable
 from pincal.measurements import DistanceMeasurements, PlaneContacts
@@ -45,14 +46,8 @@ def test_jacobians_match_finite_differences(robots):
     param = param.with_plane_frames([pin.exp3(rng.normal(size=3)) for _ in range(3)])
     phi = param.with_base_and_tool(param.nominal + rng.normal(0, 1e-2, param.size), pin.SE3.Random(), rng.normal(0, .1, (1, 3)))
     for model in models:
-        _, jacobian = model.linearize(param, phi)
-        for i in range(param.size):
-            step = np.zeros(param.size)
-            step[i] = 1e-6
-            numeric = -(model.compute_error(param, param.retract(phi, step))
-                        - model.compute_error(param, param.retract(phi, -step))) / 2e-6
-            scale = max(np.abs(jacobian[:, i]).max(), 1e-3)
-            assert np.abs(jacobian[:, i] - numeric).max() / scale < 1e-6, (type(model).__name__, param.names[i])
+        bad = jacobian_mismatch(model, param, phi)
+        assert not bad, (type(model).__name__, bad)
 
 
 def test_table_with_reference_holes_recovers_the_arm(table):

@@ -9,9 +9,10 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
+from jacobian_check import jacobian_mismatch
 from pincal.calibration import calibrate
 from pincal.errors import IdentifiabilityError
 from pincal.measurements import PositionMeasurements
@@ -88,17 +89,15 @@ def test_random_chain_round_trip_and_jacobian(tmp_path, chain):
 
     phi = param.with_base_and_tool(param.nominal + rng.normal(0, 1e-3, param.size), pin.SE3.Identity(), [[0.05, 0.02, 0.03]])
     measurements = PositionMeasurements(readings[:8], np.zeros((8, 1, 3)), 1.0)
-    _, jacobian = measurements.linearize(param, phi)
-    for i in range(param.size):
-        step = np.zeros(param.size)
-        step[i] = 1e-6
-        numeric = -(measurements.compute_error(param, param.retract(phi, step))
-                    - measurements.compute_error(param, param.retract(phi, -step))) / 2e-6
-        assert np.abs(jacobian[:, i] - numeric).max() <= 1e-6 * max(np.abs(jacobian[:, i]).max(), 1e-3), param.names[i]
+    bad = jacobian_mismatch(measurements, param, phi)
+    assert not bad, bad
 
 
 @settings(max_examples=15, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(chains())
+# Found by hypothesis: the tool origin on the second axis stalled the closed-form start (fixed by several starts).
+@example(chain=([("revolute", (0, 0, 1), (0.25, 0.0, 0.0), (0.0, 0.0, 0.0)),
+                 ("revolute", (0, 1, 0), (0.0, 0.0, 0.25), (0.0, 0.0, 0.0))], (0.0, 0.0, 0.0)))
 def test_random_chain_truth_recovered(tmp_path, chain):
     joints, tool = chain
     urdf = tmp_path / "random.urdf"

@@ -278,8 +278,10 @@ def _finish(state: _FitState, settings: _Settings) -> CalibrationResult:
     if settings.robust:
         target, phi, last = _settle_outliers(target, phi, stages[-1], settings.options)
         stages = stages[:-1] + (last,)
-    result = CalibrationResult.from_solution(target, phi, state.identifiability, stages, settings.noise == "known")
-    return replace(result, scale_observable=state.scale_seen, noise_mode=settings.noise)
+    result = CalibrationResult.from_solution(
+        target, phi, state.identifiability, stages, settings.noise == "known", state.scale_seen
+    )
+    return replace(result, noise_mode=settings.noise)
 
 
 def _weak_at_nominal(param: Parametrisation, phi: np.ndarray, identifiability: Identifiability) -> np.ndarray:

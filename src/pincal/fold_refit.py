@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from pincal.gauge import step_basis
 from pincal.result import CalibrationResult
 from pincal.robust import RobustLoss, RobustProblem
 from pincal.validation import Validation, fold_parts
@@ -72,11 +73,7 @@ def _residual_rows(model) -> np.ndarray:
 
 def _gauge_basis(result: CalibrationResult, free: np.ndarray) -> np.ndarray:
     """(F, F or F - 1) basis of the steps allowed: all, or those with no part along an unseen overall scale."""
-    if result.scale_observable:
-        return np.eye(int(free.sum()))
-    direction = result.param.scale_direction(result.phi)[free]
-    q, _ = np.linalg.qr(np.column_stack([direction, np.eye(direction.size)]))
-    return q[:, 1 : direction.size]
+    return step_basis(result.gauge_directions(), free)
 
 
 def _solve(normal: np.ndarray, gradient: np.ndarray) -> np.ndarray:

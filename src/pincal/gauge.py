@@ -10,6 +10,7 @@ Pincal reports that the scale was not identified.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -74,3 +75,20 @@ def first_axis_turn(param: Parametrisation, candidates: np.ndarray) -> np.ndarra
     for _, indices in base_blocks(param):
         out[indices] = -twist  # B exp(-twist): the frame turned back about the same line
     return out if np.all(candidates[out != 0]) else None
+
+
+def step_basis(directions: Sequence[np.ndarray], free: np.ndarray) -> np.ndarray:
+    """(F, F - k) orthonormal basis of the free parameters' steps with no part along any held direction.
+
+    ``directions`` are (P,) gauge directions (the overall scale when the data
+    cannot see it); ``free`` the (P,) mask of free parameters. The solver
+    takes only such steps, so the covariance and every held-out refit live
+    in this subspace too: inverting along a gauge direction would give its
+    round-off, not a property of the data.
+    """
+    n = int(np.sum(free))
+    held = [d[free] for d in directions if np.linalg.norm(d[free]) > 0]
+    if not held:
+        return np.eye(n)
+    q, _ = np.linalg.qr(np.column_stack([*held, np.eye(n)]))
+    return q[:, len(held) : n]

@@ -53,19 +53,37 @@ def register_base_and_tool(
         raise IdentifiabilityError(
             "the measured tool positions lie on a line: move more than one joint between rows"
         )
-    points = np.zeros((measured.shape[1], 3))
-    base = pin.SE3.Identity()
-    previous = np.inf
+    # Alternating the two exact steps can stall where the marker's guess sits on a joint axis (the arm's
+    # motion then looks like fewer joints'): a few starts off the tool origin, the best kept.
+    best = None
+    for start in _STARTS:
+        fit = _alternate(tool_rotations, tool_translations, measured, seen, start, iterations, tolerance)
+        if best is None or fit[2] < best[2] * (1.0 - 1e-9):
+            best = fit
+        if best[2] <= tolerance * float(np.sum(located**2)):
+            break
+    base, points, _ = best
+    return base, points
+
+
+#: Marker points [m, tool frame] the registration starts from: the tool origin first, then 0.1 m off it.
+_STARTS = (np.zeros(3),) + tuple(sign * 0.1 * axis for axis in np.eye(3) for sign in (1.0, -1.0))
+
+
+def _alternate(rotations, translations, measured, seen, start, iterations, tolerance):
+    """(base, points, cost) of alternating Kabsch and least-squares points from markers at ``start``."""
+    points = np.tile(start, (measured.shape[1], 1))
+    base, previous, cost = pin.SE3.Identity(), np.inf, np.inf
     for _ in range(iterations):
-        in_root = np.einsum("nij,kj->nki", tool_rotations, points) + tool_translations[:, None, :]
+        in_root = np.einsum("nij,kj->nki", rotations, points) + translations[:, None, :]
         base = kabsch(in_root[seen], measured[seen])
-        points = _points_given_base(tool_rotations, tool_translations, measured, seen, base)
-        in_root = np.einsum("nij,kj->nki", tool_rotations, points) + tool_translations[:, None, :]
+        points = _points_given_base(rotations, translations, measured, seen, base)
+        in_root = np.einsum("nij,kj->nki", rotations, points) + translations[:, None, :]
         cost = float(np.sum((in_root[seen] @ base.rotation.T + base.translation - measured[seen]) ** 2))
         if previous - cost <= tolerance * max(cost, 1e-30):
             break
         previous = cost
-    return base, points
+    return base, points, cost
 
 
 def initial_parameters(param: Parametrisation, models: Sequence) -> tuple[Parametrisation, np.ndarray]:

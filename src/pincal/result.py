@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from pincal.gauge import step_basis
 from pincal.identifiability import Identifiability, right_singular
 from pincal.parametrisation import Parametrisation
 from pincal.problem import CalibrationProblem
@@ -67,12 +68,15 @@ class CalibrationResult:
     noise_mode: str = "stated"
 
     @classmethod
-    def from_solution(cls, target, phi, identifiability, stages, noise_known: bool = False) -> "CalibrationResult":
+    def from_solution(
+        cls, target, phi, identifiability, stages, noise_known: bool = False, scale_observable: bool = True
+    ) -> "CalibrationResult":
         """The result at ``phi`` of a (plain or robust) problem.
 
         With ``noise_known`` the covariance takes the stated noise as true;
         otherwise the noise is estimated from the residuals (``noise`` is then
-        the ratio of the estimate to the stated noise).
+        the ratio of the estimate to the stated noise). With the scale not
+        observable, the covariance has no part along the scale (held there).
         """
         robust = getattr(target, "loss", None) is not None
         problem = target.problem if robust else target
@@ -83,7 +87,8 @@ class CalibrationResult:
             residual = inlier_residuals(target, phi)
         else:
             residual = residual[: problem.n_residuals]  # the prior's rows are not measurements
-        covariance, noise = _covariance(residual, jacobian, identifiability.identified, noise_known)
+        gauge = _gauge_directions(problem.param, phi, scale_observable)
+        covariance, noise = _covariance(residual, jacobian, identifiability.identified, noise_known, gauge)
         std = np.sqrt(np.diag(covariance))
         for name, block in base_blocks(problem.param):  # base translations: std in the measurement frame
             rotation = _base_rotation(problem.param, phi, name)
@@ -104,7 +109,13 @@ class CalibrationResult:
             noise=noise,
             outliers=tuple(target.outliers(phi)) if robust else (),
             robust_threshold=target.threshold if robust else None,
+            scale_observable=scale_observable,
         )
+
+    def gauge_directions(self) -> tuple[np.ndarray, ...]:
+        """(P,) directions held as gauge (the overall scale when the data cannot see it): none of the
+        solver's steps, the covariance or the held-out refits has a part along them."""
+        return _gauge_directions(self.param, self.phi, self.scale_observable)
 
     @property
     def param(self) -> Parametrisation:
@@ -309,17 +320,31 @@ def _rms(errors: np.ndarray) -> float:
     return float(np.sqrt(np.nanmean(norms**2)))
 
 
+def _gauge_directions(param: Parametrisation, phi: np.ndarray, scale_observable: bool) -> tuple[np.ndarray, ...]:
+    return () if scale_observable else (param.scale_direction(phi),)
+
+
 def _covariance(
-    residual: np.ndarray, jacobian: np.ndarray, free: np.ndarray, noise_known: bool = False
+    residual: np.ndarray,
+    jacobian: np.ndarray,
+    free: np.ndarray,
+    noise_known: bool = False,
+    gauge: tuple[np.ndarray, ...] = (),
 ) -> tuple[np.ndarray, float]:
-    """Parameter covariance from the weighted Jacobian (prior rows included), noise from the measurement residuals."""
+    """Parameter covariance from the weighted Jacobian (prior rows included), noise from the measurement residuals.
+
+    Gauge directions are taken out exactly (the covariance of the estimate
+    whose steps have no part along them, as the solver's): inverted, their
+    singular values are round-off and would differ from one machine to the next.
+    """
     size = jacobian.shape[1]
     covariance = np.zeros((size, size))
-    dof = residual.size - int(free.sum())
+    dof = residual.size - int(free.sum()) + len(gauge)
     noise = float(np.sqrt(residual @ residual / dof)) if dof > 0 else float("nan")
-    j = jacobian[:, free]
+    basis = step_basis(gauge, free)
+    j = jacobian[:, free] @ basis
     norms = np.linalg.norm(j, axis=0)
     s, vt = right_singular(j / norms)
-    inverse = (vt.T / s**2) @ vt / np.outer(norms, norms)
+    inverse = basis @ ((vt.T / s**2) @ vt / np.outer(norms, norms)) @ basis.T
     covariance[np.ix_(free, free)] = (1.0 if noise_known else noise**2) * inverse
     return covariance, noise

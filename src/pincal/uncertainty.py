@@ -64,6 +64,10 @@ class Uncertainty:
         predicted_max: Largest of those over the configurations [m].
         workspace_rms: The same over the whole workspace (joint limits) [m]:
             large where the data leaves joints or regions unvisited.
+        gauge: What the covariance (and so the predicted accuracy) leaves
+            out because no data can see it: the overall scale when it is not
+            observable (held at the nominal model's). Parameters held as
+            gauge (a fixture's first placement, its turns) have no variance.
     """
 
     correlations: tuple[tuple[str, str, float], ...]
@@ -72,6 +76,7 @@ class Uncertainty:
     predicted_rms: float
     predicted_max: float
     workspace_rms: float
+    gauge: tuple[str, ...] = ()
 
     def as_dict(self) -> dict:
         return {
@@ -80,7 +85,7 @@ class Uncertainty:
             "condition_number": self.condition_number,
             "predicted_accuracy": {
                 "rms": self.predicted_rms, "max": self.predicted_max, "configurations": 500,
-                "where": "within the joint ranges of the data",
+                "where": "within the joint ranges of the data", "gauge_excluded": list(self.gauge),
             },
             "predicted_accuracy_workspace": {"rms": self.workspace_rms, "where": "within the joint limits"},
         }
@@ -110,6 +115,7 @@ def uncertainty(result: CalibrationResult, n_configurations: int = 500, seed: in
         predicted_rms=float(np.sqrt(np.mean(per_config**2))),
         predicted_max=float(per_config.max()),
         workspace_rms=float(np.sqrt(np.mean(workspace**2))),
+        gauge=() if result.scale_observable else ("overall scale",),
     )
 
 
