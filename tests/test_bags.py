@@ -13,7 +13,8 @@ from pincal.io.bag_writer import write_bag
 from pincal.io.bags import TRANSFORM
 from pincal.io.measurements_csv import read_measurements, write_measurements
 from pincal.measurements.from_table import model_from_table
-from pincal.recording import MeasuredSamples, StillSettings, still_rows
+from pincal.io.recordings import MeasuredSamples
+from pincal.recording import StillSettings, still_rows
 from pincal.simulate import perturbed_truth, simulate_campaign, simulate_pose_campaign
 from pincal.simulate_recording import Timing, simulate_recording
 from pincal.transforms import quaternion_xyzw

@@ -19,9 +19,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from pincal.errors import PincalError
-
-#: Magnitude beyond any robot [m or rad]: coordinates, readings and lengths must stay below it.
-MAX_MAGNITUDE = 1e6
+from pincal.io.csv_checks import MAX_MAGNITUDE
 
 
 @dataclass(frozen=True)

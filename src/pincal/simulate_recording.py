@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from pincal.measurements import PoseMeasurements, PositionMeasurements
-from pincal.recording import JointSamples, MeasuredSamples, Recording
+from pincal.io.recordings import JointSamples, MeasuredSamples, Recording
 from pincal.simulate import Truth
 from pincal.transforms import quaternion_xyzw
 

@@ -14,10 +14,10 @@ from pathlib import Path
 import numpy as np
 
 from pincal.errors import DataError
+from pincal.io.csv_checks import MAX_MAGNITUDE
 from pincal.io.files import write_atomically
 from pincal.io.safe_yaml import shown
 from pincal.io.urdf_export import rotation_to_rpy
-from pincal.options import MAX_MAGNITUDE
 from pincal.transforms import se3
 from pincal.ur_model import ANGLE_CONVENTIONS, DH_DELTAS, SEGMENT_KEYS, SEGMENTS, URKinematics
 

@@ -1,4 +1,4 @@
-"""Write a :class:`~pincal.recording.Recording` as a ROS bag (ROS 1, or ROS 2 with sqlite3 or MCAP storage).
+"""Write a :class:`~pincal.io.recordings.Recording` as a ROS bag (ROS 1, or ROS 2 with sqlite3 or MCAP storage).
 
 For trying a recording pipeline without a robot (see
 :func:`pincal.simulate_recording.simulate_recording`) and for tests: the
@@ -23,7 +23,7 @@ import numpy as np
 
 from pincal.errors import OutputError
 from pincal.io.bags import POINT, POSE, TF, TF_TOPIC, TRANSFORM, MeasureSource
-from pincal.recording import Recording
+from pincal.io.recordings import Recording
 
 STORAGES = ("ros1", "sqlite3", "mcap")
 #: Default time of the recording's start [ns since the epoch]: 2023-11-14 22:13:20 UTC.

@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from pincal.errors import DataError
-from pincal.recording import JointSamples, MeasuredSamples, Recording
+from pincal.io.recordings import JointSamples, MeasuredSamples, Recording
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
 POINT = "geometry_msgs/msg/PointStamped"

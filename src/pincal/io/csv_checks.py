@@ -12,8 +12,9 @@ import re
 from dataclasses import dataclass
 
 from pincal.errors import DataError
-from pincal.options import MAX_MAGNITUDE
 
+#: Magnitude beyond any robot [m or rad]: coordinates, readings and lengths must stay below it.
+MAX_MAGNITUDE = 1e6
 QUATERNION_NORM_TOLERANCE = 1e-3
 
 AXES = {

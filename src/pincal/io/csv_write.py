@@ -11,9 +11,8 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from pincal.io.csv_checks import AXES, GROUP_COLUMN, QUATERNION_NORM_TOLERANCE
+from pincal.io.csv_checks import AXES, GROUP_COLUMN, MAX_MAGNITUDE, QUATERNION_NORM_TOLERANCE
 from pincal.io.files import write_atomically
-from pincal.options import MAX_MAGNITUDE
 
 __all__ = ["measurements_bytes", "write_measurements"]
 

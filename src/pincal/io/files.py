@@ -8,11 +8,31 @@ API. Both check each path with :func:`check_output_path` first.
 from __future__ import annotations
 
 import os
+import signal
 import stat
-from collections.abc import Iterable
+import threading
+from collections.abc import Iterable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 from pincal.errors import OutputError
+
+#: Signals held back while a few system calls that must not be cut in two run.
+_HELD = {signal.SIGTERM, signal.SIGHUP, signal.SIGINT}
+
+
+@contextmanager
+def held_signals() -> Iterator[None]:
+    """Hold SIGTERM, SIGINT and SIGHUP back for a few system calls that must not be cut in two."""
+    if threading.current_thread() is not threading.main_thread():
+        yield  # signals are delivered to the main thread only
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, _HELD)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
 
 _KINDS = (
     (stat.S_ISDIR, "a directory"),
@@ -84,8 +104,6 @@ def check_outputs(outputs: Iterable[str | os.PathLike], inputs: Iterable[str | o
 
 def write_atomically(path: str | os.PathLike, data: bytes) -> None:
     """Write ``data`` to a temporary file beside ``path``, then rename it into place."""
-    from pincal.io.outputs import held_signals
-
     check_output_path(path, "")
     path = normalised(path)
     temporary = path.with_name(temporary_name(path.name))

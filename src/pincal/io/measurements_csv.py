@@ -48,9 +48,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from pincal.errors import DataError
-from pincal.io.csv_checks import QUATERNION_NORM_TOLERANCE, Layout, Row, layout, listed
+from pincal.io.csv_checks import MAX_MAGNITUDE, QUATERNION_NORM_TOLERANCE, Layout, Row, layout, listed
 from pincal.io.csv_write import measurements_bytes, write_measurements
-from pincal.options import MAX_MAGNITUDE
 
 __all__ = ["MeasurementTable", "measurements_bytes", "read_measurements", "write_measurements",
            "QUATERNION_NORM_TOLERANCE"]

@@ -24,19 +24,17 @@ import errno
 import os
 import signal
 import threading
-from collections.abc import Iterable, Iterator
-from contextlib import contextmanager
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from pincal.errors import OutputError
-from pincal.io.files import check_output_path, normalised, temporary_name
+from pincal.io.files import check_output_path, held_signals, normalised, temporary_name
 
 __all__ = ["Outputs", "Terminated", "held_signals"]
 
 #: Signals that end a run; while outputs are open they raise :class:`Terminated` (SIGINT: KeyboardInterrupt).
 _ENDING = (signal.SIGTERM, signal.SIGHUP)
-_HELD = {signal.SIGTERM, signal.SIGHUP, signal.SIGINT}
 
 
 class Terminated(BaseException):
@@ -45,19 +43,6 @@ class Terminated(BaseException):
     def __init__(self, signum: int) -> None:
         super().__init__(signal.Signals(signum).name)
         self.signum = signum
-
-
-@contextmanager
-def held_signals() -> Iterator[None]:
-    """Hold SIGTERM, SIGINT and SIGHUP back for a few system calls that must not be cut in two."""
-    if threading.current_thread() is not threading.main_thread():
-        yield  # signals are delivered to the main thread only
-        return
-    previous = signal.pthread_sigmask(signal.SIG_BLOCK, _HELD)
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
 @dataclass

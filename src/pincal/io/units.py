@@ -9,11 +9,18 @@ unit is refused (:func:`unit_problems`), unless the user states the unit
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from typing import Protocol
 
 import numpy as np
 
-from pincal.robot import Robot
+
+class Chain(Protocol):
+    """What the units need of a robot: its chain joints' names and kinds (a :class:`pincal.model.robot.Robot`)."""
+
+    @property
+    def chain(self) -> Sequence: ...
 
 #: Marker coordinates whose median magnitude exceeds this [m] look like millimetres.
 MILLIMETRE_HINT = 20.0
@@ -39,7 +46,7 @@ class Units:
         """Radians per unit of the file's angles."""
         return _SCALES[self.angle]
 
-    def to_si(self, robot: Robot, table):
+    def to_si(self, robot: Chain, table):
         """The table in metres and radians (the same table when it already is)."""
         length, angle = _SCALES[self.length], _SCALES[self.angle]
         if length == 1.0 and angle == 1.0:
@@ -56,7 +63,7 @@ class Units:
         return replace(table, joint_positions=joints, points=points, distances=distances, angles=angles)
 
 
-def unit_problems(robot: Robot, table) -> list[str]:
+def unit_problems(robot: Chain, table) -> list[str]:
     """What in ``table`` looks like millimetres or degrees, each with its evidence."""
     out = []
     coordinates = np.abs(table.points[np.isfinite(table.points)])

@@ -16,7 +16,6 @@ parser would each read differently.
 
 from __future__ import annotations
 
-import codecs
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -27,21 +26,10 @@ import pinocchio
 from lxml import etree
 
 from pincal.errors import RobotError
+from pincal.io.urdf_text import decode_urdf, parse_robot_xml, patch_joint_origins, robot_joints
 
 __all__ = ["UrdfDocument", "check_robot_description"]
 
-_PARSER = etree.XMLParser(
-    remove_blank_text=False,
-    remove_comments=False,
-    strip_cdata=False,
-    resolve_entities=False,
-    no_network=True,
-)
-_BOMS = (
-    (codecs.BOM_UTF8, "utf-8"),
-    (codecs.BOM_UTF16_LE, "utf-16-le"),
-    (codecs.BOM_UTF16_BE, "utf-16-be"),
-)
 _JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
 _MOVING = ("revolute", "continuous", "prismatic", "planar")
 #: Largest origin coordinate accepted [m] (the data's bound: far beyond any robot).
@@ -107,8 +95,6 @@ class UrdfDocument:
                 back to the same joints with exactly these origins (then nothing
                 should be written).
         """
-        from pincal.io.urdf_export import patch_joint_origins
-
         data = patch_joint_origins(self.data, origins, self.source, note)
         try:
             edited = UrdfDocument.parse(data, self.source)
@@ -121,49 +107,6 @@ class UrdfDocument:
             if not placement.isApprox(wanted, 1e-9):
                 raise RobotError(f"{self.source}: the edited URDF would not hold joint {name!r}'s origin; nothing written")
         return data
-
-
-def parse_robot_xml(data: bytes, source: str) -> etree._Element:
-    """The ``<robot>`` root of well-formed URDF bytes without an internal DTD subset."""
-    try:
-        root = etree.fromstring(data, _PARSER)
-    except etree.XMLSyntaxError as exc:
-        message = " ".join(str(exc).split())
-        raise RobotError(f"{source}: malformed XML: {message}") from None
-    if root.getroottree().docinfo.internalDTD is not None:
-        raise RobotError(
-            f"{source}: the document has an internal DTD subset (<!DOCTYPE ... [...]>); pincal refuses it, "
-            "since its entities could hide joints: expand or remove it"
-        )
-    if root.tag != "robot":
-        raise RobotError(f"{source}, line {root.sourceline}: the root element is <{root.tag}>, not <robot>")
-    return root
-
-
-def robot_joints(root: etree._Element, source: str) -> dict[str, etree._Element]:
-    """The ``<joint>`` children of ``<robot>`` by name, in document order."""
-    joints: dict[str, etree._Element] = {}
-    for joint in root.iterchildren("joint"):
-        name = joint.get("name")
-        if name is None:
-            raise RobotError(f"{source}: a joint on line {joint.sourceline} has no name")
-        if name in joints:
-            raise RobotError(f"{source}: joint {name!r} is defined more than once")
-        joints[name] = joint
-    return joints
-
-
-def decode_urdf(data: bytes, declared: str | None, source: str) -> tuple[bytes, str, str]:
-    """``(byte-order mark, encoding, text)``: the bytes decoded as the XML parser decodes them."""
-    for bom, encoding in _BOMS:
-        if data.startswith(bom):
-            break
-    else:
-        bom, encoding = b"", declared or "utf-8"
-    try:
-        return bom, encoding, data[len(bom):].decode(encoding)
-    except (LookupError, UnicodeDecodeError) as exc:
-        raise RobotError(f"{source}: cannot decode the URDF as {encoding}: {exc}") from None
 
 
 def check_robot_description(document: UrdfDocument) -> None:

@@ -94,3 +94,23 @@ class CameraModel:
         u, v = pixels[..., 0], pixels[..., 1]
         return (u >= margin - 0.5) & (u <= self.width - 0.5 - margin) & (v >= margin - 0.5) & \
             (v <= self.height - 0.5 - margin)
+
+
+def target_in_camera(camera, layout: np.ndarray, pixels: np.ndarray):
+    """The target frame's placement in the camera frame from its points' pixels (OpenCV's PnP), or None.
+
+    ``layout`` (J, 3) in the target frame [m], ``pixels`` (J, 2). A planar
+    target needs 4 points, another 6; None if there are fewer or PnP fails.
+    """
+    import cv2
+    import pinocchio as pin
+
+    planar = np.linalg.svd(layout - layout.mean(axis=0), compute_uv=False)[-1] < 1e-9 * max(np.ptp(layout), 1e-12) \
+        if len(layout) >= 3 else True
+    if len(layout) < (4 if planar else 6):
+        return None
+    ok, rotation, translation = cv2.solvePnP(layout.astype(np.float64), pixels.astype(np.float64), camera.matrix,
+                                             np.array(camera.distortion), flags=cv2.SOLVEPNP_ITERATIVE)
+    if not ok or not np.all(np.isfinite(rotation)) or not np.all(np.isfinite(translation)):
+        return None
+    return pin.SE3(pin.exp3(rotation.reshape(3)), translation.reshape(3))

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from pincal.measurements.camera import CameraModel
+from pincal.measurements.camera import CameraModel, target_in_camera
 from pincal.measurements.pose import PoseMeasurements
 from pincal.parametrisation import Parametrisation
 
@@ -154,8 +154,6 @@ class ImagePoints:
         Images with fewer than 4 (planar target) or 6 detected points, or
         where PnP fails, are left unseen (NaN).
         """
-        from pincal.start_directions import target_in_camera
-
         n, k = self.n_rows, self.n_frames
         positions, rotations = np.full((n, k, 3), np.nan), np.full((n, k, 3, 3), np.nan)
         for i in range(n):
