@@ -23,18 +23,18 @@ from test_bearings import _placement_mahalanobis  # noqa: E402
 from test_campaigns import held_out  # noqa: E402
 from test_images import NOISE, _mahalanobis, _origin_held_out, _points_reference  # noqa: E402
 
-from pincal.calibration import calibrate  # noqa: E402
-from pincal.campaigns_angles import mean_range, scale_bar_truth, simulate_bearings, station_truths  # noqa: E402
-from pincal.campaigns_images import (  # noqa: E402
+from pincal.fit.calibration import calibrate  # noqa: E402
+from pincal.campaigns.theodolites import mean_range, scale_bar_truth, simulate_bearings, station_truths  # noqa: E402
+from pincal.campaigns.cameras import (  # noqa: E402
     CELL_CAMERA, WRIST_CAMERA, board_truth, fixed_camera_truths, marker_body, simulate_fixed_cameras,
     simulate_wrist_camera,
 )
-from pincal.io.observations import observations_section  # noqa: E402
+from pincal.report.observations import observations_section  # noqa: E402
 from pincal.measurements import MarkerDistance, PositionMeasurements  # noqa: E402
 from pincal.measurements.bearing import ARCSEC  # noqa: E402
 from pincal.measurements.image import checkerboard  # noqa: E402
-from pincal.robot import load_robot  # noqa: E402
-from pincal.simulate import perturbed_truth  # noqa: E402
+from pincal.model.robot import load_robot  # noqa: E402
+from pincal.campaigns.simulate import perturbed_truth  # noqa: E402
 
 
 def _residuals(result) -> str:

@@ -29,7 +29,7 @@ import numpy as np
 import pinocchio as pin
 
 import pincal
-from pincal.io.report import report_dict
+from pincal.report.document import report_dict
 
 PINCAL = str(Path(sys.executable).with_name("pincal"))
 TOOLS = {"ur10": "tool0", "panda": "panda_link8", "kinova": "j2s6s200_end_effector",

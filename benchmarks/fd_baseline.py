@@ -26,8 +26,8 @@ import numpy as np
 import pinocchio as pin
 from scipy.optimize import least_squares
 
-from pincal.parametrisation import parametrise
-from pincal.registration import initial_parameters
+from pincal.model.parametrisation import parametrise
+from pincal.fit.registration import initial_parameters
 
 
 @dataclass(frozen=True)

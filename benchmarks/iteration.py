@@ -26,7 +26,7 @@ import numpy as np  # noqa: E402
 import pinocchio as pin  # noqa: E402
 
 import pincal  # noqa: E402
-from pincal.solver import SolverOptions, solve  # noqa: E402
+from pincal.fit.solver import SolverOptions, solve  # noqa: E402
 
 
 def floor_seconds(robot, joint_positions) -> float:

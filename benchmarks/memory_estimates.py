@@ -1,8 +1,8 @@
-"""The memory estimates of pincal.resources against measured peaks, and BLAS threads against time (run by hand).
+"""The memory estimates of pincal.cli.resources against measured peaks, and BLAS threads against time (run by hand).
 
 Each case runs in its own process; the peak is the numpy and Python memory
 traced by tracemalloc over the command (the process's baseline excluded),
-compared with the estimate that pincal.options refuses sizes by. Then the
+compared with the estimate that pincal.cli.options refuses sizes by. Then the
 whole `pincal.calibrate` time at one and two OpenBLAS threads:
 
     .venv/bin/python benchmarks/memory_estimates.py [--rows 20000]
@@ -46,9 +46,9 @@ def one(command: str, markers: int, size: int) -> dict:
     import tracemalloc
 
     from pincal.cli import main
-    from pincal.parametrisation import parametrise
-    from pincal.resources import design_bytes, fit_bytes, simulation_bytes
-    from pincal.robot import load_robot
+    from pincal.model.parametrisation import parametrise
+    from pincal.cli.resources import design_bytes, fit_bytes, simulation_bytes
+    from pincal.model.robot import load_robot
 
     robot = load_robot("ur10", "tool0")
     folder = Path(tempfile.mkdtemp())

@@ -11,7 +11,7 @@ and ``fanuc.csv`` where a copy is present).
    included) on each shared data set, ``--model auto`` (the default) and
    ``--model geometric``: best wall and CPU seconds of ``--repeat`` runs.
 2. The held-out errors model selection decides on (one Gauss-Newton step per
-   fold from the fit of all rows, :mod:`pincal.fold_refit`) beside those of
+   fold from the fit of all rows, :mod:`pincal.fit.fold_refit`) beside those of
    five real calibrations per candidate, on the same folds.
 3. Simulated truths with joint errors: the calibrated weights' errors over
    their standard deviations (RMS and largest) over ``--seeds`` seeds, and
@@ -36,13 +36,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import pincal  # noqa: E402
 from real_data import SETS, locate  # noqa: E402
-from pincal.calibration import calibrate_geometry_then  # noqa: E402
-from pincal.fold_refit import one_step_cross_validation  # noqa: E402
-from pincal.joint_errors import Payload  # noqa: E402
+from pincal.fit.calibration import calibrate_geometry_then  # noqa: E402
+from pincal.fit.fold_refit import one_step_cross_validation  # noqa: E402
+from pincal.model.joint_errors import Payload  # noqa: E402
 from pincal.measurements.from_table import model_from_table  # noqa: E402
-from pincal.model_selection import candidates, select_model  # noqa: E402
-from pincal.simulate import Perturbation, perturbed_truth, simulate_campaign  # noqa: E402
-from pincal.validation import fold_parts  # noqa: E402
+from pincal.fit.model_selection import candidates, select_model  # noqa: E402
+from pincal.campaigns.simulate import Perturbation, perturbed_truth, simulate_campaign  # noqa: E402
+from pincal.fit.validation import fold_parts  # noqa: E402
 
 TWO_KG = Payload(2.0, (0.0, 0.05, 0.1))
 TRUTHS = [

@@ -17,8 +17,8 @@ import numpy as np
 
 def main() -> None:
     import pincal
-    from pincal.collision import self_collision
-    from pincal.planning import plan
+    from pincal.model.collision import self_collision
+    from pincal.campaigns.planning import plan
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robot", default="panda")

@@ -35,8 +35,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import pincal  # noqa: E402
 from fd_baseline import fit_baseline  # noqa: E402
 from pincal.measurements.from_table import model_from_table  # noqa: E402
-from pincal.model_selection import calibrate_auto, candidates, refit_chosen, select_model  # noqa: E402
-from pincal.validation import cross_validate  # noqa: E402
+from pincal.fit.model_selection import calibrate_auto, candidates, refit_chosen, select_model  # noqa: E402
+from pincal.fit.validation import cross_validate  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 #: Shipped with the repository (data/README.md: sources and licences).

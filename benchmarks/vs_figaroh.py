@@ -44,7 +44,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from real_data import SETS as REAL_SETS
 
 import pincal
-from pincal.calibration import calibrate
+from pincal.fit.calibration import calibrate
 from pincal.measurements import PoseMeasurements
 from pincal.measurements.from_table import model_from_table
 
@@ -104,7 +104,7 @@ def simulated_splits(seed: int) -> tuple[pincal.Robot, list[Split]]:
 
 
 def cross_validation_splits(table, noise: float, folds: int, seed: int) -> list[Split]:
-    """The folds of real_data.py (and of pincal.validation.cross_validate) for one table."""
+    """The folds of real_data.py (and of pincal.fit.validation.cross_validate) for one table."""
     measurements = model_from_table(table, noise)
     order = np.random.default_rng(seed).permutation(table.n_rows)
     splits = []

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 import pincal
-from pincal.simulate import simulate_plane_contacts, table_planes
+from pincal.campaigns.simulate import simulate_plane_contacts, table_planes
 
 
 def main(out_dir: Path) -> None:

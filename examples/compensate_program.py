@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 import pincal
-from pincal.io.report import report_dict
+from pincal.report.document import report_dict
 
 out = Path(sys.argv[1] if len(sys.argv) > 1 else "out/compensation")
 out.mkdir(parents=True, exist_ok=True)

@@ -14,7 +14,7 @@ import numpy as np
 
 import pincal
 from pincal.measurements.from_table import model_from_table
-from pincal.validation import cross_validate
+from pincal.fit.validation import cross_validate
 
 DATA = Path(__file__).resolve().parents[1] / "data"  # shipped with the repository (data/README.md)
 

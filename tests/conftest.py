@@ -16,7 +16,7 @@ import numpy as np  # noqa: E402
 import pinocchio as pin  # noqa: E402
 import pytest  # noqa: E402
 
-from pincal.robot import Robot, load_robot  # noqa: E402
+from pincal.model.robot import Robot, load_robot  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 #: Real data shipped with the repository (data/README.md: sources, licences).
@@ -79,7 +79,7 @@ class RobotCache:
 
 @pytest.fixture(scope="session")
 def robots() -> RobotCache:
-    """``robots(name, tool_frame)``: the cached :func:`pincal.robot.load_robot` result."""
+    """``robots(name, tool_frame)``: the cached :func:`pincal.model.robot.load_robot` result."""
     return RobotCache()
 
 

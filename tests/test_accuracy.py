@@ -11,7 +11,7 @@ import pytest
 
 import pincal
 from conftest import regular_targets
-from pincal.accuracy import group_targets
+from pincal.use.accuracy import group_targets
 from pincal.cli import EXIT_OK, EXIT_USER_ERROR, main
 from pincal.io.measurements_csv import write_measurements
 

@@ -7,16 +7,16 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from pincal.calibration import calibrate
+from pincal.fit.calibration import calibrate
 from pincal.cli import EXIT_OK, EXIT_USER_ERROR, main
 from pincal.io.bag_writer import write_bag
 from pincal.io.bags import TRANSFORM
 from pincal.io.measurements_csv import read_measurements, write_measurements
 from pincal.measurements.from_table import model_from_table
 from pincal.io.recordings import MeasuredSamples
-from pincal.recording import StillSettings, still_rows
-from pincal.simulate import perturbed_truth, simulate_campaign, simulate_pose_campaign
-from pincal.simulate_recording import Timing, simulate_recording
+from pincal.campaigns.still_phases import StillSettings, still_rows
+from pincal.campaigns.simulate import perturbed_truth, simulate_campaign, simulate_pose_campaign
+from pincal.campaigns.simulate_recording import Timing, simulate_recording
 from pincal.transforms import quaternion_xyzw
 
 STORAGES = {"ros1": "run.bag", "sqlite3": "run_sqlite3", "mcap": "run_mcap"}

@@ -16,13 +16,13 @@ import pytest
 
 from test_campaigns import held_out
 from test_measurement_kinds import assert_jacobian, generic_phi
-from pincal.calibration import calibrate
-from pincal.campaigns_angles import mean_range, scale_bar_truth, simulate_bearings, station_truths
+from pincal.fit.calibration import calibrate
+from pincal.campaigns.theodolites import mean_range, scale_bar_truth, simulate_bearings, station_truths
 from pincal.errors import DataError
 from pincal.measurements import Bearings, MarkerDistance, PositionMeasurements
 from pincal.measurements.bearing import ARCSEC, angles_of, directions_of
-from pincal.parametrisation import parametrise
-from pincal.simulate import perturbed_truth
+from pincal.model.parametrisation import parametrise
+from pincal.campaigns.simulate import perturbed_truth
 from pincal.transforms import rot_z
 
 ARMS = [("ur10", "tool0"), ("panda", "panda_link8")]
@@ -129,8 +129,8 @@ def test_one_station_has_no_start(robots):
 
 def test_bearing_rows_round_trip_through_the_file(tmp_path, robots):
     """Written bearing rows read back bit for bit, stations as sessions; degrees convert on reading."""
-    from pincal.io.campaign_csv import write_campaign
-    from pincal.io.data_files import load_campaign, parse_data_argument
+    from pincal.campaigns.campaign_csv import write_campaign
+    from pincal.measurements.data_files import load_campaign, parse_data_argument
 
     robot = robots("ur10", "tool0")
     rng = np.random.default_rng(6)

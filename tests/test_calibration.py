@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from conftest import frame_positions, rms
-from pincal.calibration import calibrate
-from pincal.robot import load_robot
-from pincal.simulate import Perturbation, perturbed_truth, simulate_campaign
+from pincal.fit.calibration import calibrate
+from pincal.model.robot import load_robot
+from pincal.campaigns.simulate import Perturbation, perturbed_truth, simulate_campaign
 
 N_HELD_OUT = 200
 

@@ -161,7 +161,7 @@ def test_identify_sessions_and_frames(capsys):
 
 
 def test_plan_seats_the_ball_in_the_sockets(capsys, tmp_path):
-    from pincal.robot import load_robot
+    from pincal.model.robot import load_robot
 
     out = tmp_path / "plan.csv"
     code, stdout, _ = run(capsys, "plan", "panda", "--n", "12", "--socket", "A,0.45,0.1,0.3", "--socket",
@@ -179,7 +179,7 @@ def test_plan_seats_the_ball_in_the_sockets(capsys, tmp_path):
 
 
 def _joints(robot: str) -> tuple[str, ...]:
-    from pincal.robot import load_robot
+    from pincal.model.robot import load_robot
 
     return load_robot(robot).joint_names
 

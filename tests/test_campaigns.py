@@ -14,13 +14,13 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from pincal.calibration import calibrate
-from pincal.campaigns import (
+from pincal.fit.calibration import calibrate
+from pincal.campaigns.kinds import (
     reachable_points, session_truths, simulate_ball_bar, simulate_fixture, simulate_frames, simulate_reference_points,
     simulate_sessions, two_socket_fixture,
 )
 from pincal.measurements import PointDistance
-from pincal.simulate import perturbed_truth
+from pincal.campaigns.simulate import perturbed_truth
 from pincal.transforms import kabsch
 
 ARMS = [("ur10", "tool0"), ("panda", "panda_link8"), ("tiago", "arm_tool_link")]
@@ -35,7 +35,7 @@ def held_out(robot, truth, result, marker: int = 0, session=None, scale: bool = 
     new = robot.random_joint_positions(200, np.random.default_rng(99), 0.05)
     view = result.param.session(session) if session else None
     param, phi = (view.param, view.local(result.phi)) if view else (result.param, result.phi)
-    from pincal.result import predict_points
+    from pincal.fit.result import predict_points
 
     predicted = predict_points(param, phi, new)[:, marker]
     true = truth.measure(new)[:, marker]
@@ -138,7 +138,7 @@ def test_d_two_measured_frames_per_row(robots, name, tool):
         error = result.param.tool_placement(result.phi, k).inverse() * placement
         assert np.linalg.norm(error.translation) < 1e-3  # the frames' places on the tool, up to what merges
     new = robot.random_joint_positions(200, np.random.default_rng(99), 0.05)
-    from pincal.result import predict_points
+    from pincal.fit.result import predict_points
 
     predicted = predict_points(result.param, result.phi, new)[:, 0]  # frame 1's origin, measurement frame
     true = truth.measure_poses(new)[0]

@@ -2,10 +2,10 @@
 
 import pytest
 
-from pincal.catalogue import catalogue_urdf, default_tool_frame
+from pincal.model.catalogue import catalogue_urdf, default_tool_frame
 from pincal.cli import main
 from pincal.errors import RobotError
-from pincal.robot import load_robot
+from pincal.model.robot import load_robot
 
 
 def test_fanuc_from_the_catalogue():

@@ -52,7 +52,7 @@ def _check_prediction(campaign: Path, urdf: Path, report: dict) -> None:
     import pinocchio as pin
 
     from pincal.io.measurements_csv import read_measurements
-    from pincal.robot import load_robot
+    from pincal.model.robot import load_robot
 
     robot = load_robot(str(urdf), "tool0")
     table = read_measurements(campaign / "data.csv", robot.joint_names)
@@ -167,9 +167,9 @@ def test_unwritable_output(campaign, tmp_path, capsys):
 
 
 def test_console_script_help_and_version():
-    result = subprocess.run([sys.executable, "-m", "pincal.cli", "--version"], capture_output=True, text=True)
+    result = subprocess.run([sys.executable, "-m", "pincal", "--version"], capture_output=True, text=True)
     assert result.returncode == 0 and result.stdout.startswith("pincal ")
-    result = subprocess.run([sys.executable, "-m", "pincal.cli", "calibrate", "--help"], capture_output=True, text=True)
+    result = subprocess.run([sys.executable, "-m", "pincal", "calibrate", "--help"], capture_output=True, text=True)
     assert result.returncode == 0 and "--data" in result.stdout and "examples:" in result.stdout
 
 
@@ -178,7 +178,7 @@ def test_offsets_separate_and_parameter_files(campaign, tmp_path, capsys):
     import pinocchio as pin
     import yaml
 
-    from pincal.robot import load_robot
+    from pincal.model.robot import load_robot
 
     data = str(campaign / "data.csv")
     common = ["calibrate", "ur10", "--data", data, "--tool", "tool0"]
@@ -259,9 +259,9 @@ def test_calibrate_ur_yaml_rebuilds_the_calibrated_urdf(tmp_path, capsys):
     import pinocchio as pin
 
     from pincal.io.urdf_export import write_corrected_urdf
-    from pincal.robot import load_robot
-    from pincal.ur_files import read_ur_yaml
-    from pincal.ur_model import JOINTS
+    from pincal.model.robot import load_robot
+    from pincal.ur.files import read_ur_yaml
+    from pincal.ur.model import JOINTS
 
     data = tmp_path / "ur5.csv"
     assert main(["simulate", "ros_ur5", "--n", "60", "--out", str(data), "--seed", "3"]) == 0

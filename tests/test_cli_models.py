@@ -10,10 +10,10 @@ import pytest
 import yaml
 
 from pincal.cli import EXIT_OK, EXIT_USER_ERROR, main
-from pincal.io.calibration_file import read_calibration
+from pincal.use.calibration_file import read_calibration
 from pincal.io.measurements_csv import read_measurements, write_measurements
-from pincal.joint_correction import correction_from_document
-from pincal.robot import load_robot
+from pincal.model.joint_correction import correction_from_document
+from pincal.model.robot import load_robot
 
 
 def run(capsys, *argv: str) -> tuple[int, str, str]:
@@ -92,8 +92,8 @@ def test_geometric_model_and_cv(harmonic_campaign, tmp_path, capsys):
 
 def test_compliance_with_a_payload_column(tmp_path, capsys):
     """A payload that changes from row to row (the data's payload column) is the one the truth carried."""
-    from pincal.joint_errors import Payload
-    from pincal.simulate import Perturbation, perturbed_truth
+    from pincal.model.joint_errors import Payload
+    from pincal.campaigns.simulate import Perturbation, perturbed_truth
 
     robot = load_robot("panda", "panda_link8")
     rng = np.random.default_rng(3)

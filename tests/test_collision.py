@@ -4,9 +4,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from pincal.collision import self_collision
+from pincal.model.collision import self_collision
 from pincal.errors import RobotError
-from pincal.simulate import free_joint_positions
+from pincal.campaigns.simulate import free_joint_positions
 
 
 @pytest.mark.parametrize("name, tool", [("ur10", "tool0"), ("panda", "panda_link8"), ("kinova", "j2s6s200_end_effector"),
@@ -32,7 +32,7 @@ def test_folded_arm_collides(robots):
 
 
 def test_missing_meshes(tmp_path):
-    from pincal.robot import load_robot
+    from pincal.model.robot import load_robot
 
     text = (load_robot("ur10").urdf_path.read_text()
             .replace("package://example-robot-data/robots/ur_description", "package://nowhere"))
@@ -45,7 +45,7 @@ def test_missing_meshes(tmp_path):
 def test_simulate_instruments(tmp_path, capsys):
     from pincal.cli import main
     from pincal.io.measurements_csv import read_measurements
-    from pincal.robot import load_robot
+    from pincal.model.robot import load_robot
 
     assert main(["simulate", "panda", "--n", "30", "--instrument", "camera", "--out", str(tmp_path / "c.csv")]) == 0
     table = read_measurements(tmp_path / "c.csv", load_robot("panda").joint_names)

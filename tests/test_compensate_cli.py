@@ -13,9 +13,9 @@ import pytest
 
 from conftest import regular_targets
 from pincal.cli import EXIT_NOT_CONVERGED, EXIT_OK, EXIT_USER_ERROR, main
-from pincal.compensation import compensate, solve_pose
+from pincal.use.compensation import compensate, solve_pose
 from pincal.errors import DataError
-from pincal.io.calibration_file import read_calibration
+from pincal.use.calibration_file import read_calibration
 
 
 def run(capsys, *argv: str) -> tuple[int, str, str]:
@@ -28,7 +28,7 @@ def run(capsys, *argv: str) -> tuple[int, str, str]:
 def calibration(tmp_path_factory) -> Path:
     """A UR10 calibrated from a simulated 60-row campaign, from a copy of its URDF: the report."""
     directory = tmp_path_factory.mktemp("calibration")
-    from pincal.robot import resolve_urdf
+    from pincal.model.robot import resolve_urdf
 
     urdf = directory / "ur10.urdf"
     shutil.copy(resolve_urdf("ur10"), urdf)
@@ -59,7 +59,7 @@ def read_csv(path: Path) -> tuple[list[str], np.ndarray]:
 
 
 def test_calibration_file_rebuilds_the_models_bit_for_bit(calibration):
-    from pincal.calibrated import CalibratedRobot
+    from pincal.use.calibrated import CalibratedRobot
 
     calibrated = read_calibration(calibration)
     document = json.loads(calibration.read_text())["model"]
@@ -70,7 +70,7 @@ def test_calibration_file_rebuilds_the_models_bit_for_bit(calibration):
     assert calibrated.calibrated.base_placement.homogeneous.tolist() == report["base_placement"]
     assert calibrated.calibrated.tool_points.tolist() == report["tool_points"]
     # The calibrated URDF written beside it drives the same kinematics as the rebuilt model.
-    from pincal.robot import load_robot
+    from pincal.model.robot import load_robot
 
     urdf_robot = load_robot(calibration.parent / "cal.urdf", "tool0")
     q = urdf_robot.random_joint_positions(20, np.random.default_rng(0))
@@ -245,8 +245,8 @@ def test_calibration_files_that_cannot_be_used_are_refused(calibration, tmp_path
 
 
 def test_summary_names_large_corrections_and_unreached_rows(robots):
-    from pincal.compensation import Compensation
-    from pincal.io.compensation_summary import compensation_dict, compensation_text
+    from pincal.use.compensation import Compensation
+    from pincal.report.compensation import compensation_dict, compensation_text
 
     robot = robots("ur10", "tool0")
     references = np.zeros((3, 6))

@@ -17,10 +17,10 @@ import pinocchio as pin
 import pytest
 
 import pincal
-from pincal.calibrated import CalibratedRobot, ModelFit
-from pincal.compensation import compensate, solve_pose
-from pincal.joint_correction import NoCorrection, commands_for
-from pincal.simulate import perturbed_truth
+from pincal.use.calibrated import CalibratedRobot, ModelFit
+from pincal.use.compensation import compensate, solve_pose
+from pincal.model.joint_correction import NoCorrection, commands_for
+from pincal.campaigns.simulate import perturbed_truth
 
 from conftest import regular_targets
 
@@ -216,8 +216,8 @@ def test_calibration_result_compensates_the_measured_robot(robots):
 
 def test_a_calibrated_harmonic_model_compensates_the_measured_robot(robots):
     """End to end with joint errors: a truth with first harmonics, pincal's harmonic calibration, compensation."""
-    from pincal.joint_errors import Harmonic
-    from pincal.simulate import Perturbation
+    from pincal.model.joint_errors import Harmonic
+    from pincal.campaigns.simulate import Perturbation
 
     robot = robots("ur10", "tool0")
     rng = np.random.default_rng(10)

@@ -13,12 +13,12 @@ import pytest
 import yaml
 
 import pincal
-from pincal.calibrated import CalibratedRobot, ModelFit
+from pincal.use.calibrated import CalibratedRobot, ModelFit
 from pincal.cli import EXIT_OK, EXIT_USER_ERROR, main
-from pincal.dh import dh_table
+from pincal.use.dh import dh_table
 from pincal.errors import RobotError
-from pincal.io.dh_export import dh_document
-from pincal.joint_correction import NoCorrection
+from pincal.report.dh_table import dh_document
+from pincal.model.joint_correction import NoCorrection
 
 ARMS = [("ur10", "tool0"), ("fanuc_r2000ic_165f", "tool0")]
 

@@ -6,14 +6,14 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from pincal.calibration import calibrate
+from pincal.fit.calibration import calibrate
 from pincal.errors import DataError
 from pincal.measurements import PoseMeasurements, PositionMeasurements
-from pincal.parametrisation import parametrise
-from pincal.prior import DEFAULT_PRIOR, Prior
-from pincal.result import predict_points
-from pincal.simulate import Perturbation, perturbed_truth, simulate_campaign, simulate_pose_campaign
-from pincal.validation import cross_validate, held_out
+from pincal.model.parametrisation import parametrise
+from pincal.fit.prior import DEFAULT_PRIOR, Prior
+from pincal.fit.result import predict_points
+from pincal.campaigns.simulate import Perturbation, perturbed_truth, simulate_campaign, simulate_pose_campaign
+from pincal.fit.validation import cross_validate, held_out
 
 POSE_ARMS = [("ur10", "tool0", 30), ("panda", "panda_link8", 34), ("tiago", "arm_tool_link", 36)]
 

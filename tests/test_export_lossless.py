@@ -7,9 +7,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from pincal.calibration import calibrate
-from pincal.robot import load_robot
-from pincal.simulate import perturbed_truth, simulate_campaign
+from pincal.fit.calibration import calibrate
+from pincal.model.robot import load_robot
+from pincal.campaigns.simulate import perturbed_truth, simulate_campaign
 
 CASES = [("xarm7", "link7", "<ros2_control"), ("ur5", "tool0", "<transmission"), ("panda", "panda_link8", "<mimic")]
 

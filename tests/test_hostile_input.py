@@ -25,9 +25,9 @@ import numpy as np
 import pytest
 
 from pincal.cli import main
-from pincal.robot import resolve_urdf
+from pincal.model.robot import resolve_urdf
 
-PINCAL = [sys.executable, "-m", "pincal.cli"]
+PINCAL = [sys.executable, "-m", "pincal"]
 UR10_URDF = resolve_urdf("ur10")
 
 
@@ -384,7 +384,7 @@ def test_the_urdf_is_read_once(tmp_path):
     import pinocchio as pin
 
     from pincal.io.urdf_document import UrdfDocument
-    from pincal.robot import load_robot
+    from pincal.model.robot import load_robot
 
     path = tmp_path / "robot.urdf"
     path.write_bytes(UR10_URDF.read_bytes())
@@ -434,7 +434,7 @@ def test_reports_are_strict_json(work):
 
 # ----------------------------------------------------------------------------- faults: SIGTERM at random moments
 
-#: A process that imports pincal once and forks one child per run, each running ``pincal.cli.main`` as the
+#: A process that imports pincal once and forks one child per run, each running ``pincal.cli.main.main`` as the
 #: console script does: the runs skip the interpreter's start and the imports (which open no output), so that
 #: 50 of them take seconds. Protocol: a JSON line [folder, stderr file, argv] in; "pid" out, then "status seconds".
 _FORK_SERVER = """
@@ -442,7 +442,7 @@ import json, os, sys, time
 os.environ["OPENBLAS_NUM_THREADS"] = "1"  # no BLAS threads: forking is safe
 import numpy, pinocchio, scipy.linalg, yaml  # noqa: F401  (what a calibrate run loads)
 from pincal.cli import main
-import pincal.calibration, pincal.io.report, pincal.io.parameters  # noqa: F401
+import pincal.fit.calibration, pincal.report.document, pincal.report.parameters  # noqa: F401
 for line in sys.stdin:
     folder, stderr, argv = json.loads(line)
     pid = os.fork()

@@ -11,13 +11,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from pincal.calibration import calibrate
-from pincal.io.html_report import html_report, save_figures
-from pincal.io.report import report_dict
-from pincal.robust import RobustLoss
-from pincal.simulate import perturbed_truth, simulate_campaign, simulate_pose_campaign
-from pincal.solver import SolverOptions
-from pincal.validation import cross_validate
+from pincal.fit.calibration import calibrate
+from pincal.report.html_page import html_report, save_figures
+from pincal.report.document import report_dict
+from pincal.fit.robust import RobustLoss
+from pincal.campaigns.simulate import perturbed_truth, simulate_campaign, simulate_pose_campaign
+from pincal.fit.solver import SolverOptions
+from pincal.fit.validation import cross_validate
 
 PNG = b"\x89PNG\r\n\x1a\n"
 INPUTS = {"robot": "panda", "data": "tracker.csv", "tool": "panda_link8", "offsets": "folded"}
@@ -131,12 +131,12 @@ def test_save_figures_writes_the_embedded_pngs(positions, tmp_path):
 
 
 def test_import_does_not_load_matplotlib():
-    code = "import sys, pincal.io.html_report; assert 'matplotlib' not in sys.modules, 'matplotlib imported'"
+    code = "import sys, pincal.report.html_page; assert 'matplotlib' not in sys.modules, 'matplotlib imported'"
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
 def test_verdict_and_every_warning(panda, campaign, positions):
-    from pincal.io.html_report import _warnings, verdict_text
+    from pincal.report.html_page import _warnings, verdict_text
 
     result, report, validation, page = positions
     assert '<p class="verdict good" id="verdict"><strong>Verdict.</strong> RMS position error on held-out (3-fold)' in page
@@ -152,8 +152,8 @@ def test_verdict_and_every_warning(panda, campaign, positions):
 
 
 def test_single_held_out_split_is_not_called_one_fold(panda, campaign, positions):
-    from pincal.io.html_report import _summary_tables
-    from pincal.validation import held_out
+    from pincal.report.html_page import _summary_tables
+    from pincal.fit.validation import held_out
 
     result, report, _, _ = positions
     validation = held_out(panda, campaign, np.arange(0, 60, 5))
@@ -162,8 +162,8 @@ def test_single_held_out_split_is_not_called_one_fold(panda, campaign, positions
 
 
 def test_robust_verdict_judges_without_the_outliers(panda, campaign):
-    from pincal.io.html_report import verdict_text
-    from pincal.validation import held_out
+    from pincal.report.html_page import verdict_text
+    from pincal.fit.validation import held_out
 
     points = campaign.points.copy()
     points[OUTLIER_ROWS, 0] += 3e-3
@@ -175,7 +175,7 @@ def test_robust_verdict_judges_without_the_outliers(panda, campaign):
 
 
 def test_robust_limits_ignore_one_outlier():
-    from pincal.io.figure_style import robust_limits
+    from pincal.report.figure_style import robust_limits
 
     values = np.random.default_rng(0).normal(0.0, 1.0, 300)
     low, high = robust_limits(np.append(values, 1000.0))
@@ -185,7 +185,7 @@ def test_robust_limits_ignore_one_outlier():
 
 
 def test_strongest_correlations_are_the_largest(positions):
-    from pincal.io.figures_fit import correlation_matrix, strongest_correlations
+    from pincal.report.figures_fit import correlation_matrix, strongest_correlations
 
     result, _, _, page = positions
     names, correlation = correlation_matrix(result)
@@ -205,8 +205,8 @@ def _categorical(labels) -> bool:
 def test_every_axis_has_a_unit_and_every_per_axis_plot_a_frame(panda, positions, kind):
     import matplotlib.style
 
-    from pincal.io.figure_style import RC
-    from pincal.io.report_figures import _drawings
+    from pincal.report.figure_style import RC
+    from pincal.report.figures import _drawings
 
     if kind == "positions":
         result, report, validation, _ = positions
@@ -237,7 +237,7 @@ def test_every_axis_has_a_unit_and_every_per_axis_plot_a_frame(panda, positions,
                                                  (1e-3, 1e3, set())])
 def test_log_axes_label_minor_ticks_only_where_there_is_room(low, high, labelled):
     """A convergence plot over three decades labelled every minor tick: 0.4-0.9 stacked on each other."""
-    from pincal.io.figure_style import new_figure, plain_log_ticks
+    from pincal.report.figure_style import new_figure, plain_log_ticks
 
     figure = new_figure(6.0, 4.0)
     ax = figure.add_subplot()

@@ -1,4 +1,4 @@
-"""Tests for pincal.identifiability: Everett's parameter counts and merges."""
+"""Tests for pincal.fit.identifiability: Everett's parameter counts and merges."""
 
 from __future__ import annotations
 
@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 
 from conftest import ARM_IDS, ARMS, random_se3
-from pincal.calibration import calibrate
+from pincal.fit.calibration import calibrate
 from pincal.errors import DataError, IdentifiabilityError
-from pincal.identifiability import identify
+from pincal.fit.identifiability import identify
 from pincal.measurements import PositionMeasurements
-from pincal.parametrisation import parametrise
-from pincal.simulate import perturbed_truth
+from pincal.model.parametrisation import parametrise
+from pincal.campaigns.simulate import perturbed_truth
 
 N_ROWS = 60
 
@@ -110,7 +110,7 @@ def test_calibrate_rejects_identical_rows(robots, name, tool):
     """40 rows at one configuration: the tool positions do not span a plane, registration refuses.
 
     (calibrate registers the base and tool before any identifiability check, so
-    the IdentifiabilityError of pincal.registration is what applies, not DataError.)
+    the IdentifiabilityError of pincal.fit.registration is what applies, not DataError.)
     """
     robot = robots(name, tool)
     rng = np.random.default_rng(0)

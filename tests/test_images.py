@@ -22,21 +22,21 @@ import pytest
 
 from test_bearings import CHI2_6
 from test_measurement_kinds import assert_jacobian, generic_phi
-from pincal.calibration import calibrate
-from pincal.campaigns_images import (
+from pincal.fit.calibration import calibrate
+from pincal.campaigns.cameras import (
     CELL_CAMERA, WRIST_CAMERA, board_truth, fixed_camera_truths, looking_at, marker_body,
     simulate_fixed_cameras,
     simulate_wrist_camera,
 )
 from pincal.errors import DataError
-from pincal.io.camera_file import camera_info_bytes, read_camera, target_bytes
-from pincal.io.target_file import board_layout, read_target
+from pincal.measurements.camera_file import camera_info_bytes, read_camera, target_bytes
+from pincal.measurements.target_file import board_layout, read_target
 from pincal.measurements import PositionMeasurements
 from pincal.measurements.camera import CameraModel
 from pincal.measurements.image import ImagePoints, checkerboard
-from pincal.parametrisation import parametrise
-from pincal.result import predict_points
-from pincal.simulate import perturbed_truth
+from pincal.model.parametrisation import parametrise
+from pincal.fit.result import predict_points
+from pincal.campaigns.simulate import perturbed_truth
 from pincal.transforms import kabsch
 
 ARMS = [("ur10", "tool0"), ("panda", "panda_link8")]

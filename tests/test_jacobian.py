@@ -8,7 +8,7 @@ import pytest
 from conftest import ARM_IDS, ARMS, random_se3
 from jacobian_check import central_differences, jacobian_mismatch, mismatched_columns
 from pincal.measurements import PositionMeasurements
-from pincal.parametrisation import parametrise
+from pincal.model.parametrisation import parametrise
 
 N_MARKERS = 2
 N_ROWS = 12

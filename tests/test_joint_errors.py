@@ -8,14 +8,14 @@ import pytest
 
 from conftest import frame_positions, random_se3
 from jacobian_check import central_differences, mismatched_columns
-from pincal.calibration import calibrate
+from pincal.fit.calibration import calibrate
 from pincal.errors import PincalError, RobotError
-from pincal.joint_correction import JointErrorCorrection, correction_from_document
-from pincal.joint_errors import Compliance, Harmonic, Payload, model_terms
+from pincal.model.joint_correction import JointErrorCorrection, correction_from_document
+from pincal.model.joint_errors import Compliance, Harmonic, Payload, model_terms
 from pincal.measurements import PoseMeasurements, PositionMeasurements
-from pincal.parametrisation import parametrise
-from pincal.prior import DEFAULT_PRIOR
-from pincal.simulate import Perturbation, perturbed_truth, simulate_campaign
+from pincal.model.parametrisation import parametrise
+from pincal.fit.prior import DEFAULT_PRIOR
+from pincal.campaigns.simulate import Perturbation, perturbed_truth, simulate_campaign
 
 ARMS = [("ur10", "tool0"), ("panda", "panda_link8"), ("tiago", "arm_tool_link")]
 MODELS = (Harmonic(2), Compliance(Payload(2.0, (0.01, -0.02, 0.05))))
@@ -253,9 +253,9 @@ def test_result_keeps_its_model_geometric_and_predicts_with_everything(robots):
 
 def test_robust_loss_and_figures_with_joint_errors(robots):
     """Outliers are named with joint errors in the fit, the harmonics still recovered; the report draws their figures."""
-    from pincal.io.report_figures import figure_names, render_figures
-    from pincal.io.report import report_dict
-    from pincal.robust import RobustLoss
+    from pincal.report.figures import figure_names, render_figures
+    from pincal.report.document import report_dict
+    from pincal.fit.robust import RobustLoss
 
     robot = robots("ur10", "tool0")
     rng = np.random.default_rng(9)

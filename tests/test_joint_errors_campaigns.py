@@ -8,15 +8,15 @@ import pytest
 from conftest import random_se3, rms
 from jacobian_check import jacobian_mismatch
 from test_joint_errors import weight_steps  # each weight stepped in its own scale
-from pincal.calibration import calibrate
-from pincal.campaigns import session_truths, simulate_sessions
-from pincal.joint_errors import Compliance, Harmonic, Payload
+from pincal.fit.calibration import calibrate
+from pincal.campaigns.kinds import session_truths, simulate_sessions
+from pincal.model.joint_errors import Compliance, Harmonic, Payload
 from pincal.measurements import (
     BallBar, DistanceMeasurements, FixedPoints, PlaneContacts, PoseMeasurements, PositionMeasurements,
 )
-from pincal.parametrisation import parametrise
-from pincal.sessions import bind, campaign_parametrisation
-from pincal.simulate import Perturbation, perturbed_truth
+from pincal.model.parametrisation import parametrise
+from pincal.fit.sessions import bind, campaign_parametrisation
+from pincal.campaigns.simulate import Perturbation, perturbed_truth
 
 MODELS = (Harmonic(2), Compliance(Payload(2.0, (0.01, -0.02, 0.05))))
 
@@ -106,7 +106,7 @@ def test_bearing_and_image_rows_joint_error_columns_match_central_differences(ro
     """Angles and pixels reach the joint errors through the targets' chain rule, like the point rows."""
     import pinocchio as pin
 
-    from pincal.campaigns_images import WRIST_CAMERA, looking_at, marker_body
+    from pincal.campaigns.cameras import WRIST_CAMERA, looking_at, marker_body
     from pincal.measurements.bearing import ARCSEC, Bearings, angles_of
     from pincal.measurements.image import ImagePoints
 

@@ -5,12 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
-
 from conftest import random_se3
 from jacobian_check import central_differences, mismatched_columns
+
+from pincal.fit.sessions import bind, campaign_parametrisation
 from pincal.measurements import BallBar, FixedPoints, PointDistance, PoseMeasurements, PositionMeasurements
-from pincal.parametrisation import parametrise
-from pincal.sessions import bind, campaign_parametrisation
+from pincal.model.parametrisation import parametrise
+from pincal.model.scale import scale_direction, scaled
 
 ARMS = [("ur10", "tool0"), ("panda", "panda_link8"), ("tiago", "arm_tool_link")]
 
@@ -113,10 +114,10 @@ def test_session_scale_direction_is_the_derivative_of_scaling(robots):
     rng = np.random.default_rng(8)
     param = campaign_parametrisation(robot, _sessions(robot, rng, True), True)
     phi = param.nominal + rng.normal(0, 1e-2, param.size)
-    numeric = (param.scaled(phi, 1 + 1e-7) - param.scaled(phi, 1 - 1e-7)) / 2e-7
+    numeric = (scaled(param, phi, 1 + 1e-7) - scaled(param, phi, 1 - 1e-7)) / 2e-7
     base = [i for i, p in enumerate(param.parameters) if p.block == "base" and p.unit == "rad"]
     keep = np.setdiff1d(np.arange(param.size), base)  # base rotations do not scale
-    direction = param.scale_direction(phi)
+    direction = scale_direction(param, phi)
     # base translations: the direction is in the local step (root frame), the difference in the stored vector
     for _, session in ((s.name, s) for s in param.sessions):
         t = session.indices[session.param.base_slice][:3]
@@ -126,7 +127,7 @@ def test_session_scale_direction_is_the_derivative_of_scaling(robots):
 
 
 def test_reach_seats_the_tool_point_and_its_jacobian(robots):
-    from pincal.reach import reach, tool_point_and_jacobian
+    from pincal.model.reach import reach, tool_point_and_jacobian
 
     for name, tool in (("tiago", "arm_tool_link"), ("kinova", "j2s6s200_end_effector")):
         robot = robots(name, tool)
@@ -155,7 +156,7 @@ def test_reach_seats_the_tool_point_and_its_jacobian(robots):
 def test_the_arm_turn_is_a_symmetry_at_any_geometry(robots, name, tool):
     """The arm turned about its first fixed axis (tiago: about its torso's slide) with the frame turned back:
     no pose moves, at a perturbed geometry too; fixed points' residual vectors only turn."""
-    from pincal.gauge import first_axis_turn
+    from pincal.fit.gauge import first_axis_turn
 
     robot = robots(name, tool)
     rng = np.random.default_rng(10)

@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 from pincal.errors import DataError, OutputError
 from pincal.io.measurements_csv import MeasurementTable, read_measurements, write_measurements
-from pincal.options import MAX_MAGNITUDE
+from pincal.cli.options import MAX_MAGNITUDE
 
 JOINTS = ("j1", "j2", "j3")
 

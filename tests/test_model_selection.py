@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 
 from conftest import rms
-from pincal.joint_errors import Harmonic, Payload
-from pincal.model_selection import Candidate, CandidateScore, candidates, choose, named_candidate, select_model
+from pincal.model.joint_errors import Harmonic, Payload
+from pincal.fit.model_selection import Candidate, CandidateScore, candidates, choose, named_candidate, select_model
 from pincal.errors import PincalError
-from pincal.fold_refit import one_step_cross_validation
+from pincal.fit.fold_refit import one_step_cross_validation
 from pincal.measurements import PositionMeasurements
-from pincal.simulate import Perturbation, perturbed_truth, simulate_campaign
-from pincal.validation import cross_validate
+from pincal.campaigns.simulate import Perturbation, perturbed_truth, simulate_campaign
+from pincal.fit.validation import cross_validate
 
 NOISE = 20e-6
 #: 2 kg, off the flange axis (on it, the last joint carries no gravity torque and its compliance cannot be seen).
@@ -66,7 +66,7 @@ def test_one_step_cross_validation_is_the_cross_validation(robots):
     truth = perturbed_truth(robot, rng, Perturbation(harmonic=1e-3))
     data = simulate_campaign(truth, 60, NOISE, rng)
     for models in ((), (Harmonic(),)):
-        from pincal.calibration import calibrate
+        from pincal.fit.calibration import calibrate
 
         exact = cross_validate(robot, data, 5, seed=3, joint_errors=models)
         quick = one_step_cross_validation(calibrate(robot, data, joint_errors=models), 5, seed=3)

@@ -1,4 +1,4 @@
-"""Tests for pincal.parametrisation: exact nominal kinematics, names, retraction."""
+"""Tests for pincal.model.parametrisation: exact nominal kinematics, names, retraction."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import pinocchio as pin
 import pytest
 
 from conftest import ARM_IDS, ARMS, full_configuration, random_se3
-from pincal.parametrisation import parametrise
+from pincal.model.parametrisation import parametrise
 
 N_CONFIGURATIONS = 1000
 

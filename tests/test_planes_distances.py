@@ -2,13 +2,14 @@
 
 import numpy as np
 import pytest
-
 from jacobian_check import jacobian_mismatch
-from pincal.calibration import calibrate
-from pincal.identifiability import scale_is_observable
+
+from pincal.campaigns.simulate import perturbed_truth, simulate_campaign, simulate_plane_contacts, table_planes
+from pincal.fit.calibration import calibrate
+from pincal.fit.identifiability import scale_is_observable
 from pincal.measurements import DistanceMeasurements, PlaneContacts
-from pincal.parametrisation import parametrise
-from pincal.simulate import perturbed_truth, simulate_campaign, simulate_plane_contacts, table_planes
+from pincal.model.parametrisation import parametrise
+from pincal.model.scale import scale_direction
 from pincal.transforms import kabsch
 
 
@@ -75,14 +76,14 @@ def test_planes_alone_cannot_tell_the_scale(table):
 def test_scale_observability_criterion(table):
     robot, truth, _, contacts, holes = table
     param = parametrise(robot, 1, "points", contacts.plane_names)
-    from pincal.registration import initial_parameters
+    from pincal.fit.registration import initial_parameters
 
     param, phi = initial_parameters(param, [contacts, holes])
     for models, expected in [([contacts], False), ([contacts, holes], True), ([holes], True)]:
         parts = [m.linearize(param, phi) for m in models]
         residual = np.concatenate([p[0] for p in parts])
         jacobian = np.vstack([p[1] for p in parts])
-        assert scale_is_observable(jacobian, residual, param.scale_direction(phi)) is expected
+        assert scale_is_observable(jacobian, residual, scale_direction(param, phi)) is expected
 
 
 def test_prismatic_travel_fixes_the_scale(robots):

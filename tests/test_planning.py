@@ -5,13 +5,13 @@ import sys
 import numpy as np
 import pytest
 
-from pincal.calibration import calibrate
-from pincal.collision import self_collision
+from pincal.fit.calibration import calibrate
+from pincal.model.collision import self_collision
 from pincal.errors import PincalError
 from pincal.measurements import PositionMeasurements
-from pincal.planning import Workspace, plan
-from pincal.result import predict_points
-from pincal.simulate import perturbed_truth
+from pincal.campaigns.planning import Workspace, plan
+from pincal.fit.result import predict_points
+from pincal.campaigns.simulate import perturbed_truth
 
 
 @pytest.fixture(scope="module")
@@ -53,7 +53,7 @@ def test_workspace_constraints(robots):
     robot = robots("panda", "panda_link8")
     workspace = Workspace(floor=0.2, box_min=np.array([-0.8, -0.8, -1.0]), box_max=np.array([0.8, 0.8, 2.0]))
     chosen = plan(robot, 25, n_candidates=800, workspace=workspace, seed=1)
-    from pincal.planning import _nominal_problem
+    from pincal.campaigns.planning import _nominal_problem
 
     param, phi = _nominal_problem(robot, "position", 1, np.random.default_rng(1))
     points = predict_points(param, phi, chosen.joint_positions)[:, 0]
@@ -83,7 +83,7 @@ def test_plan_command(tmp_path, capsys, monkeypatch):
 
     from pincal.cli import main
     from pincal.io.measurements_csv import read_measurements
-    from pincal.robot import load_robot
+    from pincal.model.robot import load_robot
 
     monkeypatch.setattr(sys.stderr, "isatty", lambda: True)  # progress is printed for a terminal
     assert main(["plan", "ur10", "--n", "15", "--out", str(tmp_path / "p.csv"), "--candidates", "400",
@@ -110,7 +110,7 @@ def test_accuracy_curve_falls_and_ends_at_the_plan(robots, markers):
     counts, accuracies = zip(*chosen.curve)
     assert counts[-1] == 14 and accuracies[-1] == chosen.predicted_accuracy
     assert all(a >= b for a, b in zip(accuracies, accuracies[1:])), accuracies
-    from pincal.planning import _nominal_problem, _scaled_blocks
+    from pincal.campaigns.planning import _nominal_problem, _scaled_blocks
 
     param, phi = _nominal_problem(robot, "position", markers, np.random.default_rng(3))
     blocks, free, _ = _scaled_blocks(param, phi, chosen.joint_positions, "position")

@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 
 from conftest import DATA
-from pincal.calibration import calibrate
+from pincal.fit.calibration import calibrate
 from pincal.measurements import PositionMeasurements
-from pincal.model_selection import select_model
-from pincal.pose_weighting import estimate_lever, has_poses, reweighted, select_weighting
-from pincal.simulate import perturbed_truth, simulate_campaign, simulate_pose_campaign
+from pincal.fit.model_selection import select_model
+from pincal.fit.pose_weighting import estimate_lever, has_poses, reweighted, select_weighting
+from pincal.campaigns.simulate import perturbed_truth, simulate_campaign, simulate_pose_campaign
 
 ARMS = [("ur10", "tool0"), ("panda", "panda_link8")]
 NOISE, ROTATION_NOISE = 50e-6, 2e-3  # [m], [rad]: a lever of 25 mm

@@ -13,12 +13,12 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from jacobian_check import jacobian_mismatch
-from pincal.calibration import calibrate
+from pincal.fit.calibration import calibrate
 from pincal.errors import IdentifiabilityError
 from pincal.measurements import PositionMeasurements
-from pincal.parametrisation import parametrise
-from pincal.robot import load_robot
-from pincal.simulate import perturbed_truth, simulate_campaign
+from pincal.model.parametrisation import parametrise
+from pincal.model.robot import load_robot
+from pincal.campaigns.simulate import perturbed_truth, simulate_campaign
 
 AXES = [(0, 0, 1), (0, 1, 0), (1, 0, 0), (0, 0, -1)]
 

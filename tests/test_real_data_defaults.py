@@ -6,12 +6,12 @@ listed in README; this test holds what a default run must always do.
 
 import pytest
 
-from pincal.calibration import calibrate
+from pincal.fit.calibration import calibrate
 from pincal.io.measurements_csv import read_measurements
 from pincal.measurements.from_table import model_from_table
-from pincal.uncertainty import uncertainty
+from pincal.fit.uncertainty import uncertainty
 from conftest import DATA, SHARED_DATA
-from pincal.verdict import refusals
+from pincal.fit.verdict import refusals
 
 SETS = [("tiago.csv", "tiago", "wrist_ft_tool_link"), ("talos.csv", "talos", "gripper_left_base_link"),
         ("ur10.csv", "ur10", "tool0"), ("fr3.csv", "panda", "panda_link8"),

@@ -101,7 +101,7 @@ def test_worse_than_nominal_is_refused(campaign, tmp_path, capsys):
     robot = pincal.load_robot("ur10", "tool0")
     rng = np.random.default_rng(0)
     q = robot.random_joint_positions(12, rng, 0.05)
-    from pincal.simulate import perturbed_truth, Perturbation
+    from pincal.campaigns.simulate import perturbed_truth, Perturbation
 
     truth = perturbed_truth(robot, rng, Perturbation(0.0, 0.0, 0.0))
     write_measurements(tmp_path / "noisy.csv", robot.joint_names, q, truth.measure(q, 2e-3, rng), None)
@@ -130,9 +130,9 @@ def test_units_convert_lengths_and_angles(robots):
 
 def test_parameters_moved_many_tolerances_are_refused(robots):
     """Joint origins 8 cm off: the fit finds them, but a robot that far from its URDF is not this URDF's robot."""
-    from pincal.calibration import calibrate
-    from pincal.simulate import Perturbation, perturbed_truth, simulate_campaign
-    from pincal.verdict import refusals
+    from pincal.fit.calibration import calibrate
+    from pincal.campaigns.simulate import Perturbation, perturbed_truth, simulate_campaign
+    from pincal.fit.verdict import refusals
 
     robot = robots("ur10", "tool0")
     rng = np.random.default_rng(3)

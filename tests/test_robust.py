@@ -5,9 +5,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from pincal.calibration import calibrate
-from pincal.robust import RobustLoss
-from pincal.simulate import perturbed_truth, simulate_campaign, simulate_pose_campaign
+from pincal.fit.calibration import calibrate
+from pincal.fit.robust import RobustLoss
+from pincal.campaigns.simulate import perturbed_truth, simulate_campaign, simulate_pose_campaign
 
 
 def _held_out(robot, truth, result, rng):

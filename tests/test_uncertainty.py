@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from pincal.calibration import calibrate
-from pincal.prior import DEFAULT_PRIOR
-from pincal.simulate import perturbed_truth, simulate_campaign
-from pincal.uncertainty import ObservabilityIndices, uncertainty
+from pincal.fit.calibration import calibrate
+from pincal.fit.prior import DEFAULT_PRIOR
+from pincal.campaigns.simulate import perturbed_truth, simulate_campaign
+from pincal.fit.uncertainty import ObservabilityIndices, uncertainty
 
 
 def test_indices_formulas():
@@ -85,7 +85,7 @@ def _within_three_std(result, reference) -> tuple[int, int]:
 
 def test_pose_standard_deviations_are_honest(robots):
     from pincal.measurements import PoseMeasurements
-    from pincal.simulate import simulate_pose_campaign
+    from pincal.campaigns.simulate import simulate_pose_campaign
 
     inside = total = 0
     for name, tool in HONESTY_ARMS:
@@ -104,7 +104,7 @@ def test_pose_standard_deviations_are_honest(robots):
 
 def test_table_standard_deviations_are_honest(robots):
     """Plane contacts plus reference holes; the truth's parameters from noise-free positions at many rows."""
-    from pincal.simulate import simulate_plane_contacts, table_planes
+    from pincal.campaigns.simulate import simulate_plane_contacts, table_planes
 
     inside = total = 0
     for name, tool in HONESTY_ARMS:

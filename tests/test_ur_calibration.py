@@ -19,11 +19,11 @@ import pytest
 import yaml
 
 from conftest import SHARED_DATA
-from pincal.catalogue import catalogue_urdf
+from pincal.model.catalogue import catalogue_urdf
 from pincal.errors import DataError, OutputError, RobotError
 from pincal.io.urdf_export import read_joint_origins, write_corrected_urdf
-from pincal.robot import load_robot
-from pincal.ur_calibration import (
+from pincal.model.robot import load_robot
+from pincal.ur.calibration import (
     apply_ur_calibration,
     check_matches_model,
     check_ur_layout,
@@ -33,9 +33,9 @@ from pincal.ur_calibration import (
     model_kinematics,
     ur_model_of,
 )
-from pincal.ur_dh import ur_dh_kinematics
-from pincal.ur_files import read_calibration_conf, read_ur_yaml, write_ur_yaml
-from pincal.ur_model import JOINTS, SEGMENTS, UR_DH, UR_DH_ALPHA, UR_MODELS, URKinematics
+from pincal.ur.dh import ur_dh_kinematics
+from pincal.ur.files import read_calibration_conf, read_ur_yaml, write_ur_yaml
+from pincal.ur.model import JOINTS, SEGMENTS, UR_DH, UR_DH_ALPHA, UR_MODELS, URKinematics
 
 REPO = Path(__file__).resolve().parents[1]
 #: The real calibrations state no licence: not shipped, used where present ($PINCAL_UR_CALIBRATIONS, else the shared data).

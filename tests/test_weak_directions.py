@@ -7,10 +7,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from pincal.calibration import calibrate
+from pincal.fit.calibration import calibrate
 from pincal.measurements import PositionMeasurements
-from pincal.robot import load_robot
-from pincal.simulate import perturbed_truth
+from pincal.model.robot import load_robot
+from pincal.campaigns.simulate import perturbed_truth
 
 
 def _with_joint_fixed(robot, name: str, angle: float, directory) -> str:

@@ -9,7 +9,9 @@ A notebook session::
     print(result.rms_before, result.rms_after)
     result.write_urdf("ur10_calibrated.urdf")
 
-Names are imported lazily, so that ``pincal --help`` starts instantly.
+Names are imported lazily, so that ``pincal --help`` starts instantly. The
+package is laid out by stage (``model``, ``measurements``, ``fit``, ``use``,
+``campaigns``, ``ur``, ``io``, ``report``, ``cli``): see docs/architecture.md.
 """
 
 from __future__ import annotations
@@ -19,30 +21,36 @@ import importlib
 __version__ = "0.1.0"
 
 _EXPORTS = {
-    "load_robot": "pincal.robot",
-    "Robot": "pincal.robot",
-    "parametrise": "pincal.parametrisation",
-    "Parametrisation": "pincal.parametrisation",
+    "load_robot": "pincal.model.robot",
+    "Robot": "pincal.model.robot",
+    "parametrise": "pincal.model.parametrisation",
+    "Parametrisation": "pincal.model.parametrisation",
     "PositionMeasurements": "pincal.measurements",
     "PoseMeasurements": "pincal.measurements",
     "FixedPoints": "pincal.measurements",
     "BallBar": "pincal.measurements",
     "PointDistance": "pincal.measurements",
-    "calibrate": "pincal.calibration",
-    "Stage": "pincal.calibration",
-    "CalibrationResult": "pincal.result",
-    "SolverOptions": "pincal.solver",
-    "identify": "pincal.identifiability",
+    "calibrate": "pincal.fit.calibration",
+    "Stage": "pincal.fit.calibration",
+    "CalibrationResult": "pincal.fit.result",
+    "SolverOptions": "pincal.fit.solver",
+    "identify": "pincal.fit.identifiability",
     "read_measurements": "pincal.io.measurements_csv",
     "write_measurements": "pincal.io.measurements_csv",
-    "perturbed_truth": "pincal.simulate",
-    "simulate_campaign": "pincal.simulate",
-    "Perturbation": "pincal.simulate",
+    "perturbed_truth": "pincal.campaigns.simulate",
+    "simulate_campaign": "pincal.campaigns.simulate",
+    "Perturbation": "pincal.campaigns.simulate",
     "PincalError": "pincal.errors",
-    "Harmonic": "pincal.joint_errors",
-    "Compliance": "pincal.joint_errors",
-    "Payload": "pincal.joint_errors",
-    "select_model": "pincal.model_selection",
+    "Harmonic": "pincal.model.joint_errors",
+    "Compliance": "pincal.model.joint_errors",
+    "Payload": "pincal.model.joint_errors",
+    "select_model": "pincal.fit.model_selection",
+    "cross_validate": "pincal.fit.validation",
+    "simulate_pose_campaign": "pincal.campaigns.simulate",
+    "session_truths": "pincal.campaigns.kinds",
+    "simulate_sessions": "pincal.campaigns.kinds",
+    "simulate_recording": "pincal.campaigns.simulate_recording",
+    "write_bag": "pincal.io.bag_writer",
 }
 
 __all__ = sorted(_EXPORTS) + ["__version__"]

@@ -1,1 +1,8 @@
-"""Reading and writing robot descriptions and results."""
+"""File formats, and nothing of robots or fits: the stage every other one may use.
+
+- ``urdf_text``, ``urdf_document``, ``urdf_export``: a URDF read once, checked, and edited losslessly.
+- ``measurements_csv``, ``csv_checks``, ``csv_write``: measurement tables; ``units``: mm and degrees.
+- ``bags``, ``bag_writer``, ``recordings``: ROS bags as time series.
+- ``safe_yaml``, ``strict_json``: YAML and JSON without surprises.
+- ``files``, ``outputs``: outputs written whole or not at all, as one transaction.
+"""

@@ -1,7 +1,7 @@
 """Write a :class:`~pincal.io.recordings.Recording` as a ROS bag (ROS 1, or ROS 2 with sqlite3 or MCAP storage).
 
 For trying a recording pipeline without a robot (see
-:func:`pincal.simulate_recording.simulate_recording`) and for tests: the
+:func:`pincal.campaigns.simulate_recording.simulate_recording`) and for tests: the
 files are real bags, written with ``rosbags``, that ROS tools read.
 
 Joints go to one ``sensor_msgs/JointState`` topic (every joint in every

@@ -19,7 +19,7 @@ is taken as its folder) are read without a ROS installation.
 Usage::
 
     recording = read_bag("run.mcap_folder", "/joint_states", ["/tracker/pose"])
-    rows = pincal.recording.still_rows(recording)
+    rows = pincal.campaigns.still_phases.still_rows(recording)
 """
 
 from __future__ import annotations

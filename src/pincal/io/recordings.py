@@ -1,6 +1,6 @@
 """A robot's recording as time series: joint readings and measurements over time, as a bag holds them.
 
-Readers (:mod:`pincal.io.bags`) fill these; :mod:`pincal.campaigns.still_phases`
+Readers (:mod:`pincal.io.bags`) fill these; :mod:`pincal.campaigns.kinds.still_phases`
 turns a calibration run's recording into measurement rows. Times are
 seconds from the recording's start.
 """

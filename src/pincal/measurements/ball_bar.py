@@ -16,7 +16,7 @@ import numpy as np
 
 from pincal.measurements.fixed_point import point_offsets
 from pincal.measurements.scalar import OneResidualPerRow
-from pincal.parametrisation import Parametrisation
+from pincal.model.parametrisation import Parametrisation
 
 
 @dataclass(frozen=True)

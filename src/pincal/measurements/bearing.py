@@ -18,7 +18,7 @@ up, :math:`\pi/2` level). Residuals are measured minus predicted angles
 angular noise ``sigma`` [rad]. Angles carry no length: without a scale bar
 (:class:`~pincal.measurements.marker_distance.MarkerDistance`) or another
 length the overall scale is not observable and is held (see
-:mod:`pincal.gauge`).
+:mod:`pincal.fit.gauge`).
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from pincal.measurements.position import PositionMeasurements
-from pincal.parametrisation import Parametrisation
+from pincal.model.parametrisation import Parametrisation
 
 #: One arc second [rad].
 ARCSEC = np.pi / (180.0 * 3600.0)

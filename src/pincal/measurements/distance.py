@@ -14,7 +14,7 @@ import numpy as np
 
 from pincal.measurements.position import PositionMeasurements
 from pincal.measurements.scalar import OneResidualPerRow, unmeasured_points
-from pincal.parametrisation import Parametrisation
+from pincal.model.parametrisation import Parametrisation
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,7 @@ Each point is projected by the camera's model
 residuals are measured minus projected pixels divided by ``sigma`` [px].
 The target's known layout fixes the scale. The start is PnP per image
 (OpenCV's ``solvePnP``) turned into measured poses of ``X``, registered
-like pose rows: the hand-eye start (:mod:`pincal.start_directions`).
+like pose rows: the hand-eye start (:mod:`pincal.fit.start_directions`).
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ import numpy as np
 
 from pincal.measurements.camera import CameraModel, target_in_camera
 from pincal.measurements.pose import PoseMeasurements
-from pincal.parametrisation import Parametrisation
+from pincal.model.parametrisation import Parametrisation
 
 #: How the camera is mounted: standing still and watching the tool, or on the tool watching a fixed target.
 MOUNTS = ("fixed", "wrist")

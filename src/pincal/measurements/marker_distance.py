@@ -15,7 +15,7 @@ import numpy as np
 
 from pincal.errors import DataError
 from pincal.measurements.point_distance import KNOWN_DISTANCE_SIGMA, length_residual
-from pincal.parametrisation import Parametrisation
+from pincal.model.parametrisation import Parametrisation
 
 
 @dataclass(frozen=True)

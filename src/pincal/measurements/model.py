@@ -6,14 +6,14 @@ from typing import Protocol
 
 import numpy as np
 
-from pincal.parametrisation import Parametrisation
+from pincal.model.parametrisation import Parametrisation
 
 
 class MeasurementModel(Protocol):
     """What the problem, the solver, the robust loss and the reports need from a model.
 
     A model is evaluated on the parametrisation of its session (a
-    single-session one: see :mod:`pincal.sessions`). Residuals are
+    single-session one: see :mod:`pincal.fit.sessions`). Residuals are
     ``(measured - predicted) / sigma``; ``linearize`` gives them with the
     Jacobian of the prediction, in the same units.
 

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pincal.errors import DataError
-from pincal.parametrisation import Parametrisation
+from pincal.model.parametrisation import Parametrisation
 
 #: Default standard deviation of a known distance [m]: a certified gauge or a machined fixture.
 KNOWN_DISTANCE_SIGMA = 1e-6

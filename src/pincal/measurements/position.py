@@ -16,10 +16,10 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from pincal.kinematics import (add_joint_error_columns, joint_error_features, measurement_frame_state,
+from pincal.model.kinematics import (add_joint_error_columns, joint_error_features, measurement_frame_state,
                                tool_points_in_frame)
-from pincal.parametrisation import Parametrisation
-from pincal.twists import parameter_twists
+from pincal.model.parametrisation import Parametrisation
+from pincal.model.twists import parameter_twists
 
 
 @dataclass(frozen=True)

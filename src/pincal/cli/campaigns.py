@@ -1,0 +1,262 @@
+"""``pincal simulate`` and ``pincal plan``: campaigns made up, and campaigns chosen before measuring.
+
+Kept apart from :mod:`pincal.cli.main`, which adds the parsers with
+:func:`add_parsers`; the same exit statuses and ``error:`` lines apply.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from pincal.cli.arguments import EXIT_OK, collision_arguments, robot_arguments
+
+
+def add_parsers(commands) -> None:
+    """Add the ``simulate`` and ``plan`` sub-commands."""
+    _simulate_parser(commands)
+    _plan_parser(commands)
+
+
+def _simulate_parser(commands) -> None:
+    sim = commands.add_parser(
+        "simulate", help="simulate a perturbed robot and a measurement campaign",
+        epilog="examples:\n  pincal simulate ur10 --n 60 --out ur10.csv --truth ur10_true.urdf\n"
+        "  pincal simulate panda --n 100 --instrument camera --out fr3_like.csv --seed 3\n"
+        "  pincal simulate ur10 --n 30 --sessions 3 --remounted --markers 2 --out sessions.csv\n"
+        "  pincal simulate panda --n 40 --instrument fixture --sessions 6 --out fixture.csv\n"
+        "  pincal simulate tiago --n 30 --instrument ballbar --out ballbar.csv\n"
+        "  pincal simulate panda --n 60 --instrument camera --frames 2 --pose-direction instrument-in-frame "
+        "--out two_cameras.csv\n"
+        "  pincal simulate ur10 --n 60 --instrument theodolite --length 1 --out stations.csv\n",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    robot_arguments(sim)
+    sim.add_argument("--n", type=int, required=True,
+                     help="rows per session (tracker, mocap, camera, fixture), per pivot (ballbar), or pairs (gauge)")
+    sim.add_argument("--out", required=True, help="measurements CSV to write")
+    sim.add_argument("--instrument", choices=("tracker", "mocap", "camera", "fixture", "ballbar", "gauge",
+                                              "theodolite", "cameras", "wrist-camera"),
+                     default="tracker",
+                     help="tracker (10 um), mocap (0.1 mm), camera (poses: 0.3 mm, 1 mrad), fixture (two sockets "
+                     "--spacing apart, moved to --sessions placements; 10 um seating), ballbar (three pivots, "
+                     "1 um), gauge (distances between pairs of rows, 5 um), theodolite (--sessions stations, default "
+                     "2, sighting the markers and a --length scale bar as markers 2 and 3; 5 arc seconds), cameras "
+                     "(--sessions fixed cameras, default 2, watching an 8-point marker body on the tool; 0.3 px), "
+                     "wrist-camera (a camera on the tool over a 9x6 checkerboard; 0.3 px); default tracker")
+    sim.add_argument("--noise", type=float, help="noise per position coordinate [m], per angle [rad] for the "
+                     "theodolite, per pixel coordinate [px] for cameras (default: the instrument's)")
+    sim.add_argument("--rotation-noise", type=float, help="camera: noise per orientation axis [rad]")
+    sim.add_argument("--markers", type=int, default=1)
+    sim.add_argument("--sessions", type=int, help="instrument (or fixture) placements (default 1; fixture 6)")
+    sim.add_argument("--remounted", action="store_true", help="markers re-mounted between sessions")
+    sim.add_argument("--frames", type=int, default=1, help="camera: measured frames per row (default 1)")
+    sim.add_argument("--pose-direction", choices=("frame-in-instrument", "instrument-in-frame"),
+                     default="frame-in-instrument", help="camera: write the measured frame in the instrument frame "
+                     "(default) or the instrument in the measured frame")
+    sim.add_argument("--spacing", type=float, default=0.05, help="fixture: distance between its sockets [m] (0.05)")
+    sim.add_argument("--length", type=float, default=0.3, help="ballbar, theodolite: the bar's length [m] (0.3)")
+    sim.add_argument("--seed", type=int, default=0)
+    sim.add_argument("--truth", help="write the simulated true robot as a URDF here")
+    from pincal.cli.models import add_simulate_arguments
+
+    add_simulate_arguments(sim)
+    collision_arguments(sim)
+    sim.set_defaults(run=_run_simulate)
+
+
+def _plan_parser(commands) -> None:
+    pln = commands.add_parser(
+        "plan", help="choose the configurations that identify the parameters best",
+        epilog="examples:\n  pincal plan ur5 --tool tool0 --n 20 --out poses.csv\n"
+        "  pincal plan panda --n 30 --out poses.csv --measure pose --floor 0.05 --candidates 5000\n",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    robot_arguments(pln)
+    pln.add_argument("--n", type=int, required=True, help="number of configurations to choose")
+    pln.add_argument("--out", required=True, help="CSV of the chosen configurations (measurement columns empty)")
+    pln.add_argument("--candidates", type=int, default=5000, help="candidates to choose from (default 5000)")
+    pln.add_argument("--criterion", choices=("O1", "O2", "O3", "O4", "O5"), default="O1",
+                     help="observability index to maximise (default O1, D-optimality)")
+    pln.add_argument("--measure", choices=("position", "pose"), default="position")
+    pln.add_argument("--markers", type=int, default=1)
+    pln.add_argument("--noise", type=float, default=20e-6, help="instrument noise [m], for the predicted accuracy")
+    pln.add_argument("--margin", type=float, default=0.05, help="fraction of each joint range left out at both ends")
+    pln.add_argument("--floor", type=float, help="lowest height of the marker in the root frame [m]")
+    pln.add_argument("--box", metavar="X0,Y0,Z0,X1,Y1,Z1", help="box the marker must stay in (root frame) [m]")
+    pln.add_argument("--cone", metavar="AX,AY,AZ,DX,DY,DZ,ANGLE",
+                     help="instrument's cone of view: apex, direction, half angle [m, rad] (root frame)")
+    pln.add_argument("--socket", action="append", default=[], metavar="NAME,X,Y,Z",
+                     help="fixture plan: a socket's centre in the root frame [m] (repeatable): the configurations "
+                     "seat the tool ball in the sockets (inverse kinematics), written with a point column")
+    pln.add_argument("--tool-point", metavar="X,Y,Z", default="0,0,0",
+                     help="fixture plan: the ball's centre in the tool frame [m] (default 0,0,0)")
+    pln.add_argument("--seed", type=int, default=0)
+    collision_arguments(pln)
+    pln.add_argument("--report", metavar="PLAN.json", help="also write the plan's figures as JSON")
+    pln.set_defaults(run=_run_plan)
+
+
+def _run_simulate(args) -> int:
+    import numpy as np
+
+    from pincal.campaigns.kinds import simulated_campaign
+    from pincal.model.collision import self_collision
+    from pincal.campaigns.campaign_csv import campaign_bytes
+    from pincal.io.outputs import Outputs
+    from pincal.cli.options import check_sizes
+    from pincal.model.robot import load_robot
+    from pincal.cli.models import simulated_perturbation, truth_joint_errors_bytes
+    from pincal.campaigns.simulate import INSTRUMENTS, perturbed_truth
+
+    robot = load_robot(args.robot, args.tool)
+    check_sizes("simulate", args, robot)
+    default_sessions = {"fixture": 6, "theodolite": 2, "cameras": 2}.get(args.instrument, 1)
+    perturbation, payload = simulated_perturbation(robot, args)
+    sessions = args.sessions if args.sessions is not None else default_sessions
+    with Outputs(inputs=[robot.urdf_path, args.srdf]) as outputs:
+        out = outputs.file(args.out, "--out")
+        truth_path = outputs.file(args.truth, "--truth") if args.truth else None
+        errors_path = outputs.file(args.truth_joint_errors, "--truth-joint-errors") if args.truth_joint_errors else None
+        instrument = INSTRUMENTS[args.instrument]
+        noise = instrument.noise if args.noise is None else args.noise
+        rotation_noise = args.rotation_noise if args.rotation_noise is not None else (instrument.rotation_noise or 0.0)
+        collision = None if args.no_collision_check else self_collision(robot, args.srdf, args.package_dir)
+        rng = np.random.default_rng(args.seed)
+        truth = perturbed_truth(robot, rng, perturbation, n_markers=args.markers, payload=payload)
+        models = simulated_campaign(truth, args.instrument, args.n, noise, rng, sessions, args.remounted, args.frames,
+                                    rotation_noise, args.spacing, args.length, collision)
+        if truth_path is not None:
+            outputs.write(truth_path, robot.urdf.patched(truth.joint_origins()))
+        if errors_path is not None:
+            outputs.write(errors_path, truth_joint_errors_bytes(truth, args.truth_joint_errors))
+        outputs.write(out, campaign_bytes(robot.joint_names, models, args.pose_direction))
+        camera_files = _camera_files(outputs, args, models)
+        outputs.commit()
+    checked = "no collision check" if collision is None else "collision-free"
+    rows = sum(2 * m.n_rows if hasattr(m, "joint_positions_b") else m.n_rows for m in models)
+    print(f"wrote {rows} rows ({instrument.name}, noise {noise:g} {instrument.unit}, {checked}) to {args.out}"
+          + (f" and the true robot to {args.truth}" if args.truth else ""))
+    if args.instrument == "fixture":
+        print(f"calibrate with --point-distance A,B,{args.spacing:g} (the sockets' distance fixes the scale)")
+    if camera_files:
+        print(f"calibrate with --data {args.out}:{camera_files},px={noise:g}")
+    if args.instrument == "theodolite":
+        print(f"calibrate with --data {args.out}:arcsec={noise / 4.84813681109536e-06:g} --scale-bar 2,3,{args.length:g} "
+              "(the bar's length fixes the scale)")
+    return EXIT_OK
+
+
+def _camera_files(outputs, args, models) -> str:
+    """Simulated image rows: write their camera (and marker body) beside --out; the --data options naming them."""
+    from pathlib import Path
+
+    from pincal.measurements.camera_file import camera_info_bytes, target_bytes
+
+    if args.instrument not in ("cameras", "wrist-camera"):
+        return ""
+    stem = Path(args.out).with_suffix("")
+    camera = outputs.file(f"{stem}.camera.yaml", "--out (its camera file)")
+    outputs.write(camera, camera_info_bytes(models[0].camera))
+    if args.instrument == "wrist-camera":
+        return f"camera={stem}.camera.yaml,board=9x6x0.03,mount=wrist"
+    target = outputs.file(f"{stem}.target.csv", "--out (its target file)")
+    outputs.write(target, target_bytes(models[0].layout))
+    return f"camera={stem}.camera.yaml,target={stem}.target.csv,mount=fixed"
+
+
+def _run_plan(args) -> int:
+    import numpy as np
+
+    from pincal.errors import PincalError
+    from pincal.model.collision import self_collision
+    from pincal.io.measurements_csv import measurements_bytes
+    from pincal.io.outputs import Outputs
+    from pincal.io.strict_json import strict_json
+    from pincal.cli.options import check_sizes
+    from pincal.campaigns.planning import plan
+    from pincal.model.robot import load_robot
+
+    robot = load_robot(args.robot, args.tool)
+    check_sizes("plan", args, robot)
+    sockets = dict(_socket(text) for text in args.socket)
+    if len(sockets) != len(args.socket):
+        raise PincalError("--socket: the same socket name is given twice")
+    with Outputs(inputs=[robot.urdf_path, args.srdf]) as outputs:
+        out = outputs.file(args.out, "--out")
+        report = outputs.file(args.report, "--report") if args.report else None
+        collision = None if args.no_collision_check else self_collision(robot, args.srdf, args.package_dir)
+        if sockets:
+            from pincal.campaigns.fixture_plan import plan_fixture
+
+            tool_point = _numbers(args.tool_point, 3, "--tool-point")
+            result, labels = plan_fixture(robot, args.n, sockets, tool_point, args.candidates, args.criterion,
+                                          args.noise, args.seed, args.margin, collision)
+            n = len(result.joint_positions)
+            table = measurements_bytes(robot.joint_names, result.joint_positions, np.full((n, 0, 3), np.nan),
+                                       extra_columns={"point": list(labels)})
+        else:
+            def progress(text: str) -> None:
+                print(f"plan: {text}", file=sys.stderr, flush=True)
+
+            # Progress for a person at a terminal; a script's stderr keeps to the one error line of bad input.
+            result = plan(robot, args.n, args.candidates, args.criterion, args.measure, args.markers, args.noise,
+                          args.seed, args.margin, collision, _workspace(args),
+                          progress=progress if sys.stderr.isatty() else None)
+            n, empty = len(result.joint_positions), np.full((len(result.joint_positions), 1, 3), np.nan)
+            markers = np.full((n, args.markers, 3), np.nan) if args.measure == "position" else empty
+            orientations = np.full((n, 1, 4), np.nan) if args.measure == "pose" else None
+            table = measurements_bytes(robot.joint_names, result.joint_positions, markers, orientations)
+        outputs.write(out, table)
+        summary = {
+            "configurations": n, "candidates": result.candidates, "criterion": result.criterion,
+            "identifiable_parameters": result.identifiable, "observability": result.indices.as_dict(),
+            "predicted_accuracy": result.predicted_accuracy,
+            "accuracy_curve": [{"configurations": k, "predicted_accuracy": a} for k, a in result.curve],
+            "collision_check": collision.pairs_from if collision else "none",
+        }
+        if report is not None:
+            outputs.write(report, strict_json(summary).encode())
+        outputs.commit()
+    print(f"chose {n} of {result.candidates} candidates by {result.criterion} "
+          f"({result.identifiable} identifiable parameters) -> {args.out}")
+    print(f"predicted accuracy after calibration ({args.noise:g} m noise): {result.predicted_accuracy * 1e3:.4f} mm RMS")
+    print("configurations  predicted accuracy [mm]")
+    for k, accuracy in result.curve:
+        print(f"{k:14d}  {accuracy * 1e3:.4f}")
+    return EXIT_OK
+
+
+def _numbers(text: str, count: int, flag: str):
+    import numpy as np
+
+    from pincal.cli.options import numbers
+
+    return np.array(numbers(text, count, flag))
+
+
+def _socket(text: str):
+    """``NAME,X,Y,Z``: a socket and its centre [m]."""
+    from pincal.errors import PincalError
+
+    name, _, rest = text.partition(",")
+    if not name.strip():
+        raise PincalError(f"--socket takes NAME,X,Y,Z, not '{text}'")
+    return name.strip(), _numbers(rest, 3, f"--socket {name.strip()}")
+
+
+def _workspace(args):
+    import numpy as np
+
+    from pincal.campaigns.planning import Workspace
+
+    box = _numbers(args.box, 6, "--box") if args.box else None
+    cone = _numbers(args.cone, 7, "--cone") if args.cone else None
+    return Workspace(
+        box_min=box[:3] if box is not None else None,
+        box_max=box[3:] if box is not None else None,
+        floor=args.floor,
+        cone_apex=cone[:3] if cone is not None else None,
+        cone_axis=cone[3:6] / np.linalg.norm(cone[3:6]) if cone is not None else None,
+        cone_angle=float(cone[6]) if cone is not None else np.pi / 4,
+    )

@@ -1,0 +1,209 @@
+"""The ``pincal`` command line: a thin layer over the Python API.
+
+Exit status: 0 success, every output complete and in place; 1 the fit did
+not converge (outputs written, see the report); 2 bad input or an output
+that cannot be written (one ``error:`` line on stderr, no traceback, no
+output); 128 + N killed by signal N (SIGTERM: 143, Ctrl-C: 130), no output
+unless all of them were already in place.
+
+Every option is checked before any work (:mod:`pincal.cli.options`), and the
+outputs of a run are one transaction (:class:`pincal.io.outputs.Outputs`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+from pincal.cli.arguments import (
+    EXIT_NOT_CONVERGED, EXIT_OK, EXIT_USER_ERROR, Parser, robot_arguments,
+)
+
+#: BLAS on one thread: its reductions (dot products, J^T r, QR panels) then always add in one order, so
+#: the outputs do not depend on OPENBLAS_NUM_THREADS; on pincal's sizes more threads were slower anyway
+#: (20,000 rows: 3.4 s on one thread, 5.6 s on two).
+_ONE_BLAS_THREAD = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "BLIS_NUM_THREADS")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line; return the exit status."""
+    if "numpy" not in sys.modules:  # (a caller that loaded numpy already keeps its BLAS threads)
+        os.environ.update({name: "1" for name in _ONE_BLAS_THREAD})
+    parser = _parser()
+    args = parser.parse_args(argv)
+    from pincal.errors import PincalError
+    from pincal.io.outputs import Terminated
+    from pincal.cli.options import check_options
+
+    try:
+        check_options(args.command, args)
+        return args.run(args)
+    except PincalError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_USER_ERROR
+    except Terminated as exc:
+        print(f"error: terminated by {exc}", file=sys.stderr)
+        return 128 + exc.signum
+    except BrokenPipeError:  # output piped into `head`: not an error of ours
+        sys.stderr.close()
+        return EXIT_OK
+    except KeyboardInterrupt:
+        print("error: interrupted", file=sys.stderr)
+        return 130
+
+
+def _parser() -> argparse.ArgumentParser:
+    from pincal import __version__
+
+    parser = Parser(
+        prog="pincal",
+        description="Kinematic calibration of robot arms: measured tool positions in, corrected URDF out.",
+        epilog="start with: pincal demo; then pincal COMMAND --help. Exit status: 0 ok (all outputs written), "
+        "1 not converged, 2 bad input (nothing written), 143 terminated (nothing written).",
+    )
+    parser.add_argument("--version", action="version", version=f"pincal {__version__}")
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    from pincal.cli import calibrate, campaigns
+
+    calibrate.add_parser(commands)
+
+    imp = commands.add_parser(
+        "import-ur", help="apply a UR factory calibration (ur_calibration YAML or calibration.conf) to a URDF",
+        epilog="examples:\n  pincal import-ur ros_ur5e --calibration my_robot_calibration.yaml --out ur5e_cal.urdf\n"
+        "  pincal import-ur ros_ur10 --calibration calibration.conf --out ur10_cal.urdf\n",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    imp.add_argument("robot", metavar="ROBOT", help="URDF in ur_description's layout, or ros_ur3 ... ros_ur16e")
+    imp.add_argument("--calibration", required=True, help="ur_calibration YAML, or the controller's calibration.conf")
+    imp.add_argument("--out", required=True, help="calibrated URDF to write")
+    imp.set_defaults(run=_run_import_ur)
+
+    _import_bag_parser(commands)
+
+    ide = commands.add_parser(
+        "identify", help="list the parameters that measurements can identify",
+        epilog="examples:\n  pincal identify ur10 --tool tool0\n  pincal identify panda --measure pose\n"
+        "  pincal identify robot.urdf --tool flange --markers 3\n",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    robot_arguments(ide)
+    ide.add_argument("--measure", choices=("position", "pose", "fixture", "ballbar", "gauge", "theodolite", "cameras",
+                                           "wrist-camera"), default="position",
+                     help="position (markers), pose, fixture (two sockets at --sessions placements, their distance "
+                     "known unless --unknown-distance), ballbar (three pivots), gauge (distances between pairs of "
+                     "rows), theodolite (--sessions stations, default 2, with a 0.3 m scale bar unless "
+                     "--unknown-distance), cameras (--sessions fixed cameras, default 2), wrist-camera")
+    ide.add_argument("--markers", type=int, default=1, help="markers on the tool (position)")
+    ide.add_argument("--rows", type=int, default=100,
+                     help="configurations to analyse (default 100; per session, per pivot, or pairs)")
+    ide.add_argument("--sessions", type=int, help="instrument or fixture placements (default 1; fixture 6)")
+    ide.add_argument("--remounted", action="store_true", help="markers re-mounted between sessions")
+    ide.add_argument("--frames", type=int, default=1, help="measured frames per row (pose)")
+    ide.add_argument("--unknown-distance", action="store_true", help="fixture: its sockets' distance is not known")
+    ide.add_argument("--seed", type=int, default=0)
+    ide.set_defaults(run=_run_identify)
+
+    campaigns.add_parsers(commands)
+
+
+    demo = commands.add_parser(
+        "demo", help="end-to-end run on a simulated UR10 with a laser tracker",
+        epilog="example:\n  pincal demo --out-dir pincal-demo\n", formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    demo.add_argument("--out-dir", default="pincal-demo", help="where to write the results (default pincal-demo)")
+    demo.add_argument("--seed", type=int, default=0)
+    demo.set_defaults(run=_run_demo)
+    _use_commands(commands)
+    return parser
+
+
+def _import_bag_parser(commands) -> None:
+    bag = commands.add_parser(
+        "import-bag", help="turn a ROS bag of a measurement run into a measurements CSV (still phases averaged)",
+        epilog="examples:\n  pincal import-bag run.bag --joints /joint_states --measure /tracker/point --out data.csv\n"
+        "  pincal import-bag run_ros2/ --measure /camera/board_pose --out poses.csv\n"
+        "  pincal import-bag run_ros2/ --measure tf:mocap->tool_body --out poses.csv\n",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    bag.add_argument("bag", metavar="BAG", help="ROS 1 .bag file, or ROS 2 bag folder (sqlite3 or MCAP)")
+    bag.add_argument("--joints", default="/joint_states", metavar="TOPIC",
+                     help="sensor_msgs/JointState topic (default /joint_states)")
+    bag.add_argument("--measure", action="append", required=True, metavar="TOPIC|tf:PARENT->CHILD",
+                     help="PointStamped topic (repeat for markers 1..K), or one PoseStamped / TransformStamped "
+                     "topic or tf edge")
+    bag.add_argument("--out", required=True, help="measurements CSV to write")
+    bag.add_argument("--still-speed", type=float, default=0.005, metavar="V",
+                     help="a joint is still below V rad/s (m/s) (default 0.005)")
+    bag.add_argument("--min-still", type=float, default=0.5, metavar="S",
+                     help="shortest still phase kept [s] (default 0.5)")
+    bag.add_argument("--settle", type=float, default=0.1, metavar="S",
+                     help="left out at both ends of a still phase [s] (default 0.1)")
+    bag.add_argument("--tolerance", type=float, default=0.02, metavar="S",
+                     help="largest offset between joint and measurement time stamps [s] (default 0.02)")
+    bag.add_argument("--max-spread", type=float, default=1e-3, metavar="M",
+                     help="drop a phase whose measurement spreads more than M metres (default 0.001)")
+    bag.set_defaults(run=_run_import_bag)
+
+
+def _use_commands(commands) -> None:
+    """compensate, dh, validate: using a calibration on the robot (pincal.cli.use)."""
+    from pincal.cli.use import add_parsers
+
+    add_parsers(commands)
+
+
+def _run_import_ur(args) -> int:
+    from pincal.io.outputs import Outputs
+    from pincal.ur.calibration import load_ur_arm, ur_calibration_origins
+
+    robot = load_ur_arm(args.robot)
+    with Outputs(inputs=[robot.urdf_path, args.calibration]) as outputs:
+        out = outputs.file(args.out, "--out")
+        result = ur_calibration_origins(robot, args.calibration)
+        outputs.write(out, robot.urdf.patched(result.origins))
+        outputs.commit()
+    label = f" ({result.hash})" if result.hash else ""
+    print(f"applied the {result.model} calibration {args.calibration}{label}: {len(result.origins)} joint origins -> {args.out}")
+    return EXIT_OK
+
+
+def _run_import_bag(args) -> int:
+    from pincal.campaigns.bag_import import bag_table, import_summary
+    from pincal.io.outputs import Outputs
+    from pincal.campaigns.still_phases import StillSettings
+
+    settings = StillSettings(speed=args.still_speed, min_duration=args.min_still, settle=args.settle,
+                             tolerance=args.tolerance, max_spread=args.max_spread)
+    with Outputs(inputs=[args.bag]) as outputs:
+        out = outputs.file(args.out, "--out")
+        result, table = bag_table(args.bag, args.joints, args.measure, settings)
+        outputs.write(out, table)
+        outputs.commit()
+    print("\n".join(import_summary(result, args.out)))
+    return EXIT_OK
+
+
+def _run_identify(args) -> int:
+    from pincal.campaigns.analysis import identify_report
+    from pincal.io.strict_json import strict_json
+    from pincal.cli.options import check_sizes
+    from pincal.model.robot import load_robot
+
+    default_sessions = {"fixture": 6, "theodolite": 2, "cameras": 2}.get(args.measure, 1)
+    sessions = args.sessions if args.sessions is not None else default_sessions
+    robot = load_robot(args.robot, args.tool)
+    check_sizes("identify", args, robot)
+    report = identify_report(robot, args.measure, args.markers, args.rows, args.seed, sessions,
+                             args.remounted, args.frames, not args.unknown_distance)
+    print(strict_json(report), end="")
+    return EXIT_OK
+
+
+def _run_demo(args) -> int:
+    from pincal.cli.demo import run_demo
+
+    return EXIT_OK if run_demo(Path(args.out_dir), args.seed) else EXIT_NOT_CONVERGED
+

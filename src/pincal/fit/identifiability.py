@@ -1,0 +1,261 @@
+"""Which parameters the data identifies, and what the others merge with.
+
+Columns of the Jacobian are scaled to unit norm (so metres and radians
+compare), then taken in a fixed order of preference (base, tool, then the
+joints from root to tool): a column is identifiable if it is not, to
+``tolerance``, a combination of the columns already kept. This is QR with a
+prescribed pivot order; it keeps, among merged parameters, the one users
+expect (a base pose rather than the first joint's offset, a marker point
+rather than the last joint's offset). Work is done on the small matrix
+``S V^T`` of the thin SVD, which has the same column relations as ``J``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from pincal.model.parametrisation import Parametrisation
+from pincal.fit.weak_directions import NoiseLevelTest, WeakParameter
+
+#: A scaled column whose distance to the span of those kept is below this is not identifiable.
+RANK_TOLERANCE = 1e-6
+
+
+@dataclass(frozen=True)
+class Unidentifiable:
+    """A parameter the data cannot tell apart from others.
+
+    Attributes:
+        name: The parameter.
+        merges_with: The identifiable parameters whose combination it
+            duplicates, strongest first (empty: it moves nothing measured).
+    """
+
+    name: str
+    merges_with: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class Identifiability:
+    """The identifiable set of a calibration problem.
+
+    Attributes:
+        free: (P,) True for each parameter the solver moves: the exactly
+            identifiable ones, less the weak ones when no prior holds them.
+        unidentifiable: The others, with what they merge with.
+        singular_values: Singular values of the scaled Jacobian restricted to
+            the identifiable columns, largest first.
+        names: All parameter names.
+        weak: Parameters the exact rank allows but the data cannot pin down at
+            its noise level (held at nominal; see :mod:`pincal.fit.weak_directions`).
+        at_bound: Parameters the fit put on their bound and held there
+            (compliances that the data would make negative): not free.
+    """
+
+    free: np.ndarray
+    unidentifiable: tuple[Unidentifiable, ...]
+    singular_values: np.ndarray
+    names: tuple[str, ...]
+    weak: tuple[WeakParameter, ...] = ()
+    at_bound: tuple[str, ...] = ()
+
+    @property
+    def identified(self) -> np.ndarray:
+        """(P,) True for each parameter the data identifies (free and not weak)."""
+        weak = {w.name for w in self.weak}
+        return self.free & np.array([n not in weak for n in self.names])
+
+    @property
+    def n_identifiable(self) -> int:
+        """Parameters the data identifies (weak ones left to a prior not counted)."""
+        return int(self.identified.sum())
+
+    @property
+    def identifiable_names(self) -> tuple[str, ...]:
+        return tuple(n for n, f in zip(self.names, self.identified) if f)
+
+    @property
+    def condition_number(self) -> float:
+        s = self.singular_values
+        return float(s[0] / s[-1]) if s.size and s[-1] > 0 else float("inf")
+
+
+def preference_order(param: Parametrisation) -> list[int]:
+    """Parameter indices in the order identifiable columns are kept (see :func:`preference_groups`)."""
+    return [i for group, _ in preference_groups(param) for i in group]
+
+
+def preference_groups(param: Parametrisation) -> list[tuple[list[int], bool]]:
+    """Groups of parameter indices in the order identifiable columns are kept, and whether to pivot in each.
+
+    Planes and fixed points come before the bases: with contacts or fixed
+    points only, the measurement frame is then the one left unidentified (a
+    gauge: it stays where it started). Of several sessions' bases, the first
+    session's comes last, so that a fixture's frame is fixed by the first
+    placement and the others are placed relative to it. Within a base block
+    the columns are taken most independent first: which component of a
+    partly seen placement is held (a two-socket fixture cannot see its turn
+    about the line through the sockets) is a choice of gauge, and holding the
+    one that direction moves most keeps the rest well conditioned. Joint
+    error weights come last: a term that duplicates geometry (the constant
+    part of ``cos q`` of a joint that does not move is its encoder offset) is
+    the one reported, merged with the geometric parameter.
+    """
+    blocks = [p.block for p in param.parameters]
+    features = [i for i, b in enumerate(blocks) if b == "plane"] + [i for i, b in enumerate(blocks) if b == "point"]
+    sessions: dict[str | None, list[int]] = {}
+    for i, b in enumerate(blocks):
+        if b == "base":
+            sessions.setdefault(param.parameters[i].session, []).append(i)
+    bases = list(sessions.values())
+    bases = bases[1:] + bases[:1]
+    tool = [i for i, b in enumerate(blocks) if b == "tool"]
+    rest = [i for i, b in enumerate(blocks) if b not in ("plane", "point", "base", "tool")]  # joints, then joint errors
+    return [(features, False), *((base, True) for base in bases), (tool, False), (rest, False)]
+
+
+def scale_is_observable(
+    jacobian: np.ndarray, residual: np.ndarray, direction: np.ndarray, tolerance: float = RANK_TOLERANCE
+) -> bool:
+    """Whether the measurements can tell the overall scale of the model.
+
+    ``direction`` scales every length. If scaling changes the predictions
+    only by scaling the residuals themselves (plane contacts: each distance
+    to its plane grows by the same factor), the data holds no length: the
+    cost is then lowest with the arm shrunk to nothing, and the scale must be
+    fixed, not fitted. Decided on unit-norm columns, like the rank: the
+    scaled Jacobian's image of the direction, less its part along the
+    residual, is below ``tolerance`` of the direction's length.
+    """
+    norms = np.linalg.norm(jacobian, axis=0)
+    scaled_direction = direction * norms
+    if not np.any(scaled_direction):
+        return True
+    unit_columns = jacobian / np.where(norms > 0, norms, 1.0)
+    image = unit_columns @ scaled_direction / np.linalg.norm(scaled_direction)
+    if np.linalg.norm(residual) > 0:
+        along = residual / np.linalg.norm(residual)
+        image = image - (image @ along) * along
+    return float(np.linalg.norm(image)) > tolerance
+
+
+def identify(
+    jacobian: np.ndarray,
+    param: Parametrisation,
+    candidates: np.ndarray | None = None,
+    tolerance: float = RANK_TOLERANCE,
+    gauge: np.ndarray | None = None,
+    noise_level: NoiseLevelTest | None = None,
+    symmetries: Sequence[np.ndarray] = (),
+) -> Identifiability:
+    """The identifiable parameters of ``jacobian`` (M x P).
+
+    Args:
+        jacobian: Weighted Jacobian of all residuals.
+        param: The parametrisation (names and preference order).
+        candidates: (P,) mask of parameters allowed to be free (default: all).
+        tolerance: Relative rank tolerance on unit-norm columns.
+        gauge: A direction the data cannot see that is held fixed instead
+            (the overall scale): its parameters then stay identifiable.
+        noise_level: If given, joint parameters that the data pins down only
+            loosely at its noise level are held too (``weak``).
+        symmetries: Directions that leave the cost as it is while turning
+            the residual vectors (the arm turned about its first axis against
+            fixed points, whose residuals are vectors): the Jacobian maps them
+            to residuals times the noise, not to zero, so they are made blind
+            before the rank test and their last parameter stays unidentifiable.
+    """
+    allowed = np.ones(param.size, bool) if candidates is None else np.asarray(candidates, bool)
+    norms = np.linalg.norm(jacobian, axis=0)
+    scaled = jacobian / np.where(norms > 0, norms, 1.0)
+    for direction in symmetries:
+        scaled = _blind(scaled, direction * norms)
+    if gauge is not None:
+        scaled = _with_gauge(scaled, gauge * norms, tolerance)
+    s, vt = right_singular(scaled)
+    small = s[:, None] * vt  # same Gram matrix as `scaled`
+    free = np.zeros(param.size, bool)
+    basis = np.zeros((small.shape[0], 0))
+    zero = norms <= 1e-12 * max(norms.max(), 1e-300)
+    for group, pivot in preference_groups(param):
+        waiting = [i for i in group if allowed[i] and not zero[i]]
+        while waiting:
+            columns = small[:, waiting]
+            for _ in range(2):  # twice, for orthogonality in floating point
+                columns = columns - basis @ (basis.T @ columns)
+            lengths = np.linalg.norm(columns, axis=0)
+            k = int(np.argmax(lengths)) if pivot else 0
+            i = waiting.pop(k)
+            if lengths[k] > tolerance:
+                basis = np.column_stack([basis, columns[:, k] / lengths[k]])
+                free[i] = True
+    unidentifiable = tuple(
+        _merge(i, small, free, param.names) for i in range(param.size) if allowed[i] and not free[i]
+    )
+    weak: tuple[WeakParameter, ...] = ()
+    if noise_level is not None:
+        free, weak = noise_level.apply(small, norms, free, param)
+    result = Identifiability(free, unidentifiable, np.zeros(0), param.names, weak)
+    # `small` has the Gram matrix of `scaled`, hence the same singular values on any column subset.
+    identified = result.identified
+    kept = np.linalg.svd(small[:, identified], compute_uv=False) if identified.any() else np.zeros(0)
+    return replace(result, singular_values=kept)
+
+
+def _blind(scaled: np.ndarray, direction: np.ndarray) -> np.ndarray:
+    """Unit-column Jacobian with the residual-space image of ``direction`` removed (rounding-level images kept)."""
+    d = direction / np.linalg.norm(direction)
+    image = scaled @ d
+    if np.linalg.norm(image) < 1e-10:  # an exact symmetry already: nothing to remove
+        return scaled
+    image = image / np.linalg.norm(image)
+    return scaled - np.outer(image, image @ scaled)
+
+
+def _with_gauge(scaled: np.ndarray, direction: np.ndarray, tolerance: float) -> np.ndarray:
+    """Unit-column Jacobian blind to ``direction`` and with that direction fixed by one row.
+
+    The residual-space image of the direction is removed (every exact
+    redundancy of the data is kept), and the fixing row is the direction
+    less its part in the data's null space, so that it decides only the
+    gauge and breaks no other redundancy.
+    """
+    d = direction / np.linalg.norm(direction)
+    image = scaled @ d
+    if np.linalg.norm(image) > 0:
+        image = image / np.linalg.norm(image)
+        blind = scaled - np.outer(image, image @ scaled)
+    else:
+        blind = scaled
+    s, vt = right_singular(scaled, full=True)
+    rank = int(np.sum(s > tolerance * s[0])) if s.size else 0
+    null = vt[rank:]
+    row = d - null.T @ (null @ d)
+    return np.vstack([blind, row[None, :] / np.linalg.norm(row)])
+
+
+def right_singular(matrix: np.ndarray, full: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Singular values and right singular vectors ``V^T`` of an (M, P) matrix (``full``: all P of them).
+
+    A tall matrix goes through the triangular factor of its QR decomposition:
+    the same values and vectors, at half the cost of an SVD that forms the
+    M x P left factor.
+    """
+    if matrix.shape[0] > matrix.shape[1]:
+        matrix = np.linalg.qr(matrix, mode="r")
+    _, s, vt = np.linalg.svd(matrix, full_matrices=full)
+    return s, vt
+
+
+def _merge(i: int, small: np.ndarray, free: np.ndarray, names: tuple[str, ...]) -> Unidentifiable:
+    """What the dependent column ``i`` is a combination of."""
+    if not free.any() or np.linalg.norm(small[:, i]) == 0:
+        return Unidentifiable(names[i], ())
+    coefficients = np.linalg.lstsq(small[:, free], small[:, i], rcond=None)[0]
+    kept = np.flatnonzero(free)
+    strength = np.abs(coefficients)
+    order = [j for j in np.argsort(-strength) if strength[j] > 0.05 * strength.max()][:6]
+    return Unidentifiable(names[i], tuple(names[kept[j]] for j in order))

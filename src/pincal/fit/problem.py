@@ -1,0 +1,57 @@
+"""A calibration problem: measurement models (and a prior) over one parametrisation."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pincal.model.parametrisation import Parametrisation
+from pincal.fit.prior import Prior
+from pincal.fit.solver import stack_blocks
+
+
+@dataclass(frozen=True)
+class CalibrationProblem:
+    """Residual blocks over the parameters of one robot.
+
+    Attributes:
+        param: The parametrisation (joint, base and tool blocks).
+        measurements: The measurement models, each weighted by its own noise.
+        prior: Optional prior on the joint parameters (an extra residual block).
+        known: Known facts that are not rows (distances between fixed points).
+    """
+
+    param: Parametrisation
+    measurements: tuple
+    prior: Prior | None = None
+    known: tuple = ()
+
+    @property
+    def blocks(self) -> tuple:
+        return self.measurements + self.known + ((self.prior,) if self.prior is not None else ())
+
+    @property
+    def n_residuals(self) -> int:
+        """Residuals of the measurements (the prior's excluded)."""
+        return sum(m.n_residuals for m in self.measurements)
+
+    def compute_error(self, phi: np.ndarray) -> np.ndarray:
+        """Stacked weighted residuals (measured - predicted) / sigma."""
+        return np.concatenate([b.compute_error(self.param, phi) for b in self.blocks])
+
+    def linearize(self, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Stacked weighted residuals and Jacobian of the prediction."""
+        return stack_blocks(self.linearize_blocks(phi))
+
+    def linearize_blocks(self, phi: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Weighted residuals and Jacobian of each residual block (the solver sums their normal equations)."""
+        return [b.linearize(self.param, phi) for b in self.blocks]
+
+    def measurement_jacobian(self, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Residuals and Jacobian of the measurements and known facts, without the prior (for identifiability)."""
+        return stack_blocks([m.linearize(self.param, phi) for m in self.measurements + self.known])
+
+    def retract(self, phi: np.ndarray, delta: np.ndarray) -> np.ndarray:
+        return self.param.retract(phi, delta)
+

@@ -1,0 +1,193 @@
+"""Closed-form start for the base placement and the marker points.
+
+The measurement frame can be anywhere: before any linearisation, the base
+(URDF root in the measurement frame) and each marker's point in the tool
+frame are found by alternating two exact steps on the nominal kinematics:
+Kabsch registration of predicted on measured points (base given points),
+and linear least squares for the points (points given base).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from collections.abc import Sequence
+
+from pincal.errors import DataError, IdentifiabilityError
+from pincal.model.kinematics import chain_state
+from pincal.model.parametrisation import Parametrisation
+from pincal.transforms import kabsch, se3
+
+
+def register_base_and_tool(
+    tool_rotations: np.ndarray,
+    tool_translations: np.ndarray,
+    measured: np.ndarray,
+    iterations: int = 200,
+    tolerance: float = 1e-12,
+) -> tuple[pin.SE3, np.ndarray]:
+    """Base placement and marker points that best fit the measured points.
+
+    Args:
+        tool_rotations: (N, 3, 3) tool frame orientation in the root frame.
+        tool_translations: (N, 3) tool frame origin in the root frame [m].
+        measured: (N, K, 3) measured points in the measurement frame [m], NaN if unseen.
+
+    Returns:
+        The URDF root in the measurement frame, and (K, 3) marker points in
+        the tool frame [m].
+
+    Raises:
+        IdentifiabilityError: The measured points do not span a plane, so no
+            rotation can be registered.
+    """
+    seen = np.all(np.isfinite(measured), axis=2)
+    located = measured[seen]
+    if located.shape[0] < 3:
+        raise DataError(
+            f"too few measurements: {located.shape[0]} measured points cannot place the measurement frame (3 at least)"
+        )
+    spread = np.linalg.svd(located - located.mean(axis=0), compute_uv=False)
+    if spread[1] < 1e-3 * max(spread[0], 1e-12):
+        raise IdentifiabilityError(
+            "the measured tool positions lie on a line: move more than one joint between rows"
+        )
+    # Alternating the two exact steps can stall where the marker's guess sits on a joint axis (the arm's
+    # motion then looks like fewer joints'): a few starts off the tool origin, the best kept.
+    best = None
+    for start in _STARTS:
+        fit = _alternate(tool_rotations, tool_translations, measured, seen, start, iterations, tolerance)
+        if best is None or fit[2] < best[2] * (1.0 - 1e-9):
+            best = fit
+        if best[2] <= tolerance * float(np.sum(located**2)):
+            break
+    base, points, _ = best
+    return base, points
+
+
+#: Marker points [m, tool frame] the registration starts from: the tool origin first, then 0.1 m off it.
+_STARTS = (np.zeros(3),) + tuple(sign * 0.1 * axis for axis in np.eye(3) for sign in (1.0, -1.0))
+
+
+def _alternate(rotations, translations, measured, seen, start, iterations, tolerance):
+    """(base, points, cost) of alternating Kabsch and least-squares points from markers at ``start``."""
+    points = np.tile(start, (measured.shape[1], 1))
+    base, previous, cost = pin.SE3.Identity(), np.inf, np.inf
+    for _ in range(iterations):
+        in_root = np.einsum("nij,kj->nki", rotations, points) + translations[:, None, :]
+        base = kabsch(in_root[seen], measured[seen])
+        points = _points_given_base(rotations, translations, measured, seen, base)
+        in_root = np.einsum("nij,kj->nki", rotations, points) + translations[:, None, :]
+        cost = float(np.sum((in_root[seen] @ base.rotation.T + base.translation - measured[seen]) ** 2))
+        if previous - cost <= tolerance * max(cost, 1e-30):
+            break
+        previous = cost
+    return base, points, cost
+
+
+def initial_parameters(param: Parametrisation, models: Sequence) -> tuple[Parametrisation, np.ndarray]:
+    """Nominal geometry with a closed-form base, tool and planes for these measurements.
+
+    Measured points (marker positions, pose origins) register the base and
+    the marker points; pose orientations then give the measured frame's
+    orientation as the rotation mean of ``(B T_i)^T P_i``. Without measured
+    points (contacts and distances only) the measurement frame is the URDF
+    root and the markers start at the tool frame's origin. Each plane starts
+    as the plane fitted to its contacts' nominal positions.
+
+    Returns:
+        The parametrisation with the planes' reference frames set, and the
+        starting parameters.
+    """
+    phi = register(param, models)
+    return _initial_planes(param, phi, [m for m in models if m.plane_names])
+
+
+def register(param: Parametrisation, models: Sequence) -> np.ndarray:
+    """Nominal geometry with the closed-form base and tool of the models' measured points (nominal without any)."""
+    located = [m for m in models if hasattr(m, "registration_targets")]
+    phi = param.nominal.copy()
+    if located:
+        # Marker points are targets 0..K-1; measured frame k's origin is target K + k.
+        rotations, translations = _tool_frames(param, np.vstack([m.joint_positions for m in located]))
+        width = param.n_markers + param.n_frames
+        targets = np.concatenate([_place(m, param.n_markers, width) for m in located])
+        base, points = register_base_and_tool(rotations, translations, targets)
+        phi = param.with_base_and_tool(phi, base, points[: param.n_markers])
+        pose_rows = np.concatenate([np.full(m.n_rows, m.tool_kind == "pose") for m in located])
+        tool_frames = base.rotation @ rotations[pose_rows]  # the tool frame in the measurement frame, pose rows
+        for k in range(param.n_frames):
+            seen, measured = _frame_rotations([m for m in located if m.tool_kind == "pose"], k)
+            relative = np.einsum("nji,njk->nik", tool_frames[seen], measured)
+            phi = param.with_frame(phi, se3(_mean_rotation(relative), points[param.n_markers + k]), k)
+    return phi
+
+
+def _frame_rotations(models: Sequence, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """Which pose rows saw measured frame ``k`` (over the models' rows), and its measured orientations there."""
+    seen = [m.seen[:, k] if k < m.n_frames else np.zeros(m.n_rows, bool) for m in models]
+    measured = [m.frame_rotations[s, k] for m, s in zip(models, seen) if s.any()]
+    return np.concatenate(seen), np.concatenate(measured)
+
+
+def _tool_frames(param: Parametrisation, joint_positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    state = chain_state(param.robot, param.robot.nominal_placements(), joint_positions)
+    tool = param.robot.tool_in_last_joint
+    return state.rotations[:, -1] @ tool.rotation, state.rotations[:, -1] @ tool.translation + state.translations[:, -1]
+
+
+def _place(model, n_markers: int, width: int) -> np.ndarray:
+    """(N, width, 3) registration targets of a model in its columns, NaN elsewhere."""
+    targets = model.registration_targets()
+    out = np.full((targets.shape[0], width, 3), np.nan)
+    if model.tool_kind == "pose":
+        out[:, n_markers : n_markers + targets.shape[1]] = targets
+    else:
+        out[:, : targets.shape[1]] = targets
+    return out
+
+
+def _initial_planes(param: Parametrisation, phi: np.ndarray, contacts: Sequence) -> tuple[Parametrisation, np.ndarray]:
+    """Fit each plane to its contacts' predicted points; set its reference frame on the fitted normal."""
+    frames = []
+    for k, name in enumerate(param.planes):
+        points = np.concatenate(
+            [m.subset(np.array([p == name for p in m.planes]))._probe(param).predict(param, phi)[:, m.marker]
+             for m in contacts]
+        )
+        centre = points.mean(axis=0)
+        _, spread, vt = np.linalg.svd(points - centre)
+        if points.shape[0] < 3 or spread[1] < 1e-3 * max(spread[0], 1e-12):
+            raise DataError(f"plane '{name}': its contacts lie on a line; touch it at 3 points or more, spread out")
+        frames.append(_frame_on_normal(vt[2]))
+        phi[param.plane_slice.start + 3 * k + 2] = float(vt[2] @ centre)
+    return param.with_plane_frames(frames), phi
+
+
+def _frame_on_normal(normal: np.ndarray) -> np.ndarray:
+    """A rotation whose z axis is ``normal``."""
+    helper = np.eye(3)[np.argmin(np.abs(normal))]
+    x = np.cross(helper, normal)
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, np.cross(normal, x), normal])
+
+
+def _mean_rotation(rotations: np.ndarray) -> np.ndarray:
+    """The rotation closest (chordal distance) to a set of rotations."""
+    u, _, vt = np.linalg.svd(rotations.sum(axis=0))
+    return u @ np.diag([1.0, 1.0, np.sign(np.linalg.det(u @ vt)) or 1.0]) @ vt
+
+
+def _points_given_base(rotations, translations, measured, seen, base: pin.SE3) -> np.ndarray:
+    """Least-squares marker points in the tool frame for a fixed base."""
+    in_root = (measured - base.translation) @ base.rotation  # measured points in the root frame
+    points = np.zeros((measured.shape[1], 3))
+    for k in range(measured.shape[1]):
+        rows = seen[:, k]
+        if not rows.any():
+            continue
+        a = rotations[rows].reshape(-1, 3)
+        b = (in_root[rows, k] - translations[rows]).reshape(-1)
+        points[k] = np.linalg.lstsq(a, b, rcond=None)[0]
+    return points
