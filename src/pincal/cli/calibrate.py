@@ -185,6 +185,8 @@ def _run_calibrate(args) -> int:
                              weighting=fitted.weighting)
         reasons = refusals(result, report["uncertainty"]["predicted_accuracy"]["rms"], validation)
         if reasons and not args.force:
+            if not args.robust:
+                _refuse_gross_outliers(result, robot, measurements, options, campaign.parts)
             more = f" (and {len(reasons) - 1} more reason(s) in the report of a --force run)" if len(reasons) > 1 else ""
             raise PincalError(f"refusing to write the calibration: {reasons[0]}{more}; --force writes it anyway")
         for reason in reasons:
@@ -216,6 +218,31 @@ def _run_calibrate(args) -> int:
         print("error: the fit did not converge (outputs written; see the report's stages)", file=sys.stderr)
         return EXIT_NOT_CONVERGED
     return EXIT_OK
+
+
+def _refuse_gross_outliers(result, robot, measurements, options, parts) -> None:
+    """Name the rows that a robust fit finds far off the rest, when they are what spoils a refused result.
+
+    A few gross outliers (a mis-sighted target, a wrong row) pull a plain
+    least-squares fit until it looks like a wrong robot. Refit with a robust
+    loss: if it finds outliers and the other rows then fit at least three
+    times closer than the plain fit's, the rows are named, not the robot.
+    """
+    from pincal.errors import PincalError
+    from pincal.fit.calibration import calibrate
+    from pincal.fit.robust import RobustLoss
+    from pincal.report.campaign_sections import outliers_section
+
+    try:
+        robust = calibrate(robot, measurements, **{**options, "robust": RobustLoss("cauchy")})
+    except PincalError:
+        return
+    found = outliers_section(robust, parts)
+    if not found or not robust.rms_after_inliers * 3.0 < result.rms_after:
+        return
+    places = "; ".join(f"{e['file']}, line {e['line']}" for e in found[:5]) + (" ..." if len(found) > 5 else "")
+    raise PincalError(f"{len(found)} rows are far off the rest (gross outliers?): {places}; without them the data "
+                      "fit the robot: give --robust to down-weight them, or correct or remove them")
 
 
 def _validation(robot, measurements, args, options, fit=None):
@@ -253,6 +280,9 @@ def _point_distance(text: str):
         numbers = []
     if len(parts) not in (3, 4) or not all(parts[:2]) or len(numbers) != len(parts) - 2:
         raise PincalError(f"--point-distance takes A,B,D or A,B,D,SIGMA (point names, metres), not '{text}'")
+    from pincal.measurements.checks import check_known_length
+
+    check_known_length(f"--point-distance {text}", numbers[0])
     try:
         return PointDistance(parts[0], parts[1], *numbers)
     except PincalError as exc:
@@ -272,6 +302,9 @@ def _scale_bar(text: str):
         markers, numbers = [], []
     if len(parts) not in (3, 4) or len(markers) != 2 or min(markers) < 1 or len(numbers) != len(parts) - 2:
         raise PincalError(f"--scale-bar takes J,K,D or J,K,D,SIGMA (marker numbers from 1, metres), not '{text}'")
+    from pincal.measurements.checks import check_known_length
+
+    check_known_length(f"--scale-bar {text}", numbers[0])
     try:
         return MarkerDistance(markers[0] - 1, markers[1] - 1, *numbers)
     except PincalError as exc:

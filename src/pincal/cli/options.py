@@ -148,8 +148,14 @@ def numbers(text: str, count: int, flag: str) -> tuple[float, ...]:
     return values
 
 
+#: ``--prior L,A,O``: tolerances of joint lengths, angles and offsets (1 nm to 10 m, 1 nrad to pi rad): beyond
+#: them a prior is no tolerance (1e-300 would overflow the weights, 1e300 is no prior: say ``none``).
+_PRIOR = (Range("--prior length", 1e-9, 10.0, "m"), Range("--prior angle", 1e-9, math.pi, "rad"),
+          Range("--prior offset", 1e-9, math.pi, "rad"))
+
+
 def prior_values(text: str) -> tuple[float, float, float] | None:
-    """``--prior``: None for ``none``, the default's values for ``default``, else three positive numbers."""
+    """``--prior``: None for ``none``, the default's values for ``default``, else three tolerances in range."""
     from pincal.fit.prior import DEFAULT_PRIOR
 
     if text == "default":
@@ -162,6 +168,8 @@ def prior_values(text: str) -> tuple[float, float, float] | None:
         values = ()
     if len(values) != 3 or not all(v > 0 for v in values):
         raise PincalError(f"--prior takes default, none or three positive numbers L,A,O, not '{text}'")
+    for value, allowed in zip(values, _PRIOR):
+        allowed.check(value)
     return values
 
 

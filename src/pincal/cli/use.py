@@ -203,8 +203,27 @@ def _validate_parser(commands) -> None:
                      help="rows whose readings all agree within TOL [rad, m] visit the same target (default 1e-4)")
     val.add_argument("--register", action="store_true",
                      help="refit the measurement frame's placement per model on this data (the instrument moved)")
+    val.add_argument("--units", choices=("m", "mm"), default="m",
+                     help="lengths in the data file: m (default) or mm (converted)")
+    val.add_argument("--angles", choices=("rad", "deg"), default="rad",
+                     help="angles in the data file: rad (default) or deg (converted)")
     val.add_argument("--quiet", action="store_true", help="print nothing but errors")
     val.set_defaults(run=_run_validate)
+
+
+def _validation_table(args, robot):
+    """The validation file in metres and radians, refused where its substance looks wrong (as calibrate's)."""
+    from pincal.errors import PincalError
+    from pincal.io.measurements_csv import read_measurements
+    from pincal.io.units import Units
+    from pincal.measurements.checks import substance_problems
+
+    units = Units(args.units, args.angles)
+    table = units.to_si(robot, read_measurements(args.data, robot.joint_names, rpy_unit=units.angle_scale))
+    problems = substance_problems(robot, table)
+    if problems:
+        raise PincalError(problems[0])
+    return table
 
 
 def _run_validate(args) -> int:
@@ -212,7 +231,6 @@ def _run_validate(args) -> int:
     from pincal.errors import PincalError
     from pincal.report.accuracy import accuracy_dict, accuracy_html, accuracy_text
     from pincal.use.calibration_file import read_calibration
-    from pincal.io.measurements_csv import read_measurements
     from pincal.io.outputs import Outputs
     from pincal.io.strict_json import strict_json
 
@@ -220,7 +238,7 @@ def _run_validate(args) -> int:
     with Outputs(inputs=[args.calibration, args.data, calibrated.robot.urdf_path]) as outputs:
         report = outputs.file(args.report, "--report") if args.report else None
         page = outputs.file(args.html, "--html") if args.html else None
-        table = read_measurements(args.data, calibrated.joint_names)
+        table = _validation_table(args, calibrated.robot)
         if table.ignored_columns:
             print(f"note: ignoring columns {', '.join(table.ignored_columns)} of {args.data}", file=sys.stderr)
         try:

@@ -50,6 +50,13 @@ def register_base_and_tool(
         )
     spread = np.linalg.svd(located - located.mean(axis=0), compute_uv=False)
     if spread[1] < 1e-3 * max(spread[0], 1e-12):
+        places = len(np.unique(np.round(located / max(spread[0], 1e-12) * 1e6), axis=0))
+        if places == 2 and located.shape[0] > places:
+            raise IdentifiabilityError(
+                f"the {located.shape[0]} measured tool positions are two places repeated (sockets given by "
+                "their coordinates?): a fixture's sockets are written as fixed points, a 'point' column naming the "
+                "socket and no coordinates, with --point-distance A,B,D for their distance"
+            )
         raise IdentifiabilityError(
             "the measured tool positions lie on a line: move more than one joint between rows"
         )

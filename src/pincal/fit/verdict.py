@@ -45,9 +45,9 @@ def refusals(
             f"the calibrated model's own uncertainty ({predicted_rms * 1e3:.4g} mm RMS) exceeds the nominal model's "
             f"error ({result.rms_before * 1e3:.4g} mm RMS): measure more, and more varied, configurations"
         )
-    if result.rms_after > MISFIT:
+    if result.rms_after_inliers > MISFIT:  # with a robust loss, the rows it did not down-weight
         out.append(
-            f"the calibrated model still misses the measurements by {result.rms_after * 1e3:.4g} mm RMS (more than "
+            f"the calibrated model still misses the measurements by {result.rms_after_inliers * 1e3:.4g} mm RMS (more than "
             f"{MISFIT * 1e3:g} mm): the data do not fit this robot as described (robot, tool frame, units, or "
             "readings out of step with the measurements?)"
         )

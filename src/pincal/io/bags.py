@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from pincal.errors import DataError
+from pincal.io.guarded import parsing
 from pincal.io.recordings import JointSamples, MeasuredSamples, Recording
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
@@ -78,8 +79,13 @@ class _Series:
     received: list[int] = field(default_factory=list)
     values: list = field(default_factory=list)
     frames: set[str] = field(default_factory=set)
+    not_finite: int = 0
 
     def add(self, stamp, received: int, value, frame: str = "") -> None:
+        numbers = value if isinstance(value, float) else [v for part in value if part is not None for v in part]
+        if not np.all(np.isfinite(numbers)):  # a lost target or a driver's NaN: not a sample
+            self.not_finite += 1
+            return
         self.header.append(int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec))
         self.received.append(int(received))
         self.values.append(value)
@@ -112,14 +118,12 @@ def read_bag(path: str | os.PathLike, joints_topic: str, measure: Sequence[str])
     if len({s.text for s in sources}) != len(sources):
         raise DataError("the same --measure is given twice")
     bag = _bag_path(Path(path))
-    try:
+    with parsing(str(path), "bag", _rosbags_errors()):  # a damaged bag: its length fields can ask for anything
         reader = _opened(bag)
         try:
             return _read(reader, str(path), joints_topic, sources)
         finally:
             reader.close()
-    except (*_rosbags_errors(), OSError) as exc:
-        raise DataError(f"{path}: cannot read the bag: {' '.join(str(exc).split()) or type(exc).__name__}") from None
 
 
 def _opened(bag: Path):
@@ -186,8 +190,14 @@ def _read(reader, source: str, joints_topic: str, sources: list[MeasureSource]) 
             else:
                 _add_measurement(measured[s.text], message, received, connection.msgtype)
     notes = [f"{skipped} joint state messages without positions skipped"] if skipped else []
+    notes += [f"{series.not_finite} samples of {label} were not finite (NaN or infinite) and were left out"
+              for label, series in [*((f"{joints_topic} ({n})", j) for n, j in joints.items()), *measured.items()]
+              if series.not_finite]
     if not joints:
         raise DataError(f"{source}: {joints_topic} holds no joint positions")
+    for name, series in joints.items():
+        if not series.values:
+            raise DataError(f"{source}: {joints_topic} holds no finite position of joint {name}")
     for s in sources:
         if not measured[s.text].values:
             raise DataError(f"{source}: no samples of {s.text}" + (_edges_hint(s, edges) if s.is_tf else ""))

@@ -11,6 +11,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from pincal.errors import DataError
 from pincal.io.csv_checks import AXES, GROUP_COLUMN, MAX_MAGNITUDE, QUATERNION_NORM_TOLERANCE
 from pincal.io.files import write_atomically
 
@@ -97,6 +98,11 @@ def _format_table(
         if np.nanmax(np.abs(values), initial=0.0) > MAX_MAGNITUDE:
             raise ValueError(f"{kind} observations must be at most {MAX_MAGNITUDE:g} in magnitude")
         columns += _marker_columns(values, kind)
+    measured = {name for name, _ in columns[len(joint_names):]}
+    clash = sorted(set(joint_names) & measured)
+    if clash:  # the reader gives such a column to the joint: the file would not read back
+        raise DataError(f"chain joint {clash[0]!r} is named like the measurement column {clash[0]!r}: one CSV cannot "
+                        "hold both; rename the joint in the URDF")
     for name, values in extra_columns.items():
         if GROUP_COLUMN.fullmatch(name):
             raise ValueError(f"extra column {name!r} is reserved for marker data")

@@ -52,8 +52,14 @@ def same_file(a: str | os.PathLike, b: str | os.PathLike) -> bool:
 
 
 def normalised(path: str | os.PathLike) -> Path:
-    """``path`` made absolute without following links (the link itself is what an output replaces)."""
-    return Path(os.path.abspath(os.fspath(path)))
+    """Where an output at ``path`` is written: the path made absolute, and through a link to its target.
+
+    An output replaces its target atomically (a temporary beside it, renamed
+    over it), so a link keeps pointing where it pointed and what it names
+    gets the new contents, as a shell's ``>`` would write it.
+    """
+    absolute = Path(os.path.abspath(os.fspath(path)))
+    return Path(os.path.realpath(absolute)) if os.path.islink(absolute) else absolute
 
 
 def temporary_name(name: str) -> str:
@@ -73,9 +79,13 @@ def check_output_path(path: str | os.PathLike, flag: str, inputs: Iterable[str |
         OutputError: Naming ``flag`` (``"--out"``, or the function's argument) and the path.
     """
     where = f"{flag} {path}" if flag else str(path)
+    process = next((hop for hop in _link_hops(path) if hop.parts[1:2] == ("proc",)), None)
+    if process is not None:  # /dev/stdout, /proc/self/fd/1: a process's descriptor, whatever it points to now
+        raise OutputError(f"{where}: is a link to {process}, a process's file descriptor, not a regular file; "
+                          "pincal writes regular files only")
     target = normalised(path)
     for source in inputs:
-        if same_file(target, source):
+        if same_file(target, source) or _inside_folder(target, source):
             raise OutputError(f"{where}: refusing to overwrite the input {source}")
     if os.path.lexists(target):
         try:
@@ -85,11 +95,28 @@ def check_output_path(path: str | os.PathLike, flag: str, inputs: Iterable[str |
         if mode is not None:
             for test, kind in _KINDS:
                 if test(mode):
-                    link = "a link to " if os.path.islink(target) else ""
+                    link = "a link to " if os.path.islink(path) else ""
                     raise OutputError(f"{where}: is {link}{kind}, not a regular file; pincal writes regular files only")
     directory = target.parent
     if not directory.is_dir():
         raise OutputError(f"{where}: cannot write, directory {directory} does not exist")
+
+
+def _link_hops(path: str | os.PathLike, limit: int = 40) -> list[Path]:
+    """Every path a chain of links from ``path`` passes through (``/proc/self/fd/1`` before where it points)."""
+    hops, current = [], Path(os.path.abspath(os.fspath(path)))
+    while os.path.islink(current) and len(hops) < limit:
+        current = Path(os.path.abspath(os.path.join(current.parent, os.readlink(current))))
+        hops.append(current)
+    return hops
+
+
+def _inside_folder(target: Path, source: str | os.PathLike) -> bool:
+    """True if ``target`` is an existing file inside the input folder ``source`` (a bag's metadata, say)."""
+    folder = Path(source)
+    if not folder.is_dir() or not target.exists():
+        return False
+    return Path(os.path.realpath(target)).is_relative_to(Path(os.path.realpath(folder)))
 
 
 def check_outputs(outputs: Iterable[str | os.PathLike], inputs: Iterable[str | os.PathLike]) -> None:

@@ -50,6 +50,7 @@ import numpy as np
 from pincal.errors import DataError
 from pincal.io.csv_checks import MAX_MAGNITUDE, QUATERNION_NORM_TOLERANCE, Layout, Row, layout, listed
 from pincal.io.csv_write import measurements_bytes, write_measurements
+from pincal.io.guarded import read_bytes
 
 __all__ = ["MeasurementTable", "measurements_bytes", "read_measurements", "write_measurements",
            "QUATERNION_NORM_TOLERANCE"]
@@ -136,11 +137,7 @@ def read_measurements(path: str | os.PathLike, joint_names: Sequence[str], rpy_u
 
 
 def _read_text(path: str | os.PathLike, source: str) -> str:
-    try:
-        with open(path, "rb") as f:
-            data = f.read()
-    except OSError as e:
-        raise DataError(f"{source}: cannot read ({e.strerror or e})") from None
+    data = read_bytes(path, source, "measurement file")
     try:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError as e:

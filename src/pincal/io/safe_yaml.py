@@ -15,6 +15,7 @@ from pathlib import Path
 import yaml
 
 from pincal.errors import DataError
+from pincal.io.guarded import read_bytes
 
 __all__ = ["MAX_FILE_BYTES", "MAX_SCALAR_CHARACTERS", "load_yaml", "shown"]
 
@@ -22,6 +23,8 @@ __all__ = ["MAX_FILE_BYTES", "MAX_SCALAR_CHARACTERS", "load_yaml", "shown"]
 MAX_FILE_BYTES = 1_000_000
 #: Longest scalar accepted [characters]; numbers and hashes are a few dozen.
 MAX_SCALAR_CHARACTERS = 256
+#: Deepest nesting of mappings and sequences accepted; calibration files nest three or four levels.
+MAX_DEPTH = 32
 
 
 class _Refused(yaml.YAMLError):
@@ -33,11 +36,19 @@ class _Refused(yaml.YAMLError):
 class _StrictLoader(yaml.SafeLoader):
     """SafeLoader that refuses aliases and overlong scalars while composing, before anything is built."""
 
+    depth = 0
+
     def compose_node(self, parent, index):
         if self.check_event(yaml.AliasEvent):
             event = self.peek_event()
             raise _Refused(event.start_mark, f"YAML alias *{event.anchor[:40]} refused (aliases can expand without bound)")
-        return super().compose_node(parent, index)
+        self.depth += 1
+        try:
+            if self.depth > MAX_DEPTH:  # before the parser's own recursion can exhaust the stack
+                raise _Refused(self.peek_event().start_mark, f"nesting deeper than {MAX_DEPTH} levels is refused")
+            return super().compose_node(parent, index)
+        finally:
+            self.depth -= 1
 
     def compose_scalar_node(self, anchor):
         event = self.peek_event()
@@ -58,13 +69,7 @@ def load_yaml(path: str | os.PathLike, what: str = "YAML file"):
             an alias or an overlong scalar (naming the line).
     """
     path = Path(path)
-    try:
-        with open(path, "rb") as stream:
-            data = stream.read(MAX_FILE_BYTES + 1)
-    except OSError as exc:
-        raise DataError(f"{path}: cannot read the {what}: {exc.strerror or exc}") from None
-    if len(data) > MAX_FILE_BYTES:
-        raise DataError(f"{path}: more than {MAX_FILE_BYTES:,} bytes, far larger than a {what}")
+    data = read_bytes(path, str(path), what, MAX_FILE_BYTES)
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
@@ -78,6 +83,8 @@ def load_yaml(path: str | os.PathLike, what: str = "YAML file"):
         where = f" (line {mark.line + 1})" if mark is not None else ""
         problem = getattr(exc, "problem", None) or type(exc).__name__
         raise DataError(f"{path}: not valid YAML{where}: {problem}") from None
+    except RecursionError:
+        raise DataError(f"{path}: the {what} is nested too deeply to read") from None
 
 
 def shown(value, limit: int = 40) -> str:

@@ -25,7 +25,8 @@ import numpy as np
 import pinocchio
 from lxml import etree
 
-from pincal.errors import RobotError
+from pincal.errors import DataError, RobotError
+from pincal.io.guarded import read_bytes
 from pincal.io.urdf_text import decode_urdf, parse_robot_xml, patch_joint_origins, robot_joints
 
 __all__ = ["UrdfDocument", "check_robot_description"]
@@ -60,9 +61,9 @@ class UrdfDocument:
         """Read and parse ``path`` (one read)."""
         path = Path(path)
         try:
-            data = path.read_bytes()
-        except OSError as exc:
-            raise RobotError(f"{path}: cannot read the URDF: {exc.strerror or exc}") from None
+            data = read_bytes(path, str(path), "URDF")
+        except DataError as exc:
+            raise RobotError(str(exc)) from None
         return cls.parse(data, str(path))
 
     @classmethod

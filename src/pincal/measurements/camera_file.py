@@ -53,6 +53,9 @@ def _camera_info(path, data: dict) -> CameraModel:
         raise DataError(f"{path}, key 'distortion_model': '{shown(model)}' is not supported (plumb_bob is)")
     distortion = _numbers(path, "distortion_coefficients.data", _matrix_data(path, data, "distortion_coefficients")
                           if "distortion_coefficients" in data else [])
+    if distortion and len(distortion) != 5:  # padding a short list with zeros would be a guess
+        raise DataError(f"{path}, key 'distortion_coefficients': plumb_bob has 5 coefficients (k1, k2, p1, p2, k3), "
+                        f"not {len(distortion)}")
     return _camera(path, [fx, fy, cx, cy], distortion, data.get("image_width", 0), data.get("image_height", 0),
                    str(data.get("camera_name", Path(path).stem)))
 

@@ -1,8 +1,12 @@
 """Measurement data: warnings for what looks suspicious (the data may be right), errors for what cannot all be right.
 
-Units that look wrong in one file are refusals of :mod:`pincal.io.units`; units
-that disagree between files and flags, and campaigns whose parts cannot be
-estimated, are refused here, with file and line.
+:func:`substance_problems` is the one check of a file's substance that
+every command reading measured rows applies (calibrate, validate,
+import-bag's output): units that look wrong (:mod:`pincal.io.units`),
+lengths that cannot be lengths (negative, or one in millimetres among
+metres) and payload masses below zero, each with file, line and column.
+Units that disagree between files and flags, and campaigns whose parts
+cannot be estimated, are refused here too, with file and line.
 """
 
 from __future__ import annotations
@@ -10,8 +14,50 @@ from __future__ import annotations
 import numpy as np
 
 from pincal.errors import DataError
-from pincal.io.units import DEGREE_HINT, MILLIMETRE_HINT, _median
+from pincal.io.units import DEGREE_HINT, MILLIMETRE_HINT, _median, unit_problems
 from pincal.model.robot import Robot
+
+
+def substance_problems(robot: Robot, table) -> list[str]:
+    """What in ``table`` (already in metres and radians) looks wrong in substance, each with place and evidence.
+
+    Units that look like millimetres or degrees (a flag converts them, or
+    ``--force`` reads the file as it is), and one length above
+    :data:`~pincal.io.units.MILLIMETRE_HINT` among metres (a cell in
+    millimetres). What cannot be right at all is raised, never returned:
+    a negative ``distance`` or a negative ``payload`` mass.
+
+    Raises:
+        DataError: A negative length or mass, with file, line and column.
+    """
+    _refuse_negative(table, "distance", table.distances, "is negative; a length is at least 0")
+    _refuse_negative(table, "payload", table.payload, "kg is a negative mass")
+    out = unit_problems(robot, table)
+    if table.distances is not None and not any("millimetres" in p for p in out):
+        values = table.distances
+        finite = np.isfinite(values)
+        large = np.flatnonzero(finite & (values > MILLIMETRE_HINT))
+        if large.size:
+            k = int(large[0])
+            out.append(f"{table.source}, line {int(table.lines[k])}, column 'distance': {values[k]:g} looks like "
+                       f"millimetres beside the other lengths in metres (median {_median(np.abs(values[finite])):.4g}); "
+                       "give every length in metres")
+    return out
+
+
+def _refuse_negative(table, column: str, values: np.ndarray | None, what: str) -> None:
+    if values is None:
+        return
+    negative = np.flatnonzero(np.isfinite(values) & (values < 0.0))
+    if negative.size:
+        k = int(negative[0])
+        raise DataError(f"{table.source}, line {int(table.lines[k])}, column '{column}': {values[k]:g} {what}")
+
+
+def check_known_length(flag: str, value: float) -> None:
+    """Refuse a known length [m] given on the command line that cannot be one (millimetres: :func:`check_units`)."""
+    if not value > 0.0:
+        raise DataError(f"{flag}: the distance {value:g} must be a positive length in metres")
 
 
 def data_warnings(robot: Robot, table) -> list[str]:
@@ -51,6 +97,10 @@ def check_units(robot: Robot, tables, known_lengths: dict[str, float] | None = N
         (a, va), (b, vb) = millimetres[0], metres[0]
         raise DataError(f"mixed units: {a} look like millimetres (median |value| {va:.4g}) but {b} like metres "
                         f"(median {vb:.4g}); give every length in metres")
+    for name, value in (known_lengths or {}).items():  # a flag's length is metres: no --units converts it
+        if abs(value) > MILLIMETRE_HINT:
+            raise DataError(f"{name}: the distance {value:g} m looks like millimetres (no artefact is {value:g} m "
+                            "long); give it in metres")
     degrees = [t.source for t in tables if _looks_like_degrees(robot, t)]
     radians = [t.source for t in tables if not _looks_like_degrees(robot, t)]
     if degrees and radians:

@@ -172,9 +172,8 @@ def load_campaign(robot, files: list[DataFile], known_lengths: dict[str, float] 
     unit (in a file, or between files and flags) is refused unless
     ``force``, and then only warned of.
     """
-    from pincal.measurements.checks import check_parts, check_units, data_warnings
     from pincal.io.measurements_csv import read_measurements
-    from pincal.io.units import unit_problems
+    from pincal.measurements.checks import check_parts, check_units, data_warnings, substance_problems
     from pincal.measurements.from_table import parts_from_table
 
     check_sessions(files)
@@ -184,7 +183,7 @@ def load_campaign(robot, files: list[DataFile], known_lengths: dict[str, float] 
         ignored = table.ignored_columns + (("payload",) if table.payload is not None and not f.options.payload else ())
         if ignored:
             notes.append(f"ignoring columns {', '.join(ignored)} of {f.path}")
-        wrong = unit_problems(robot, table)
+        wrong = substance_problems(robot, table)
         if wrong and not force:
             raise PincalError(f"{wrong[0]}, or --force to read the file as it is")
         warnings += wrong + data_warnings(robot, table)

@@ -18,6 +18,9 @@ import numpy as np
 from pincal.errors import DataError
 from pincal.measurements.image import checkerboard
 
+#: Most inner corners of a checkerboard (printed boards have tens to hundreds).
+MAX_CORNERS = 10_000
+
 
 def read_target(path: str | os.PathLike) -> np.ndarray:
     """(J, 3) the target points of a target file [m]."""
@@ -59,4 +62,6 @@ def board_layout(text: str) -> np.ndarray:
     if not valid:
         raise DataError(f"board '{text}': give COLUMNSxROWSxSQUARE (inner corners, square side in metres), "
                         "e.g. 9x6x0.03")
+    if columns * rows > MAX_CORNERS:  # before the corners are laid out: 10^6 x 10^6 would be terabytes
+        raise DataError(f"board '{text}': {columns} x {rows} corners; a calibration board has at most {MAX_CORNERS:,}")
     return checkerboard(columns, rows, square)

@@ -42,6 +42,7 @@ import pinocchio as pin
 from pincal.use.calibrated import CalibratedRobot, ModelFit
 from pincal.errors import DataError, PincalError
 from pincal.model.joint_correction import correction_from_document
+from pincal.io.guarded import read_bytes
 
 FORMAT = 1
 #: A stored rotation must be orthonormal to this (it was written from one, to 1e-16).
@@ -134,9 +135,7 @@ def _fit_document(fit: ModelFit) -> dict:
 
 def _read_json(source: str) -> dict:
     try:
-        text = Path(source).read_text(encoding="utf-8")
-    except OSError as exc:
-        raise DataError(f"{source}: cannot read the calibration: {exc.strerror or exc}") from None
+        text = read_bytes(source, source, "calibration").decode("utf-8")
     except UnicodeDecodeError:
         raise DataError(f"{source}: not a calibration report (not UTF-8 text)") from None
     try:

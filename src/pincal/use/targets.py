@@ -33,7 +33,7 @@ import numpy as np
 from pincal.errors import DataError
 from pincal.io.units import DEGREE_HINT, MILLIMETRE_HINT
 from pincal.io.files import write_atomically
-from pincal.io.csv_checks import QUATERNION_NORM_TOLERANCE, Row as _Row, listed as _listed
+from pincal.io.csv_checks import MAX_MAGNITUDE, QUATERNION_NORM_TOLERANCE, Row as _Row, listed as _listed
 from pincal.io.measurements_csv import _PLAIN_CELLS, _read_text, _records, _rpy_to_quaternion
 from pincal.model.robot import Robot
 
@@ -163,7 +163,8 @@ def _plain_numbers(rows, columns: list[int]) -> np.ndarray | None:
         values = np.array(cells, dtype=float)
     except ValueError:  # empty cells, lone signs or points
         return None
-    return values if np.isfinite(values).all() else None
+    # Beyond any robot, or not finite: read cell by cell, whose message names the line and column.
+    return values if np.isfinite(values).all() and np.abs(values).max(initial=0.0) <= MAX_MAGNITUDE else None
 
 
 def _pose_values(rows, header, orientation: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
