@@ -18,8 +18,6 @@ from __future__ import annotations
 
 import importlib
 
-__version__ = "0.1.0"
-
 _EXPORTS = {
     "load_robot": "pincal.model.robot",
     "Robot": "pincal.model.robot",
@@ -51,12 +49,17 @@ _EXPORTS = {
     "simulate_sessions": "pincal.campaigns.kinds",
     "simulate_recording": "pincal.campaigns.simulate_recording",
     "write_bag": "pincal.io.bag_writer",
+    "shipped_data": "pincal.io.shipped_data",
 }
 
 __all__ = sorted(_EXPORTS) + ["__version__"]
 
 
 def __getattr__(name: str):
+    if name == "__version__":  # one place: pyproject.toml, as installed (read only when asked: --help stays fast)
+        from importlib.metadata import version
+
+        return version("pincal")
     module = _EXPORTS.get(name)
     if module is None:
         raise AttributeError(f"module 'pincal' has no attribute '{name}'")

@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from pincal.cli.arguments import EXIT_NOT_CONVERGED, EXIT_OK, robot_arguments
+from pincal.cli.arguments import EXIT_NOT_CONVERGED, EXIT_OK, load_robot_of, robot_arguments
 
 _EPILOG_CALIBRATE = """examples:
   pincal calibrate ur10 --data tracker.csv --tool tool0 --out ur10_cal.urdf --report report.json
@@ -116,7 +116,6 @@ def _run_calibrate(args) -> int:
     from pincal.io.strict_json import strict_json
     from pincal.cli.options import check_fit_size
     from pincal.fit.sessions import campaign_parametrisation
-    from pincal.model.robot import load_robot
     from pincal.fit.robust import RobustLoss
     from pincal.fit.solver import SolverOptions
 
@@ -130,13 +129,13 @@ def _run_calibrate(args) -> int:
         from pincal.report.html_page import html_report
         from pincal.report.figures import figure_names, render_figures
 
-    robot = load_robot(args.robot, args.tool)
+    robot = load_robot_of(args)
     noise = 1e-5 if args.noise is None else args.noise  # estimated: only the files' relative weights matter
     units = Units(args.units, args.angles)
     files = [parse_data_argument(d, noise, args.lever, args.pose_direction, units) for d in args.data]
     if cli_models.payload_per_row(args):  # --payload column: each row's mass from the files' payload column
         files = [replace(f, options=replace(f.options, payload=True)) for f in files]
-    with Outputs(inputs=[robot.urdf_path, *(p for f in files for p in (f.path, *f.inputs))]) as outputs:
+    with Outputs(inputs=[*robot.input_files, *(p for f in files for p in (f.path, *f.inputs))]) as outputs:
         out, report_path = outputs.file(args.out, "--out"), outputs.file(args.report, "--report")
         optional = {
             flag: outputs.file(path, flag)

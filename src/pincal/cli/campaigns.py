@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from pincal.cli.arguments import EXIT_OK, collision_arguments, robot_arguments
+from pincal.cli.arguments import EXIT_OK, collision_arguments, load_robot_of, robot_arguments
 
 
 def add_parsers(commands) -> None:
@@ -105,16 +105,15 @@ def _run_simulate(args) -> int:
     from pincal.campaigns.campaign_csv import campaign_bytes
     from pincal.io.outputs import Outputs
     from pincal.cli.options import check_sizes
-    from pincal.model.robot import load_robot
     from pincal.cli.models import simulated_perturbation, truth_joint_errors_bytes
     from pincal.campaigns.simulate import INSTRUMENTS, perturbed_truth
 
-    robot = load_robot(args.robot, args.tool)
+    robot = load_robot_of(args)
     check_sizes("simulate", args, robot)
     default_sessions = {"fixture": 6, "theodolite": 2, "cameras": 2}.get(args.instrument, 1)
     perturbation, payload = simulated_perturbation(robot, args)
     sessions = args.sessions if args.sessions is not None else default_sessions
-    with Outputs(inputs=[robot.urdf_path, args.srdf]) as outputs:
+    with Outputs(inputs=[*robot.input_files, args.srdf]) as outputs:
         out = outputs.file(args.out, "--out")
         truth_path = outputs.file(args.truth, "--truth") if args.truth else None
         errors_path = outputs.file(args.truth_joint_errors, "--truth-joint-errors") if args.truth_joint_errors else None
@@ -175,14 +174,13 @@ def _run_plan(args) -> int:
     from pincal.io.strict_json import strict_json
     from pincal.cli.options import check_sizes
     from pincal.campaigns.planning import plan
-    from pincal.model.robot import load_robot
 
-    robot = load_robot(args.robot, args.tool)
+    robot = load_robot_of(args)
     check_sizes("plan", args, robot)
     sockets = dict(_socket(text) for text in args.socket)
     if len(sockets) != len(args.socket):
         raise PincalError("--socket: the same socket name is given twice")
-    with Outputs(inputs=[robot.urdf_path, args.srdf]) as outputs:
+    with Outputs(inputs=[*robot.input_files, args.srdf]) as outputs:
         out = outputs.file(args.out, "--out")
         report = outputs.file(args.report, "--report") if args.report else None
         collision = None if args.no_collision_check else self_collision(robot, args.srdf, args.package_dir)

@@ -18,7 +18,7 @@ import sys
 from pathlib import Path
 
 from pincal.cli.arguments import (
-    EXIT_NOT_CONVERGED, EXIT_OK, EXIT_USER_ERROR, Parser, robot_arguments,
+    EXIT_NOT_CONVERGED, EXIT_OK, EXIT_USER_ERROR, Parser, load_robot_of, robot_arguments, xacro_arguments,
 )
 
 #: BLAS on one thread: its reductions (dot products, J^T r, QR panels) then always add in one order, so
@@ -76,7 +76,7 @@ def _parser() -> argparse.ArgumentParser:
         "  pincal import-ur ros_ur10 --calibration calibration.conf --out ur10_cal.urdf\n",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    imp.add_argument("robot", metavar="ROBOT", help="URDF in ur_description's layout, or ros_ur3 ... ros_ur16e")
+    robot_arguments(imp, tool=False)
     imp.add_argument("--calibration", required=True, help="ur_calibration YAML, or the controller's calibration.conf")
     imp.add_argument("--out", required=True, help="calibrated URDF to write")
     imp.set_defaults(run=_run_import_ur)
@@ -117,6 +117,16 @@ def _parser() -> argparse.ArgumentParser:
     demo.add_argument("--seed", type=int, default=0)
     demo.set_defaults(run=_run_demo)
     _use_commands(commands)
+
+    data = commands.add_parser(
+        "data", help="the real data sets shipped with pincal: list them, or print one's path",
+        epilog="examples:\n  pincal data\n  pincal calibrate talos --data \"$(pincal data talos.csv)\" "
+        "--tool gripper_left_base_link --out talos_cal.urdf --report talos.json\n",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    data.add_argument("name", nargs="?", metavar="NAME",
+                      help="a shipped file (talos.csv, README.md, ...): print its path alone")
+    data.set_defaults(run=_run_data)
     return parser
 
 
@@ -159,8 +169,8 @@ def _run_import_ur(args) -> int:
     from pincal.io.outputs import Outputs
     from pincal.ur.calibration import load_ur_arm, ur_calibration_origins
 
-    robot = load_ur_arm(args.robot)
-    with Outputs(inputs=[robot.urdf_path, args.calibration]) as outputs:
+    robot = load_ur_arm(args.robot, xacro_arguments(args), args.package_dir)
+    with Outputs(inputs=[*robot.input_files, args.calibration]) as outputs:
         out = outputs.file(args.out, "--out")
         result = ur_calibration_origins(robot, args.calibration)
         outputs.write(out, robot.urdf.patched(result.origins))
@@ -190,15 +200,25 @@ def _run_identify(args) -> int:
     from pincal.campaigns.analysis import identify_report
     from pincal.io.strict_json import strict_json
     from pincal.cli.options import check_sizes
-    from pincal.model.robot import load_robot
 
     default_sessions = {"fixture": 6, "theodolite": 2, "cameras": 2}.get(args.measure, 1)
     sessions = args.sessions if args.sessions is not None else default_sessions
-    robot = load_robot(args.robot, args.tool)
+    robot = load_robot_of(args)
     check_sizes("identify", args, robot)
     report = identify_report(robot, args.measure, args.markers, args.rows, args.seed, sessions,
                              args.remounted, args.frames, not args.unknown_distance)
     print(strict_json(report), end="")
+    return EXIT_OK
+
+
+def _run_data(args) -> int:
+    from pincal.io.shipped_data import shipped_data, shipped_data_names
+
+    if args.name is not None:
+        print(shipped_data(args.name))
+        return EXIT_OK
+    for name in shipped_data_names():
+        print(f"{name:24s} {shipped_data(name)}")
     return EXIT_OK
 
 

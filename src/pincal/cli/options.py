@@ -123,6 +123,7 @@ RANGES: dict[str, tuple[Range, ...]] = {
         _SEED,
     ),
     "demo": (_SEED,),
+    "data": (),
     "import-ur": (),
     "compensate": (),
     "dh": (),

@@ -66,7 +66,7 @@ def _run_compensate(args) -> int:
     from pincal.use.targets import format_commands, read_targets
 
     calibrated = read_calibration(args.calibration, args.urdf)
-    inputs = [args.calibration, args.targets, calibrated.robot.urdf_path]
+    inputs = [args.calibration, args.targets, *calibrated.robot.input_files]
     with Outputs(inputs=inputs) as outputs:
         out = outputs.file(args.out, "--out")
         report = outputs.file(args.report, "--report") if args.report else None
@@ -167,7 +167,7 @@ def _run_dh(args) -> int:
 
     check_document_path(args.out, "--out")
     calibrated = read_calibration(args.calibration, args.urdf)
-    with Outputs(inputs=[args.calibration, calibrated.robot.urdf_path]) as outputs:
+    with Outputs(inputs=[args.calibration, *calibrated.robot.input_files]) as outputs:
         out = outputs.file(args.out, "--out")
         try:
             table = dh_table(calibrated, args.convention)
@@ -235,7 +235,7 @@ def _run_validate(args) -> int:
     from pincal.io.strict_json import strict_json
 
     calibrated = read_calibration(args.calibration, args.urdf)
-    with Outputs(inputs=[args.calibration, args.data, calibrated.robot.urdf_path]) as outputs:
+    with Outputs(inputs=[args.calibration, args.data, *calibrated.robot.input_files]) as outputs:
         report = outputs.file(args.report, "--report") if args.report else None
         page = outputs.file(args.html, "--html") if args.html else None
         table = _validation_table(args, calibrated.robot)

@@ -48,6 +48,8 @@ class UrdfDocument:
             as an SE3, parent link frame -> joint frame [m] (missing: identity).
         joint_lines: Each joint's line in the file.
         encoding: The encoding the XML declaration names (None: UTF-8).
+        provenance: Where the text came from when it is not the file as
+            written (a xacro expansion): every edited copy carries it as a comment.
     """
 
     source: str
@@ -55,6 +57,7 @@ class UrdfDocument:
     joint_origins: Mapping[str, pinocchio.SE3]
     joint_lines: Mapping[str, int]
     encoding: str | None = None
+    provenance: str | None = None
 
     @classmethod
     def read(cls, path: str | Path) -> "UrdfDocument":
@@ -88,14 +91,15 @@ class UrdfDocument:
         return decode_urdf(self.data, self.encoding, self.source)[2]
 
     def patched(self, origins: Mapping[str, pinocchio.SE3], note: str | None = None) -> bytes:
-        """These bytes with the given joint origins (and ``note`` as a comment after ``<robot>``) spliced in,
-        checked to read back as intended.
+        """These bytes with the given joint origins (and ``note`` as a comment after ``<robot>``, after the
+        :attr:`provenance`) spliced in, checked to read back as intended.
 
         Raises:
             RobotError: A joint is unknown, or the edited text does not parse
                 back to the same joints with exactly these origins (then nothing
                 should be written).
         """
+        note = "; ".join(n for n in (self.provenance, note) if n) or None
         data = patch_joint_origins(self.data, origins, self.source, note)
         try:
             edited = UrdfDocument.parse(data, self.source)

@@ -11,7 +11,8 @@ placement, so they need no special handling.
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +21,7 @@ import pinocchio as pin
 from pincal.model.catalogue import catalogue_urdf, default_tool_frame
 from pincal.errors import RobotError
 from pincal.io.urdf_document import UrdfDocument, check_robot_description
+from pincal.io.xacro_file import XacroExpansion, expand_xacro, is_xacro
 
 _REVOLUTE = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"}
 _CONTINUOUS = {
@@ -74,6 +76,8 @@ class Robot:
         chain: The chain joints from the root to the tool.
         tool_frame: Name of the tool frame (a link or any URDF frame).
         tool_frame_id: Frame index of the tool frame in ``chain_model``.
+        xacro: For a robot described in xacro, the expansion (its arguments,
+            package folders and the files it read); ``urdf`` is the expanded URDF.
     """
 
     source: str
@@ -84,6 +88,12 @@ class Robot:
     chain: tuple[ChainJoint, ...]
     tool_frame: str
     tool_frame_id: int
+    xacro: XacroExpansion | None = None
+
+    @property
+    def input_files(self) -> tuple[Path, ...]:
+        """Every file the description was read from (the URDF or xacro, and what a xacro included)."""
+        return (self.urdf_path, *(self.xacro.includes if self.xacro else ()))
 
     @property
     def joint_names(self) -> tuple[str, ...]:
@@ -148,12 +158,12 @@ class Robot:
 def resolve_urdf(source: str) -> Path:
     """The URDF file for a path or an example-robot-data robot name.
 
-    ``source`` is a path if it looks like one (a ``.urdf`` / ``.xml`` suffix,
+    ``source`` is a path if it looks like one (a ``.urdf`` / ``.xml`` / ``.xacro`` suffix,
     a directory separator) or names an existing file; otherwise it is a
     robot name, even if a folder of that name is in the working directory.
     """
     path = Path(source)
-    if path.suffix.lower() in (".urdf", ".xml") or os.sep in source or path.is_file():
+    if path.suffix.lower() in (".urdf", ".xml", ".xacro") or os.sep in source or path.is_file():
         if path.is_dir():
             raise RobotError(f"robot file '{source}' is a directory, not a URDF file")
         if not path.is_file():
@@ -184,18 +194,40 @@ def _example_robot_data_urdf(name: str) -> Path:
     return Path(example_robot_data.getModelPath(relative)) / relative
 
 
-def load_robot(source: str | os.PathLike, tool_frame: str | None = None) -> Robot:
+def read_description(urdf_path: Path, xacro_args: Sequence[tuple[str, str]] = (),
+                     package_dirs: Sequence[str | os.PathLike] = ()) -> tuple[UrdfDocument, XacroExpansion | None]:
+    """The URDF document of a ``.urdf`` file, or of a ``.xacro`` file expanded with ``xacro_args``.
+
+    Raises:
+        RobotError: xacro arguments given for a file that is not xacro, or
+            what :meth:`UrdfDocument.read` and :func:`expand_xacro` raise.
+    """
+    if not is_xacro(urdf_path):
+        if xacro_args:
+            raise RobotError(f"--xacro-arg given, but {urdf_path.name} is not a xacro file (*.xacro)")
+        return UrdfDocument.read(urdf_path), None
+    expansion = expand_xacro(urdf_path, xacro_args, package_dirs)
+    document = UrdfDocument.parse(expansion.urdf, str(urdf_path))
+    return replace(document, provenance=expansion.note), expansion
+
+
+def load_robot(source: str | os.PathLike, tool_frame: str | None = None, *,
+               xacro_args: Sequence[tuple[str, str]] = (), package_dirs: Sequence[str | os.PathLike] = ()) -> Robot:
     """Load a robot and the chain from its URDF root to ``tool_frame``.
 
     Args:
-        source: URDF path, example-robot-data name (``"ur10"``, ``"panda"``...)
+        source: URDF or xacro path, example-robot-data name (``"ur10"``, ``"panda"``...)
             or a robot of pincal's ``robots/`` folder (``"fanuc_r2000ic_165f"``).
         tool_frame: The frame (link or URDF frame) that carries the markers;
             for a known robot name, its default (``robots/defaults.json``).
+        xacro_args: For a ``.xacro`` file, its arguments as ``(NAME, VALUE)``
+            pairs (``xacro FILE NAME:=VALUE``).
+        package_dirs: Folders holding ROS packages, for a xacro's ``$(find PKG)``.
 
     Raises:
-        RobotError: The file is missing or malformed, the frame is unknown or
-            fixed to the root, or a chain joint is not revolute / prismatic.
+        RobotError: The file is missing or malformed (or its xacro does not
+            expand), the frame is unknown or fixed to the root, or a chain
+            joint is not revolute / prismatic.
     """
     source = str(source)
     urdf_path = resolve_urdf(source)
@@ -203,7 +235,7 @@ def load_robot(source: str | os.PathLike, tool_frame: str | None = None) -> Robo
         tool_frame = default_tool_frame(source)
         if tool_frame is None:
             raise RobotError(f"no default tool frame for '{source}': name the frame that carries the markers (--tool)")
-    document = UrdfDocument.read(urdf_path)
+    document, expansion = read_description(urdf_path, xacro_args, package_dirs)
     check_robot_description(document)
     model = _build_model(document)
     if not model.existFrame(tool_frame):
@@ -220,6 +252,7 @@ def load_robot(source: str | os.PathLike, tool_frame: str | None = None) -> Robo
         chain=chain,
         tool_frame=tool_frame,
         tool_frame_id=chain_model.getFrameId(tool_frame),
+        xacro=expansion,
     )
 
 

@@ -208,20 +208,25 @@ def _layout_hint(source: str) -> str:
     return "; pincal ships UR arms in that layout: " + ", ".join(f"ros_{m}" for m in UR_MODELS)
 
 
-def load_ur_arm(source: str) -> Robot:
+def load_ur_arm(source: str, xacro_args=(), package_dirs=()) -> Robot:
     """A UR arm in ur_description's layout, its chain ending at ``wrist_3_joint`` (whatever its tool frames).
+
+    ``source`` may be a xacro file (ur_description's own), expanded with
+    ``xacro_args`` and ``package_dirs`` as :func:`pincal.model.robot.load_robot` does.
 
     Raises:
         RobotError: The URDF lacks one of UR's six joints, or is not laid out as ur_description lays it out.
     """
-    from pincal.model.robot import resolve_urdf
+    from pincal.model.robot import read_description, resolve_urdf
 
     urdf = resolve_urdf(source)
-    missing = [name for name in JOINTS.values() if name not in read_joint_origins(urdf)]
+    document, _ = read_description(urdf, xacro_args, package_dirs)
+    missing = [name for name in JOINTS.values() if name not in document.joint_origins]
     if missing:
         raise RobotError(f"{urdf.name}: no joint {', '.join(repr(m) for m in missing)}: not a UR arm in "
                          f"ur_description's layout (tf_prefix \"\"){_layout_hint(source)}")
-    robot = load_robot(source, JOINTS["wrist_3"])  # the joint's own frame: no tool frame needed
+    # the joint's own frame: no tool frame needed
+    robot = load_robot(source, JOINTS["wrist_3"], xacro_args=xacro_args, package_dirs=package_dirs)
     check_ur_layout(robot)
     return robot
 

@@ -10,7 +10,10 @@ key                    meaning
 ``format``             1 (this layout)
 ``robot``              the robot as given to ``pincal calibrate`` (path or name)
 ``urdf``               absolute path of the nominal URDF the calibration started from
-``urdf_sha256``        SHA-256 of that file's bytes (a changed file is refused)
+``urdf_sha256``        SHA-256 of that file's bytes (a changed file is refused); for a xacro, of
+                       its expansion (a change in an included file is refused too)
+``xacro``              (a xacro robot only) ``arguments`` (NAME -> VALUE, in the order given) and
+                       ``package_dirs``: how ``urdf`` was expanded
 ``tool_frame``         the tool frame; the chain is every movable joint from the root to it
 ``chain``              the chain joints' names, root to tool
 ``joint_placements``   per chain joint, its calibrated Pinocchio placement (4x4, parent joint
@@ -57,6 +60,7 @@ def calibration_document(calibrated: CalibratedRobot) -> dict:
         "robot": robot.source,
         "urdf": str(Path(robot.urdf_path).resolve()),
         "urdf_sha256": hashlib.sha256(robot.urdf.data).hexdigest(),  # the bytes the model was built from
+        **_xacro_document(robot),
         "tool_frame": robot.tool_frame,
         "chain": list(robot.joint_names),
         "joint_placements": [p.homogeneous.tolist() for p in calibrated.joint_placements],
@@ -88,8 +92,10 @@ def read_calibration(path: str | os.PathLike, urdf: str | os.PathLike | None = N
     if not urdf_path.is_file():
         raise DataError(f"{where}: the nominal URDF {urdf_path} does not exist (give its new place with --urdf)")
     sha256 = _field(document, "urdf_sha256", str, where)
+    xacro_args, package_dirs = _xacro_expansion(document, where)
     try:
-        robot = load_robot(urdf_path, _field(document, "tool_frame", str, where))
+        robot = load_robot(urdf_path, _field(document, "tool_frame", str, where), xacro_args=xacro_args,
+                           package_dirs=package_dirs)
     except PincalError as exc:
         raise DataError(f"{where}: {exc}") from None
     if hashlib.sha256(robot.urdf.data).hexdigest() != sha256:  # the bytes the model was built from
@@ -123,6 +129,25 @@ def _as_given(robot, document: dict):
 
     given = document.get("robot")
     return replace(robot, source=given) if isinstance(given, str) else robot
+
+
+def _xacro_document(robot) -> dict:
+    """The ``xacro`` key of a robot expanded from xacro (none for a URDF)."""
+    if robot.xacro is None:
+        return {}
+    return {"xacro": {"arguments": dict(robot.xacro.arguments), "package_dirs": [str(d) for d in robot.xacro.package_dirs]}}
+
+
+def _xacro_expansion(document: dict, where: str) -> tuple[list[tuple[str, str]], list[str]]:
+    """The xacro arguments and package folders the calibration's robot was expanded with."""
+    block = document.get("xacro")
+    if block is None:
+        return [], []
+    arguments, dirs = (block.get(k) if isinstance(block, dict) else None for k in ("arguments", "package_dirs"))
+    if not (isinstance(arguments, dict) and all(isinstance(v, str) for v in arguments.values())
+            and isinstance(dirs, list) and all(isinstance(d, str) for d in dirs)):
+        raise DataError(f"{where}: 'xacro' must hold 'arguments' (names to strings) and 'package_dirs' (strings)")
+    return list(arguments.items()), dirs
 
 
 def _fit_document(fit: ModelFit) -> dict:

@@ -1,0 +1,1 @@
+"""Package data of pincal: real measurement sets whose licences allow shipping them (see README.md here)."""
