@@ -29,7 +29,7 @@ test: $(STAMP)
 
 # The command-line reference is generated from the parsers by a MkDocs hook (docs/hooks/cli_reference.py).
 docs: $(STAMP)
-	$(BIN)/mkdocs build --strict --site-dir site
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --site-dir site
 
 dist: $(STAMP)
 	rm -rf dist

@@ -26,7 +26,7 @@ SHARED_DATA = Path(os.environ.get("PINCAL_SHARED_DATA", REPO.parent / "shared" /
 #: Set to a folder that does not exist, it hides the shared data from pincal's scripts and tests.
 HIDE_SHARED = {"PINCAL_SHARED_DATA": "/nonexistent/pincal-shared-data"}
 _NOT_COPIED = shutil.ignore_patterns(".git", ".venv", ".venv-newest", "out", "__pycache__", ".pytest_cache", ".hypothesis", "*.egg-info",
-                                     "build", "dist")
+                                     "build", "dist", "site")
 
 
 @pytest.fixture(scope="session")
@@ -39,7 +39,11 @@ def plain_clone(tmp_path_factory) -> Path:
     in it with :data:`HIDE_SHARED` in the environment, so that no lookup of
     the shared data finds it by another road either.
     """
-    clone = tmp_path_factory.mktemp("plain") / "pincal"
+    return make_plain_clone(tmp_path_factory.mktemp("plain") / "pincal")
+
+
+def make_plain_clone(clone: Path) -> Path:
+    """Copy the repository to ``clone`` as :func:`plain_clone` describes (a new one per call)."""
     shutil.copytree(REPO, clone, ignore=_NOT_COPIED, symlinks=True)
     (clone / ".venv").mkdir()
     for entry in Path(sys.prefix).iterdir():  # bin, lib, pyvenv.cfg...: the same environment
