@@ -6,6 +6,7 @@ site_dir: site
 strict: true
 theme:
   name: material
+  font: false  # the system's fonts: the pages fetch nothing from elsewhere
   features:
     - navigation.sections
     - navigation.top
@@ -16,6 +17,8 @@ theme:
       primary: indigo
 exclude_docs: |
   hooks/
+extra_css:
+  - stylesheets/extra.css
 hooks:
   - docs/hooks/cli_reference.py
 markdown_extensions:

@@ -9,7 +9,8 @@
   table of ``pincal``'s top-level names.
 - ``reference/api/STAGE.md``: its ``<!-- pincal-api: STAGE -->`` marker
   becomes one mkdocstrings block per module of ``src/pincal/STAGE/``, so a
-  module added to a stage is documented without editing the page.
+  module added to a stage is documented without editing the page; the
+  docstrings' Sphinx roles (``:func:``, ``:mod:``...) are left out of the HTML.
 """
 
 from __future__ import annotations
@@ -25,6 +26,8 @@ PACKAGE = Path(__file__).resolve().parents[2] / "src" / "pincal"
 _CLI_MARKER = "<!-- pincal-cli-reference -->"
 _EXPORTS_MARKER = "<!-- pincal-api-exports -->"
 _API_MARKER = re.compile(r"<!-- pincal-api: (\w+) -->")
+#: Sphinx roles in the docstrings (``:func:`calibrate```), which mkdocstrings prints as they are written.
+_ROLE = re.compile(r":(?:py:)?(?:func|mod|class|meth|attr|data|exc|obj):(?=<code>)")
 
 
 def commands() -> dict[str, argparse.ArgumentParser]:
@@ -90,6 +93,11 @@ def on_page_markdown(markdown: str, page, config, files) -> str:  # MkDocs hook
         markdown = markdown.replace(_CLI_MARKER, cli_reference())
     markdown = markdown.replace(_EXPORTS_MARKER, exports_table())
     return _API_MARKER.sub(lambda match: api_blocks(match[1]), markdown)
+
+
+def on_page_content(html: str, page, config, files) -> str:  # MkDocs hook
+    """The docstrings' Sphinx roles left out: ``:func:`x``` reads as ``x``."""
+    return _ROLE.sub("", html)
 
 
 def _sentence(text: str) -> str:
