@@ -71,8 +71,6 @@ def test_every_guide_block_runs(page, tmp_path):
 def test_the_cli_reference_is_every_commands_help():
     hook = _hook()
     parsers = hook.commands()
-    listed = re.search(r"\{([^}]*)\}", subprocess.run([sys.executable, "-m", "pincal", "--help"], capture_output=True,
-                                                      text=True, env={**os.environ, "COLUMNS": "100"}).stdout)
     reference = hook.cli_reference()
     for name in parsers:
         argv = [sys.executable, "-m", "pincal", *([name] if name else []), "--help"]
@@ -82,9 +80,11 @@ def test_the_cli_reference_is_every_commands_help():
         shown_text = shown.stdout.replace("usage: __main__.py", "usage: pincal")
         assert shown_text.rstrip("\n") in reference, f"pincal {name} --help differs from docs/reference/cli.md"
         assert f"## pincal {name}".rstrip() in reference
-    assert len(parsers) >= 12 and listed is None or True
     commands = [name for name in parsers if name]
     assert {"calibrate", "simulate", "compensate", "validate", "dh", "import-bag", "import-ur", "data"} <= set(commands)
+    top = subprocess.run([sys.executable, "-m", "pincal", "--help"], capture_output=True, text=True).stdout
+    listed = re.findall(r"^    ([a-z][a-z-]*)", top, re.MULTILINE)  # the commands pincal --help lists
+    assert listed == commands
 
 
 def test_every_page_is_in_the_navigation_and_every_stage_has_an_api_page():

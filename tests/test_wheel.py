@@ -110,3 +110,20 @@ def test_the_installed_wheel_runs_outside_the_checkout(venv, tmp_path):
     assert calibrated.returncode == 0 and "Traceback" not in calibrated.stderr, calibrated.stdout + calibrated.stderr
     assert "calibrated" in calibrated.stdout and (tmp_path / "talos.html").stat().st_size > 10_000
     assert "<img" in (tmp_path / "talos.html").read_text()
+
+
+def test_pincal_data_lists_and_finds_the_shipped_sets(capsys):
+    from pincal.cli import EXIT_OK, EXIT_USER_ERROR, main
+
+    assert main(["data"]) == EXIT_OK
+    listed = dict(line.split(None, 1) for line in capsys.readouterr().out.splitlines())
+    shipped = {p.name for p in (REPO / "data").iterdir() if p.suffix in (".csv", ".md", ".txt")}
+    assert set(listed) == shipped and all(Path(path).is_file() for path in listed.values())
+    assert main(["data", "talos.csv"]) == EXIT_OK
+    assert Path(capsys.readouterr().out.strip()).read_bytes() == (REPO / "data" / "talos.csv").read_bytes()
+    assert main(["data", "fanuc.csv"]) == EXIT_USER_ERROR  # not shipped: it states no licence
+    err = capsys.readouterr().err
+    assert err.startswith("error: no shipped data set 'fanuc.csv'") and "talos.csv" in err and err.count("\n") == 1
+    with pytest.raises(SystemExit) as stop:
+        main(["--version"])
+    assert stop.value.code == 0 and capsys.readouterr().out == f"pincal {_version()}\n"

@@ -54,16 +54,28 @@ def main(argv: list[str] | None = None) -> int:
         return 130
 
 
-def _parser() -> argparse.ArgumentParser:
-    from pincal import __version__
+class _Version(argparse.Action):
+    """``--version``: the installed version, read only when asked (importlib.metadata costs more than --help)."""
 
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS,
+                 help="show pincal's version and exit"):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from pincal import __version__
+
+        print(f"pincal {__version__}")
+        parser.exit()
+
+
+def _parser() -> argparse.ArgumentParser:
     parser = Parser(
         prog="pincal",
         description="Kinematic calibration of robot arms: measured tool positions in, corrected URDF out.",
         epilog="start with: pincal demo; then pincal COMMAND --help. Exit status: 0 ok (all outputs written), "
         "1 not converged, 2 bad input (nothing written), 143 terminated (nothing written).",
     )
-    parser.add_argument("--version", action="version", version=f"pincal {__version__}")
+    parser.add_argument("--version", action=_Version)
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     from pincal.cli import calibrate, campaigns
