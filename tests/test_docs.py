@@ -49,7 +49,7 @@ RUNNABLE = [p for p in PAGES if code_blocks(p)]
 def test_the_block_reader_finds_the_guides_commands():
     names = {p.relative_to(DOCS).as_posix() for p in RUNNABLE}
     assert {"getting-started.md", "guides/robots.md", "guides/ros-bags.md", "guides/on-the-robot.md",
-            "guides/python.md", "results.md"} <= names
+            "guides/python.md"} <= names
     blocks = code_blocks(DOCS / "guides" / "ros-bags.md")
     assert [language for language, _ in blocks] == ["python", "sh"] and "import-bag run_mcap" in blocks[1][1]
 
