@@ -47,7 +47,7 @@ def test_auto_chooses_harmonic_and_writes_everything(harmonic_campaign, tmp_path
     assert [c["model"] for c in selection["candidates"]] == ["geometric", "harmonic", "compliance", "all"]
     held = {c["model"]: c["rms_held_out"] for c in selection["candidates"]}
     assert held["harmonic"] < 0.95 * held["geometric"]
-    assert "<!-- pincal: this URDF holds the calibrated geometry and encoder offsets only" in outputs["out"].read_text()
+    assert "<!-- pincal: this URDF holds the geometric calibration of the same rows" in outputs["out"].read_text()
     # The joint-correction file: formula, units, one entry per joint; the true values within 3 sigma.
     corrections = yaml.safe_load(outputs["joint-corrections"].read_text())
     truth = yaml.safe_load((d / "truth.yaml").read_text())

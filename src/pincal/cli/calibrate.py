@@ -190,7 +190,8 @@ def _run_calibrate(args) -> int:
         for reason in reasons:
             print(f"warning: {reason} (written because of --force)", file=sys.stderr)
         report["warnings"] = list(campaign.warnings) + reasons + report["warnings"]
-        origins = result.joint_origins(fold_offsets=args.offsets == "folded")
+        # What a user loads alone (URDF, offsets, UR file) holds the geometry best used alone.
+        origins = result.geometry_alone.joint_origins(fold_offsets=args.offsets == "folded")
         outputs.write(out, robot.urdf.patched(origins, cli_models.urdf_note(result)))
         outputs.write(report_path, strict_json(report).encode())
         if args.offsets_file:
@@ -201,7 +202,8 @@ def _run_calibrate(args) -> int:
             outputs.write(optional["--joint-corrections"],
                           document_bytes(cli_models.joint_corrections_document(result), args.joint_corrections))
         if args.ur_yaml:
-            outputs.write(optional["--ur-yaml"], ur_yaml_bytes(ur_kinematics_of(robot, origins), args.ur_yaml))
+            outputs.write(optional["--ur-yaml"], ur_yaml_bytes(ur_kinematics_of(robot, origins), args.ur_yaml,
+                                                               cli_models.file_note(result)))
         if args.html:
             outputs.write(optional["--html"], html_report(result, report, validation).encode("utf-8"))
         if figures is not None:

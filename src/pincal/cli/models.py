@@ -11,15 +11,6 @@ from dataclasses import dataclass, replace
 
 from pincal.errors import PincalError
 
-#: The comment the corrected URDF carries when the calibration has joint errors.
-URDF_NOTE = (
-    "pincal: this URDF holds the calibrated geometry and encoder offsets only. The calibration also found "
-    "joint errors that depend on the configuration ({models}), which no URDF can hold: apply them from the "
-    "joint-correction file that pincal calibrate writes on request, or from its report (pincal compensate and "
-    "pincal validate read it)."
-)
-
-
 def add_calibrate_arguments(parser: argparse.ArgumentParser) -> None:
     """``--model``, ``--harmonic-order``, ``--payload``, ``--joint-corrections``."""
     parser.add_argument(
@@ -129,10 +120,17 @@ def payload_per_row(args) -> bool:
 
 
 def urdf_note(result) -> str | None:
-    """The corrected URDF's comment, when the calibration has joint errors."""
-    if not result.param.has_joint_errors:
-        return None
-    return URDF_NOTE.format(models=", ".join(m.name for m in result.param.error_models))
+    """The corrected URDF's comment, when the calibration has joint errors (its URDF then holds the geometry alone)."""
+    from pincal.report.geometry_alone import urdf_note as note
+
+    return note(result)
+
+
+def file_note(result) -> str | None:
+    """What a file loaded alone (UR kinematics) holds, when the calibration has joint errors."""
+    from pincal.report.geometry_alone import file_note as note
+
+    return note(result)
 
 
 def _std(value: float) -> float | None:
@@ -149,11 +147,14 @@ def joint_corrections_document(result) -> dict:
         return {"kind": "none", "formula": "model angle = reading (+ encoder offset where kept apart): "
                 "the calibration has no configuration-dependent joint errors",
                 "joints": {name: {} for name in result.param.robot.joint_names}}
+    from pincal.report.geometry_alone import whole_model_geometry
+
     document = errors.as_document()
     std = dict(zip(result.param.names, result.std))
     document["std"] = {joint: {kind: _std(std[f"{joint}.{kind}"]) for kind in terms}
                        for joint, terms in document["joints"].items()}
     document["formula"] = JOINT_ERRORS_FORMULA
+    document["geometry"] = whole_model_geometry(result)  # self-contained: the corrections with their own geometry
     return document
 
 

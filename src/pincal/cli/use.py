@@ -153,6 +153,9 @@ def _dh_parser(commands) -> None:
                     help="classic (distal) or modified (proximal, Craig) DH (default classic)")
     dh.add_argument("--units", choices=("m-rad", "mm-deg"), default="m-rad",
                     help="metres and radians (default) or millimetres and degrees")
+    dh.add_argument("--geometry", choices=("alone", "whole"), default="alone",
+                    help="alone (default): the geometry best used without joint errors, as the calibrated URDF "
+                    "holds it; whole: the whole model's geometry, exact only with its joint correction")
     dh.add_argument("--quiet", action="store_true", help="print nothing but errors")
     dh.set_defaults(run=_run_dh)
 
@@ -169,13 +172,14 @@ def _run_dh(args) -> int:
     calibrated = read_calibration(args.calibration, args.urdf)
     with Outputs(inputs=[args.calibration, calibrated.robot.urdf_path]) as outputs:
         out = outputs.file(args.out, "--out")
+        chosen = calibrated.alone() if args.geometry == "alone" else calibrated
         try:
-            table = dh_table(calibrated, args.convention)
+            table = dh_table(chosen, args.convention)
         except PincalError as exc:
             raise PincalError(f"{args.calibration}: {exc}") from None
         robot = calibrated.robot
         document = dh_document(table, args.units, robot.source, robot.tool_frame, args.calibration,
-                               calibrated.correction.as_document()["kind"])
+                               calibrated.correction.as_document()["kind"], args.geometry)
         outputs.write(out, document_bytes(document, args.out))
         outputs.commit()
     if not args.quiet:

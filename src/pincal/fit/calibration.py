@@ -145,9 +145,10 @@ def calibrate(
     """
     settings = _Settings(options, rank_tolerance, prior, robust, noise, tuple(known_distances))
     state = _geometry(robot, _as_models(measurements), stages, settings, remounted)
-    if joint_errors:
-        state = _with_joint_errors(state, joint_errors, settings)
-    return _finish(state, settings)
+    geometric = _finish(state, settings)
+    if not joint_errors:
+        return geometric
+    return replace(_finish(_with_joint_errors(state, joint_errors, settings), settings), geometric=geometric)
 
 
 def calibrate_geometry_then(
@@ -177,22 +178,46 @@ def calibrate_geometry_then(
     """
     settings = _Settings(options, rank_tolerance, prior, robust, noise, tuple(known_distances))
     geometry = _geometry(robot, _as_models(measurements), stages, settings, remounted)
+    geometric = _finish(geometry, settings)
     out: list[CalibrationResult | PincalError] = []
     for candidate in candidates:
         try:
-            out.append(_finish(_with_joint_errors(geometry, candidate, settings) if candidate else geometry, settings))
+            out.append(replace(_finish(_with_joint_errors(geometry, candidate, settings), settings),
+                               geometric=geometric) if candidate else geometric)
         except PincalError as exc:
             out.append(exc)
     return out
 
 
-def _geometry(robot: Robot, models: tuple, stages: tuple[Stage, ...], settings: _Settings, remounted: bool) -> _FitState:
+def fit_base_and_tool(
+    robot: Robot,
+    measurements: MeasurementModel | Sequence[MeasurementModel],
+    options: SolverOptions = SolverOptions(),
+    robust: RobustLoss | None = None,
+    remounted: bool = False,
+    known_distances: Sequence[PointDistance] = (),
+) -> CalibrationResult:
+    """The robot's geometry as it is, with only the outside world fitted: base, tool, planes, points.
+
+    What a user does with a URDF (or any geometry) loaded alone: place the
+    instrument and the markers on it. The result's ``rms_before`` and
+    ``rms_after`` are that fit's; the measurements keep their weights as
+    given (the noise level is not estimated: only the relative weights
+    matter for where base and tool land).
+    """
+    settings = _Settings(options, RANK_TOLERANCE, None, robust, "known", tuple(known_distances))
+    state = _geometry(robot, _as_models(measurements), (BASE_AND_TOOL,), settings, remounted, check_joints=False)
+    return _finish(state, settings)
+
+
+def _geometry(robot: Robot, models: tuple, stages: tuple[Stage, ...], settings: _Settings, remounted: bool,
+              check_joints: bool = True) -> _FitState:
     """The geometric stages from the closed-form start."""
     check_campaign(models, settings.known_distances)
     param = campaign_parametrisation(robot, models, remounted)
     param, phi = initial_campaign(param, models)
     state = _run_stages(_FitState(param, phi, NoiseLevel.of(settings.noise, models)), stages, settings, first=True)
-    if not any(state.identifiability.identified[s].any() for s in param.joint_slices):
+    if check_joints and not any(state.identifiability.identified[s].any() for s in param.joint_slices):
         raise IdentifiabilityError("the data identifies no joint parameter: the configurations are too few or too alike")
     return state
 

@@ -52,6 +52,10 @@ class CalibrationResult:
         noise_mode: How the noise level was taken (``"estimate"``, ``"stated"``
             or ``"known"``, see :func:`pincal.calibrate`); when estimated, the
             models' ``sigma`` are the estimate.
+        geometric: With joint errors, the geometric calibration that their
+            stage continued (the ``--model geometric`` fit of the same rows):
+            the best geometry alone, what a URDF, a DH table or a UR file
+            holds. None for a geometric calibration (it is its own).
     """
 
     problem: CalibrationProblem
@@ -67,6 +71,7 @@ class CalibrationResult:
     robust_threshold: float | None = None
     scale_observable: bool = True
     noise_mode: str = "stated"
+    geometric: "CalibrationResult | None" = None
 
     @classmethod
     def from_solution(
@@ -121,6 +126,18 @@ class CalibrationResult:
     @property
     def param(self) -> Parametrisation:
         return self.problem.param
+
+    @property
+    def geometry_alone(self) -> "CalibrationResult":
+        """The calibration whose geometry is best used alone, without joint errors (see ``geometric``).
+
+        The whole model (this result: its own geometry with its joint
+        errors) is exact only when used whole; with the joint errors left
+        out, its geometry predicts worse than a geometric fit, since the
+        errors' constant and smooth parts trade with encoder offsets and
+        link parameters.
+        """
+        return self if self.geometric is None else self.geometric
 
     @property
     def converged(self) -> bool:
@@ -213,17 +230,19 @@ class CalibrationResult:
             model.jointPlacements[model.getJointId(joint.name)] = placement
         return model
 
-    def joint_origins(self, fold_offsets: bool = True) -> dict[str, pin.SE3]:
-        """Calibrated URDF ``<origin>`` of each chain joint whose placement changed.
+    def joint_origins(self, fold_offsets: bool = True, changed_only: bool = True) -> dict[str, pin.SE3]:
+        """Calibrated URDF ``<origin>`` of each chain joint whose placement changed (every one: ``changed_only=False``).
 
         Args:
             fold_offsets: Fold each encoder offset into its joint's origin
                 (``origin * Rot(axis, offset)``), so that raw readings drive the
                 URDF; if False, the origins carry the geometry only and the
                 offsets must be added to the readings (see :attr:`offsets`).
+            changed_only: Leave out joints whose placement stays exactly
+                nominal, so that their URDF text is kept as it was.
 
-        Joints whose placement stays exactly nominal are not listed, so that
-        their URDF text is kept as it was.
+        These are this result's own (the whole model's); the URDF a user loads
+        alone holds :attr:`geometry_alone`'s.
         """
         nominal_origins = self.param.robot.urdf.joint_origins
         nominal = self.param.robot.chain_model.jointPlacements
@@ -231,16 +250,20 @@ class CalibrationResult:
         unchanged = self.param.joint_placements(self.param.nominal)
         origins = {}
         for joint, placement, reference in zip(self.param.robot.chain, placements, unchanged):
-            if np.array_equal(placement.homogeneous, reference.homogeneous):
+            if changed_only and np.array_equal(placement.homogeneous, reference.homogeneous):
                 continue
             origins[joint.name] = nominal_origins[joint.name] * nominal[joint.index].inverse() * placement
         return origins
 
     def write_urdf(self, path: str | os.PathLike, fold_offsets: bool = True) -> None:
-        """Write the corrected URDF: the input with only chain joint origins changed."""
+        """Write the corrected URDF: the input with only chain joint origins changed.
+
+        It holds :attr:`geometry_alone`: a URDF is loaded alone (no joint
+        errors), so it gets the geometry that is best alone.
+        """
         from pincal.io.urdf_export import write_patched_urdf
 
-        write_patched_urdf(self.param.robot.urdf, path, self.joint_origins(fold_offsets))
+        write_patched_urdf(self.param.robot.urdf, path, self.geometry_alone.joint_origins(fold_offsets))
 
     def calibrated_robot(self):
         """The :class:`~pincal.use.calibrated.CalibratedRobot`: calibrated and nominal models, for use on the robot."""

@@ -25,12 +25,15 @@ class Validation:
         errors_nominal: (R, 3) held-out errors of the nominal model [m] (its best base/tool on the training rows).
         errors_calibrated: (R, 3) held-out errors of the calibrated model [m].
         held_out_rows: Row indices that were held out, fold after fold (model after model within a fold).
+        errors_alone: (R, 3) held-out errors of each fold's geometry alone (its geometric fit, what the
+            URDF holds) where the folds' calibrations have joint errors, else None.
     """
 
     folds: int
     errors_nominal: np.ndarray
     errors_calibrated: np.ndarray
     held_out_rows: np.ndarray
+    errors_alone: np.ndarray | None = None
 
     @property
     def rms_nominal(self) -> float:
@@ -40,8 +43,13 @@ class Validation:
     def rms_calibrated(self) -> float:
         return _rms(self.errors_calibrated)
 
+    @property
+    def rms_alone(self) -> float:
+        """RMS of the geometry alone's held-out errors [m] (the calibrated model's where it is its own geometry)."""
+        return _rms(self.errors_calibrated if self.errors_alone is None else self.errors_alone)
+
     def as_dict(self) -> dict:
-        return {
+        out = {
             "folds": self.folds,
             "held_out_rows": int(self.held_out_rows.size),
             "rms_nominal": self.rms_nominal,
@@ -49,6 +57,10 @@ class Validation:
             "max_nominal": float(np.max(np.linalg.norm(self.errors_nominal, axis=1))),
             "max_calibrated": float(np.max(np.linalg.norm(self.errors_calibrated, axis=1))),
         }
+        if self.errors_alone is not None:
+            out["rms_geometry_alone"] = self.rms_alone
+            out["max_geometry_alone"] = float(np.max(np.linalg.norm(self.errors_alone, axis=1)))
+        return out
 
 
 def cross_validate(
@@ -105,18 +117,23 @@ def _evaluate(robot, models, parts, calibrate_options, progress=None, fit=None) 
     from pincal.fit.sessions import bind_one
 
     fit = fit or calibrate
-    nominal, calibrated, rows = [], [], []
+    nominal, calibrated, alone, rows = [], [], [], []
     for tests in parts:
         train = [m.subset(np.setdiff1d(np.arange(m.n_rows), t)) for m, t in zip(models, tests)]
         result = fit(robot, train if len(train) > 1 else train[0], **calibrate_options)
+        geometric = result.geometry_alone  # its own geometric fit: base and tool fitted on the same rows
         for model, test in zip(models, tests):
             judged = bind_one(result.param, model.subset(test))  # evaluated on its session's view
             nominal.append(judged.position_errors(result.param, result.stages[0].solver.phi))
             calibrated.append(judged.position_errors(result.param, result.phi))
+            alone.append(bind_one(geometric.param, model.subset(test)).position_errors(geometric.param, geometric.phi))
         rows.append(np.concatenate(tests))
         if progress is not None:
             progress(len(rows), len(parts))
-    return Validation(len(parts), np.concatenate(nominal), np.concatenate(calibrated), np.concatenate(rows))
+    errors_alone = np.concatenate(alone)
+    errors_calibrated = np.concatenate(calibrated)
+    return Validation(len(parts), np.concatenate(nominal), errors_calibrated, np.concatenate(rows),
+                      None if np.array_equal(errors_alone, errors_calibrated, equal_nan=True) else errors_alone)
 
 
 def _rms(errors: np.ndarray) -> float:

@@ -19,8 +19,12 @@ FORMULAS = {
 
 
 def dh_document(table: DHTable, units: str, robot: str, tool_frame: str, calibration: str,
-                correction_kind: str = "none") -> dict:
-    """Everything a controller or tool needs to rebuild the kinematics from the table."""
+                correction_kind: str = "none", geometry: str = "alone") -> dict:
+    """Everything a controller or tool needs to rebuild the kinematics from the table.
+
+    ``geometry``: ``"alone"`` (the table holds the geometry best used without
+    the joint correction) or ``"whole"`` (the whole model's, exact only with it).
+    """
     length, to_length, angle, to_angle = UNITS[units]
     document = {
         "convention": table.convention,
@@ -53,8 +57,17 @@ def dh_document(table: DHTable, units: str, robot: str, tool_frame: str, calibra
         },
     }
     if correction_kind != "none":
-        document["note"] = (f"the calibration's configuration-dependent joint correction ({correction_kind}) cannot be "
-                            "held by a DH table: it is not in it")
+        document["geometry"] = geometry
+        if geometry == "alone":
+            document["note"] = (f"the calibration's configuration-dependent joint correction ({correction_kind}) cannot "
+                                "be held by a DH table: this table holds the geometry best used without it (the "
+                                "geometric calibration, as the calibrated URDF holds it); do not apply the correction "
+                                "to it")
+        else:
+            document["note"] = (f"this table holds the whole model's geometry: exact only with the calibration's "
+                                f"joint correction ({correction_kind}), applied to the readings (the report's model "
+                                "section or the joint-correction file); without it, use the default table "
+                                "(--geometry alone)")
     return document
 
 

@@ -9,6 +9,7 @@ from pincal.report.campaign_sections import (
     GAUGE_NOTE, gauge_names, outliers_section, points_section, sessions_section, tool_placement_entry,
 )
 from pincal.io.strict_json import strict_json
+from pincal.report.geometry_alone import geometry_alone_section
 from pincal.report.summary import warnings_for
 from pincal.fit.result import CalibrationResult
 from pincal.fit.uncertainty import uncertainty
@@ -128,6 +129,7 @@ def report_dict(
         report["pose_weighting"] = weighting.as_dict()
     if validation is not None:
         report["validation"] = validation.as_dict()
+    report["geometry_alone"] = geometry_alone_section(result, selection, validation)
     if tool is not None:
         report["orientation_rms_before"] = result.orientation_rms(result.stages[0].solver.phi)
         report["orientation_rms_after"] = result.orientation_rms()

@@ -22,6 +22,7 @@ from pincal.io.files import write_atomically
 from pincal.io.strict_json import strict_json
 from pincal.io.urdf_export import rotation_to_rpy
 from pincal.fit.result import CalibrationResult
+from pincal.report.geometry_alone import file_note, geometry_alone_section
 
 OFFSET_CONVENTION = "model angle = joint reading + offset [rad] ([m] for prismatic joints)"
 
@@ -57,6 +58,9 @@ def parameters_document(result: CalibrationResult) -> dict:
     }
     if result.joint_errors is not None:
         document["joint_errors"] = result.joint_errors.as_document()
+        document["geometry"] = ("the whole model: these parameters, base and tool go with the joint errors; the "
+                                "calibrated URDF holds geometry_alone")
+        document["geometry_alone"] = geometry_alone_section(result)
     if result.identifiability.at_bound:
         document["identifiability"]["at_bound"] = list(result.identifiability.at_bound)
     if result.tool_placement is not None:
@@ -69,8 +73,18 @@ def parameters_document(result: CalibrationResult) -> dict:
 
 
 def offsets_document(result: CalibrationResult) -> dict:
-    """Joint name -> encoder offset, for a controller."""
-    return {"convention": OFFSET_CONVENTION, "joint_offsets": {k: float(v) for k, v in result.offsets.items()}}
+    """Joint name -> encoder offset, for a controller: those of the geometry best used alone.
+
+    A controller applies the offsets without the joint errors, to the URDF
+    written beside them (``--offsets separate``): both hold
+    :attr:`~pincal.fit.result.CalibrationResult.geometry_alone`.
+    """
+    alone = result.geometry_alone
+    document = {"convention": OFFSET_CONVENTION, "joint_offsets": {k: float(v) for k, v in alone.offsets.items()}}
+    note = file_note(result)
+    if note is not None:
+        document["geometry"] = note
+    return document
 
 
 def check_document_path(path: str | os.PathLike, flag: str = "") -> str:

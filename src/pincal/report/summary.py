@@ -51,6 +51,8 @@ def summary_text(result: CalibrationResult, report: dict, validation=None, verbo
         how = f"{validation.folds}-fold" if validation.folds > 1 else f"{validation.held_out_rows.size} held out"
         lines += [_error_line(f"nominal, {how}", validation.errors_nominal),
                   _error_line(f"calibrated, {how}", validation.errors_calibrated)]
+        if validation.errors_alone is not None:
+            lines.append(_error_line(f"URDF alone, {how}", validation.errors_alone))
     if result.param.has_frame and result.orientation_rms() is not None:
         lines.append(f"orientation RMS: nominal {result.orientation_rms(result.stages[0].solver.phi) * 1e3:.3f} mrad "
                      f"-> calibrated {result.orientation_rms() * 1e3:.3f} mrad")
@@ -145,8 +147,9 @@ def _model_lines(result: CalibrationResult, selection) -> list[str]:
     """The model selection table, and the joint error model in use."""
     lines = selection_lines(selection)
     models = [m.name for m in result.param.error_models]
-    lines.append(f"joint errors: {' and '.join(models)} (not in the URDF: see the joint-correction file)" if models
-                 else "joint errors: none (geometric model)")
+    lines.append(f"joint errors: {' and '.join(models)}; the URDF holds the geometric calibration, best used alone "
+                 f"(fitted RMS {result.geometry_alone.rms_after * 1e3:.4f} mm), the joint-correction file the whole "
+                 "model's own geometry with its corrections" if models else "joint errors: none (geometric model)")
     if result.identifiability.at_bound:
         lines.append(f"held at zero (a negative compliance is not physical): {', '.join(result.identifiability.at_bound)}")
     return lines

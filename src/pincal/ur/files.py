@@ -88,13 +88,14 @@ def write_ur_yaml(kinematics: URKinematics, path: str | Path) -> None:
     write_atomically(path, ur_yaml_bytes(kinematics, str(path)))
 
 
-def ur_yaml_bytes(kinematics: URKinematics, where: str = "kinematics YAML") -> bytes:
+def ur_yaml_bytes(kinematics: URKinematics, where: str = "kinematics YAML", note: str | None = None) -> bytes:
     """``kinematics`` as a kinematics YAML that ur_description turns into exactly these placements.
 
     The angles are each rotation's URDF rpy (``R = Rz(yaw) Ry(pitch) Rx(roll)``),
     as ur_description reads them, at full precision; read the file back with
     ``read_ur_yaml(path, convention="urdf")``. The key order is ur_calibration's;
-    ``hash`` is ``calib_`` and a decimal digest of the values. ``where`` names the file in messages.
+    ``hash`` is ``calib_`` and a decimal digest of the values. ``where`` names the file in messages;
+    ``note``, if given, is one more comment line (which geometry the file holds).
 
     Raises:
         DataError: A segment is missing, or the kinematics has a flange correction
@@ -112,7 +113,8 @@ def ur_yaml_bytes(kinematics: URKinematics, where: str = "kinematics YAML") -> b
         rows.append(f"  {name}: {{" + ", ".join(f"{k}: {_yaml_float(v)}" for k, v in zip(SEGMENT_KEYS, numbers)) + "}")
     text = (
         "# Written by pincal for ur_description: roll, pitch, yaw are URDF rpy, R = Rz(yaw) Ry(pitch) Rx(roll).\n"
-        "kinematics:\n" + "\n".join(rows) + f"\n  hash: {_digest(values)}\n"
+        + ("" if note is None else "# This file " + " ".join(note.split()) + ".\n")
+        + "kinematics:\n" + "\n".join(rows) + f"\n  hash: {_digest(values)}\n"
     )
     return text.encode("utf-8")
 

@@ -52,6 +52,10 @@ class CalibratedRobot:
             calibrated model is driven by ``reading + e(reading)``.
         calibrated: Base placement and tool of the calibrated model.
         nominal: Base placement and tool of the nominal model's best fit (what one gets without calibration).
+        geometry_alone: With a joint correction, the geometry that is best used
+            without it (the geometric fit of the same rows: what the URDF, the
+            DH table and UR's file hold), as a calibrated robot without
+            correction; None when the correction is none (the geometry is then its own).
     """
 
     robot: Robot
@@ -60,12 +64,14 @@ class CalibratedRobot:
     correction: JointCorrection
     calibrated: ModelFit
     nominal: ModelFit
+    geometry_alone: "CalibratedRobot | None" = None
 
     @classmethod
     def from_result(cls, result) -> "CalibratedRobot":
-        """The calibrated robot of a :class:`~pincal.fit.result.CalibrationResult`."""
+        """The calibrated robot of a :class:`~pincal.fit.result.CalibrationResult` (whole model, and its geometry alone)."""
         param = result.param
         first = result.stages[0].solver.phi
+        alone = None if result.geometric is None else cls.from_result(result.geometric)
         return cls(
             robot=param.robot,
             joint_placements=tuple(param.joint_placements(result.phi)),
@@ -77,11 +83,16 @@ class CalibratedRobot:
                 param.tool_points(first),
                 param.tool_placement(first) if param.has_frame else None,
             ),
+            geometry_alone=alone,
         )
 
     @property
     def joint_names(self) -> tuple[str, ...]:
         return self.robot.joint_names
+
+    def alone(self) -> "CalibratedRobot":
+        """The calibrated robot to use without a joint correction: :attr:`geometry_alone`, or this one if it has none."""
+        return self if self.geometry_alone is None else self.geometry_alone
 
     def chain_model(self) -> pin.Model:
         """A copy of the chain model with the calibrated joint placements."""

@@ -23,7 +23,14 @@ key                    meaning
                        ``tool_points`` (K x [x, y, z] in the tool frame), ``tool_placement``
                        (4x4 measured frame in the tool frame, or null)
 ``nominal``            the same for the nominal model's best base and tool fit
+``geometry_alone``     with a joint correction: the geometry that is best without it (what
+                       the URDF, DH table and UR file hold), ``joint_placements``,
+                       ``encoder_offsets`` and ``calibrated`` as above; absent otherwise
 =====================  ======================================================================
+
+The keys above ``geometry_alone`` are the whole model: its geometry is
+exact only with its joint correction, and ``compensate`` and ``validate``
+use them together. ``holds`` says so in the file.
 
 Numbers are written with Python's shortest round-trip repr, so a model read
 back is the model written, bit for bit.
@@ -41,9 +48,20 @@ import pinocchio as pin
 
 from pincal.use.calibrated import CalibratedRobot, ModelFit
 from pincal.errors import DataError, PincalError
-from pincal.model.joint_correction import correction_from_document
+from pincal.model.joint_correction import NoCorrection, correction_from_document
 
 FORMAT = 1
+#: What the whole model's keys hold, said in the file.
+WHOLE_MODEL_HOLDS = (
+    "the whole model: joint_placements and encoder_offsets with joint_correction, exact only together "
+    "(compensate and validate use them so); geometry_alone holds the geometry best used without the correction "
+    "(the URDF, DH table and UR file of this calibration hold that one)"
+)
+#: What the ``geometry_alone`` section holds.
+GEOMETRY_ALONE_HOLDS = (
+    "the geometric calibration of the same rows (fitted without joint errors): the geometry that predicts best "
+    "when used alone, as the calibrated URDF, pincal dh and --ur-yaml give it; never apply the joint correction to it"
+)
 #: A stored rotation must be orthonormal to this (it was written from one, to 1e-16).
 _ORTHONORMAL = 1e-9
 
@@ -51,7 +69,7 @@ _ORTHONORMAL = 1e-9
 def calibration_document(calibrated: CalibratedRobot) -> dict:
     """The ``model`` section of the report for ``calibrated``."""
     robot = calibrated.robot
-    return {
+    document = {
         "format": FORMAT,
         "robot": robot.source,
         "urdf": str(Path(robot.urdf_path).resolve()),
@@ -64,6 +82,16 @@ def calibration_document(calibrated: CalibratedRobot) -> dict:
         "calibrated": _fit_document(calibrated.calibrated),
         "nominal": _fit_document(calibrated.nominal),
     }
+    alone = calibrated.geometry_alone
+    if alone is not None:
+        document["holds"] = WHOLE_MODEL_HOLDS
+        document["geometry_alone"] = {
+            "holds": GEOMETRY_ALONE_HOLDS,
+            "joint_placements": [p.homogeneous.tolist() for p in alone.joint_placements],
+            "encoder_offsets": [float(v) for v in alone.encoder_offsets],
+            "calibrated": _fit_document(alone.calibrated),
+        }
+    return document
 
 
 def read_calibration(path: str | os.PathLike, urdf: str | os.PathLike | None = None) -> CalibratedRobot:
@@ -101,13 +129,32 @@ def read_calibration(path: str | os.PathLike, urdf: str | os.PathLike | None = N
     placements = _placements(document, "joint_placements", len(chain), where)
     offsets = _numbers(document, "encoder_offsets", len(chain), where)
     correction = correction_from_document(document.get("joint_correction"), robot, where)
+    nominal = _fit(document, "nominal", where)
     return CalibratedRobot(
         robot=robot,
         joint_placements=tuple(placements),
         encoder_offsets=offsets,
         correction=correction,
         calibrated=_fit(document, "calibrated", where),
-        nominal=_fit(document, "nominal", where),
+        nominal=nominal,
+        geometry_alone=_geometry_alone(document, robot, nominal, where),
+    )
+
+
+def _geometry_alone(document: dict, robot, nominal: ModelFit, where: str) -> CalibratedRobot | None:
+    """The ``geometry_alone`` section as a calibrated robot without correction (None where the file has none)."""
+    if "geometry_alone" not in document:
+        return None
+    section = _field(document, "geometry_alone", dict, where)
+    at = f"{where}, 'geometry_alone'"
+    count = len(robot.joint_names)
+    return CalibratedRobot(
+        robot=robot,
+        joint_placements=tuple(_placements(section, "joint_placements", count, at)),
+        encoder_offsets=_numbers(section, "encoder_offsets", count, at),
+        correction=NoCorrection(),
+        calibrated=_fit(section, "calibrated", at),
+        nominal=nominal,
     )
 
 
