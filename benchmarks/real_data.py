@@ -9,7 +9,16 @@ that ``pincal calibrate``'s default (``--model auto``) chooses on all rows,
 and "auto" that model's held-out error (what ``pincal calibrate --cv 5``
 reports: the model written, fitted fold by fold). "nested" chooses the
 model again on each fold's training rows alone, so the choice never sees the
-fold's held-out rows: the held-out error of the whole procedure. Run by hand:
+fold's held-out rows: the held-out error of the whole procedure.
+
+"URDF" columns judge the calibrated URDF as a user loads it alone: each
+fold's URDF (what ``pincal calibrate --out`` writes for that fold's fit) is
+read back by Pinocchio, the base and tool are fitted to the fold's training
+rows on it, and the held-out rows are predicted. "geometry URDF" is the
+``--model geometric`` fit's, "auto URDF" the default's (with joint errors,
+the geometry best used alone), "whole's geometry" the whole model's own
+geometry written as a URDF without its joint errors (what pincal wrote before
+the geometry alone; shown where auto chose joint errors). Run by hand:
 
     .venv/bin/python benchmarks/real_data.py [--folds 5] [--sets tiago.csv ...]
 
@@ -37,6 +46,7 @@ from fd_baseline import fit_baseline  # noqa: E402
 from pincal.measurements.from_table import model_from_table  # noqa: E402
 from pincal.fit.model_selection import calibrate_auto, candidates, refit_chosen, select_model  # noqa: E402
 from pincal.fit.validation import cross_validate  # noqa: E402
+from pincal.fit.geometry_alone import held_out_alone, urdf_alone  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 #: Shipped with the repository (data/README.md: sources and licences).
@@ -85,6 +95,9 @@ def main() -> None:
     print(f"{args.folds}-fold cross-validated RMS position error [mm] (seed {args.seed})")
     print(f"{'data set':12s} {'rows':>5s} {'nominal':>9s} {'geometry':>9s} {'chosen':>13s} {'auto':>9s} {'change':>7s} "
           f"{'nested':>9s} {'change':>7s} {'FD 6/joint':>11s} {'geometry s':>11s} {'nested s':>9s} {'FD s':>7s}")
+    urdf_lines = [f"{'data set':12s} {'geometry URDF':>14s} {'auto URDF':>10s} {'vs geometry':>12s} "
+                  f"{'whole model':>12s} {'whole geometry':>15s}  (held-out [mm]; URDFs loaded by Pinocchio, base and "
+                  "tool refitted on the training rows)"]
     for name, robot_name, tool in SETS:
         if name not in args.sets:
             continue
@@ -102,7 +115,7 @@ def main() -> None:
         validation = cross_validate(robot, measurements, args.folds, args.seed, fit=refit_chosen((), selection.weighting))
         pincal_seconds = time.perf_counter() - start
         chosen = selection.chosen
-        models = next(c.models for c in tried if c.name == chosen)
+        models = selection.result.param.error_models  # with the prior widths chosen
         if selection.weighting is not None and selection.weighting.chosen == "estimated":
             chosen += " (w)"  # pose rows: the orientation weight estimated from the residuals
         auto = cross_validate(robot, measurements, args.folds, args.seed, fit=refit_chosen(models, selection.weighting))
@@ -114,12 +127,30 @@ def main() -> None:
         baseline = baseline_cv(robot, measurements, args.folds, args.seed)
         baseline_seconds = time.perf_counter() - start
         geometry = validation.rms_calibrated
+        def urdf(fit, load=urdf_alone) -> float:
+            return held_out_alone(robot, measurements, args.folds, args.seed, fit=fit, load=load).rms_calibrated
+
+        geometric_urdf = urdf(refit_chosen((), selection.weighting))
+        auto_urdf = urdf(refit_chosen(models, selection.weighting))
+        whole_geometry = "-"
+        if models:
+            whole_geometry = f"{urdf(refit_chosen(models, selection.weighting), _whole_geometry_urdf) * 1e3:.3f}"
+        urdf_lines.append(f"{name:12s} {geometric_urdf * 1e3:14.3f} {auto_urdf * 1e3:10.3f} "
+                          f"{auto_urdf / geometric_urdf - 1:+12.1%} {auto.rms_calibrated * 1e3:12.3f} {whole_geometry:>15s}")
         print(
             f"{name:12s} {table.n_rows:5d} {validation.rms_nominal * 1e3:9.3f} {geometry * 1e3:9.3f} {chosen:>13s} "
             f"{auto.rms_calibrated * 1e3:9.3f} {auto.rms_calibrated / geometry - 1:+7.1%} "
             f"{nested.rms_calibrated * 1e3:9.3f} {nested.rms_calibrated / geometry - 1:+7.1%} {baseline * 1e3:11.3f} "
             f"{pincal_seconds:11.2f} {nested_seconds:9.2f} {baseline_seconds:7.2f}", flush=True
         )
+    print("\n".join(urdf_lines))
+
+
+def _whole_geometry_urdf(result):
+    """The whole model's own geometry as a URDF, its joint errors left out: what pincal wrote before the geometry alone."""
+    from dataclasses import replace
+
+    return urdf_alone(replace(result, geometric=None))
 
 
 if __name__ == "__main__":

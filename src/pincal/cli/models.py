@@ -87,31 +87,31 @@ class ModelFit:
 def fit(robot, measurements, args, options: dict) -> ModelFit:
     """Calibrate with the model ``--model`` names (choosing it by held-out error for auto)."""
     from pincal.fit.model_selection import candidates, named_candidate, refit_chosen, select_model
-    from pincal.fit.pose_weighting import effective_weighting, has_poses, reweighted, select_weighting
+    from pincal.fit.pose_weighting import effective_weighting, has_poses, select_weighting
 
     chosen = payload(args.payload)
     weighting = effective_weighting(args.orientation_weight, options.get("noise", "estimate"))
-    if args.model != "auto":
-        models = named_candidate(args.model, robot, chosen, args.harmonic_order).models
+    if args.model == "geometric":
         choice = None
         if has_poses(measurements) and weighting != "stated":
             choice = select_weighting(robot, measurements, weighting=weighting, **options)
-        refit = refit_chosen(models, choice)
-        if choice is not None and not models:  # geometric: the weighting's own fit is the calibration
-            return ModelFit(choice.result, None, refit, choice)
-        factor = 1.0 if choice is None else choice.lever_factor
-        return ModelFit(_fitted(models, reweighted(measurements, factor), robot, options), None, refit, choice)
+            return ModelFit(choice.result, None, refit_chosen((), choice), choice)  # the weighting's own fit
+        return ModelFit(_fitted(measurements, robot, options), None, refit_chosen(()), None)
     tried, skipped = candidates(robot, chosen, args.harmonic_order)
-    selection = select_model(robot, measurements, tried, weighting=weighting, **options)
+    given = None
+    if args.model != "auto":  # the model given, its prior width chosen: it and the models it contains are fitted
+        named = named_candidate(args.model, robot, chosen, args.harmonic_order)
+        tried, skipped, given = tuple(c for c in tried if c.name == named.name or c.name in named.contains), (), named.name
+    selection = select_model(robot, measurements, tried, weighting=weighting, given=given, **options)
     selection = replace(selection, skipped=skipped + selection.skipped)
-    models = next(c.models for c in tried if c.name == selection.chosen)
+    models = selection.result.param.error_models  # with the prior widths chosen
     return ModelFit(selection.result, selection, refit_chosen(models, selection.weighting), selection.weighting)
 
 
-def _fitted(models, measurements, robot, options):
+def _fitted(measurements, robot, options):
     from pincal.fit.calibration import calibrate
 
-    return calibrate(robot, measurements, joint_errors=models, **options)
+    return calibrate(robot, measurements, **options)
 
 
 def payload_per_row(args) -> bool:

@@ -205,13 +205,18 @@ def _validate_parser(commands) -> None:
     val.add_argument("--html", metavar="ACCURACY.html", help="also write a self-contained HTML page")
     val.add_argument("--same-target", type=float, default=1e-4, metavar="TOL",
                      help="rows whose readings all agree within TOL [rad, m] visit the same target (default 1e-4)")
-    val.add_argument("--register", action="store_true",
-                     help="refit the measurement frame's placement per model on this data (the instrument moved)")
+    val.add_argument("--register", nargs="?", const="base", metavar="base|tool|base,tool",
+                     help="refit per model on this data, before judging: base, the measurement frame's placement "
+                     "(the instrument moved; the default of a bare --register), tool, the marker points (re-mounted), "
+                     "or both (another session)")
     val.add_argument("--quiet", action="store_true", help="print nothing but errors")
     val.set_defaults(run=_run_validate)
 
 
 def _run_validate(args) -> int:
+    from dataclasses import replace
+
+    from pincal.fit.session_registration import parse_parts, register_session
     from pincal.use.accuracy import accuracy
     from pincal.errors import PincalError
     from pincal.report.accuracy import accuracy_dict, accuracy_html, accuracy_text
@@ -220,6 +225,7 @@ def _run_validate(args) -> int:
     from pincal.io.outputs import Outputs
     from pincal.io.strict_json import strict_json
 
+    parts = parse_parts(args.register) if args.register is not None else ()
     calibrated = read_calibration(args.calibration, args.urdf)
     with Outputs(inputs=[args.calibration, args.data, calibrated.robot.urdf_path]) as outputs:
         report = outputs.file(args.report, "--report") if args.report else None
@@ -228,7 +234,9 @@ def _run_validate(args) -> int:
         if table.ignored_columns:
             print(f"note: ignoring columns {', '.join(table.ignored_columns)} of {args.data}", file=sys.stderr)
         try:
-            result = accuracy(calibrated, table.joint_positions, table.points, args.same_target, args.register)
+            registered = register_session(calibrated, table.joint_positions, table.points, parts)
+            result = replace(accuracy(registered, table.joint_positions, table.points, args.same_target),
+                             refitted=parts, registered=bool(parts))
         except PincalError as exc:
             raise PincalError(f"{args.data}: {exc}") from None
         summary = accuracy_dict(result, {"calibration": args.calibration, "data": args.data,

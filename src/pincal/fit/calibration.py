@@ -151,10 +151,33 @@ def calibrate(
     return replace(_finish(_with_joint_errors(state, joint_errors, settings), settings), geometric=geometric)
 
 
-def calibrate_geometry_then(
+@dataclass(frozen=True, eq=False)
+class GeometricFit:
+    """A geometric calibration, and its continuation by joint error models (each from the same geometric state).
+
+    Attributes:
+        result: The geometric calibration (what ``--model geometric`` gives).
+    """
+
+    result: CalibrationResult
+    _state: _FitState
+    _settings: _Settings
+
+    def continued(self, models: Sequence[JointErrorModel]) -> CalibrationResult:
+        """The calibration with ``models``' stage after the geometry (as :func:`calibrate` with ``joint_errors``).
+
+        Raises:
+            PincalError: Their stage cannot be solved (too few measurements for the weights, say).
+        """
+        if not models:
+            return self.result
+        return replace(_finish(_with_joint_errors(self._state, models, self._settings), self._settings),
+                       geometric=self.result)
+
+
+def calibrate_geometry(
     robot: Robot,
     measurements: MeasurementModel | Sequence[MeasurementModel],
-    candidates: Sequence[Sequence[JointErrorModel]],
     stages: tuple[Stage, ...] = DEFAULT_STAGES,
     options: SolverOptions = SolverOptions(),
     rank_tolerance: float = RANK_TOLERANCE,
@@ -163,27 +186,42 @@ def calibrate_geometry_then(
     noise: str = "estimate",
     remounted: bool = False,
     known_distances: Sequence[PointDistance] = (),
+) -> GeometricFit:
+    """The geometric stages of :func:`calibrate` (same arguments), solved once for any joint error models after them.
+
+    What model selection needs: every candidate continues the one geometric fit.
+
+    Raises:
+        DataError, IdentifiabilityError: As :func:`calibrate`.
+    """
+    settings = _Settings(options, rank_tolerance, prior, robust, noise, tuple(known_distances))
+    geometry = _geometry(robot, _as_models(measurements), stages, settings, remounted)
+    return GeometricFit(_finish(geometry, settings), geometry, settings)
+
+
+def calibrate_geometry_then(
+    robot: Robot,
+    measurements: MeasurementModel | Sequence[MeasurementModel],
+    candidates: Sequence[Sequence[JointErrorModel]],
+    **calibrate_options,
 ) -> list[CalibrationResult | PincalError]:
     """One geometric calibration, continued by each set of joint error models in ``candidates``.
 
     The same as :func:`calibrate` with ``joint_errors=candidate`` for each
     candidate (an empty one is the geometric result), with the geometric
-    stages solved once for all: what model selection needs. The other
-    arguments are those of :func:`calibrate`.
+    stages solved once for all. The other arguments are those of
+    :func:`calibrate_geometry`.
 
     Returns:
         Per candidate its result, or the error that stopped its joint error
         stage (too few measurements for its weights, say). Errors of the
         geometric stages are raised.
     """
-    settings = _Settings(options, rank_tolerance, prior, robust, noise, tuple(known_distances))
-    geometry = _geometry(robot, _as_models(measurements), stages, settings, remounted)
-    geometric = _finish(geometry, settings)
+    geometric = calibrate_geometry(robot, measurements, **calibrate_options)
     out: list[CalibrationResult | PincalError] = []
     for candidate in candidates:
         try:
-            out.append(replace(_finish(_with_joint_errors(geometry, candidate, settings), settings),
-                               geometric=geometric) if candidate else geometric)
+            out.append(geometric.continued(candidate))
         except PincalError as exc:
             out.append(exc)
     return out

@@ -59,11 +59,11 @@ class Prior:
         return out
 
     def _joint_error_sigma(self, term) -> float:
-        """The standard deviation of one joint error weight (see the module docstring)."""
+        """The standard deviation of one joint error weight (see the module docstring; a model's own width first)."""
         if term.model == "harmonic":
-            return self.harmonic
+            return self.harmonic if term.width is None else term.width
         if term.model == "compliance":
-            return self.deflection / term.scale
+            return (self.deflection if term.width is None else term.width) / term.scale
         raise ValueError(f"no prior for joint error model {term.model!r}")
 
     def compute_error(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:

@@ -77,7 +77,7 @@ def _alternate(rotations, translations, measured, seen, start, iterations, toler
     for _ in range(iterations):
         in_root = np.einsum("nij,kj->nki", rotations, points) + translations[:, None, :]
         base = kabsch(in_root[seen], measured[seen])
-        points = _points_given_base(rotations, translations, measured, seen, base)
+        points = points_given_base(rotations, translations, measured, seen, base)
         in_root = np.einsum("nij,kj->nki", rotations, points) + translations[:, None, :]
         cost = float(np.sum((in_root[seen] @ base.rotation.T + base.translation - measured[seen]) ** 2))
         if previous - cost <= tolerance * max(cost, 1e-30):
@@ -179,7 +179,7 @@ def _mean_rotation(rotations: np.ndarray) -> np.ndarray:
     return u @ np.diag([1.0, 1.0, np.sign(np.linalg.det(u @ vt)) or 1.0]) @ vt
 
 
-def _points_given_base(rotations, translations, measured, seen, base: pin.SE3) -> np.ndarray:
+def points_given_base(rotations, translations, measured, seen, base: pin.SE3) -> np.ndarray:
     """Least-squares marker points in the tool frame for a fixed base."""
     in_root = (measured - base.translation) @ base.rotation  # measured points in the root frame
     points = np.zeros((measured.shape[1], 3))

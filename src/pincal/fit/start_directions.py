@@ -28,7 +28,7 @@ from pincal.errors import DataError
 from pincal.model.kinematics import chain_state
 from pincal.measurements.bearing import Bearings
 from pincal.measurements.position import PositionMeasurements
-from pincal.fit.registration import _points_given_base
+from pincal.fit.registration import points_given_base
 from pincal.model.robot import Robot
 from pincal.transforms import se3
 
@@ -147,7 +147,7 @@ def arm_scale(robot: Robot, joint_positions: np.ndarray, points: np.ndarray, ite
     for _ in range(iterations):
         in_root = np.einsum("nij,kj->nki", rotations, markers) + translations[:, None]
         factor, base = _similarity(in_root[seen], points[seen])
-        markers = _points_given_base(rotations, translations, points / factor, seen, base)
+        markers = points_given_base(rotations, translations, points / factor, seen, base)
         if abs(1.0 / factor / scale - 1.0) < 1e-12:
             break
         scale = 1.0 / factor

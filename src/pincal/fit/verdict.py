@@ -6,8 +6,17 @@ calibrating: held-out rows predicted worse than by the nominal model, a
 model whose own uncertainty exceeds the nominal model's whole error, or a
 result that shows the data cannot belong to this robot as described
 (millimetres read as metres, a wrong tool frame, another robot's data):
-errors left far above any instrument's noise, or joint parameters moved
-many tolerances from nominal.
+joint parameters moved many tolerances from nominal, or a calibration that
+explains little of the nominal model's error and leaves residuals no
+instrument's noise could be.
+
+No threshold is an absolute length: a 12 mm residual is ordinary for a
+large or elastic robot under motion capture (an elastic humanoid arm went
+from 23 to 12 mm) and damning for a laser tracker on a small arm. The misfit
+test is relative twice over: to the nominal model's error (the calibration
+removed little of it) and to the extent of the measured workspace (the
+residual is a sizeable fraction of how far the tool moved, where any
+instrument measures to a fraction of a percent of its range).
 """
 
 from __future__ import annotations
@@ -15,12 +24,15 @@ from __future__ import annotations
 import numpy as np
 
 from pincal.fit.prior import DEFAULT_PRIOR, Prior
-from pincal.fit.result import CalibrationResult
+from pincal.fit.result import CalibrationResult, predict_points
 
 #: A joint parameter this many reference tolerances from nominal means the data do not fit the robot.
 TOLERANCES_MOVED = 10.0
-#: Calibrated position errors above this RMS [m] are no instrument's noise: the data do not fit the robot.
-MISFIT = 10e-3
+#: A calibration whose RMS error stays above this fraction of the nominal model's explained little.
+LITTLE_GAIN = 0.8
+#: Residuals above this fraction of the RMS extent of the tool's positions are no instrument's noise
+#: (trackers measure to 1e-5 of their range, motion capture and cameras to about 1e-3).
+IMPLAUSIBLE_NOISE = 0.03
 
 
 def refusals(
@@ -45,12 +57,9 @@ def refusals(
             f"the calibrated model's own uncertainty ({predicted_rms * 1e3:.4g} mm RMS) exceeds the nominal model's "
             f"error ({result.rms_before * 1e3:.4g} mm RMS): measure more, and more varied, configurations"
         )
-    if result.rms_after > MISFIT:
-        out.append(
-            f"the calibrated model still misses the measurements by {result.rms_after * 1e3:.4g} mm RMS (more than "
-            f"{MISFIT * 1e3:g} mm): the data do not fit this robot as described (robot, tool frame, units, or "
-            "readings out of step with the measurements?)"
-        )
+    misfit = _misfit(result)
+    if misfit is not None:
+        out.append(misfit)
     moved = _largest_move(result, reference)
     if moved is not None:
         out.append(moved)
@@ -79,3 +88,24 @@ def _largest_move(result: CalibrationResult, reference: Prior) -> str | None:
                     "leave --noise out to estimate it")
         return f"{moved_by}: {why}"
     return f"{moved_by}: the data do not fit this robot (units, tool frame, or another robot's data?)"
+
+
+def workspace_extent(result: CalibrationResult) -> float:
+    """RMS distance [m] of the calibrated model's tool points over the data's readings from their centre."""
+    readings = np.concatenate([getattr(m, "model", m).joint_positions for m in result.problem.measurements])
+    points = predict_points(result.param, result.phi, readings).reshape(-1, 3)
+    return float(np.sqrt(np.mean(np.sum((points - points.mean(axis=0)) ** 2, axis=1))))
+
+
+def _misfit(result: CalibrationResult) -> str | None:
+    """The reason, if the calibration explains little of the nominal error and leaves residuals no noise can be."""
+    if not result.rms_after > LITTLE_GAIN * result.rms_before:
+        return None
+    extent = workspace_extent(result)
+    if not result.rms_after > IMPLAUSIBLE_NOISE * extent:
+        return None
+    return (f"the calibrated model still misses the measurements by {result.rms_after * 1e3:.4g} mm RMS, "
+            f"{result.rms_after / result.rms_before:.0%} of the nominal model's {result.rms_before * 1e3:.4g} mm "
+            f"and {result.rms_after / extent:.1%} of the {extent * 1e3:.4g} mm RMS extent the tool moved over: no "
+            "instrument's noise, so the data do not fit this robot as described (robot, tool frame, units, or "
+            "readings out of step with the measurements?)")

@@ -57,6 +57,9 @@ class ErrorTerm:
         scale: RMS of the feature over the workspace (1/sqrt(2) for harmonics,
             [N m] for compliance): a weight of ``a / scale`` moves the joint by ``a`` [rad] RMS.
         lower: Lowest physical value of the weight (compliances: 0).
+        width: The prior's width for this model [rad]: the standard deviation of
+            the deflection the weight brings (harmonics: the coefficient; compliance:
+            the RMS deflection over the workspace); None: the prior's own default.
     """
 
     joint: int
@@ -65,6 +68,7 @@ class ErrorTerm:
     unit: str
     scale: float
     lower: float = -np.inf
+    width: float | None = None
 
 
 class JointErrorModel(Protocol):
@@ -91,19 +95,22 @@ class Harmonic:
 
     Attributes:
         order: Highest harmonic (1: ``sin q, cos q``; 2: also ``sin 2q, cos 2q``).
+        width: Prior standard deviation of each coefficient [rad] (None: the prior's ``harmonic``).
     """
 
     order: int = 1
+    width: float | None = None
     name = "harmonic"
 
     def __post_init__(self) -> None:
         if self.order not in (1, 2):
             raise ValueError(f"harmonic order must be 1 or 2, not {self.order}")
+        _check_width(self.width)
 
     def terms(self, robot: Robot) -> tuple[ErrorTerm, ...]:
         scale = float(np.sqrt(0.5))
         return tuple(
-            ErrorTerm(k, self.name, f"{self.name}.{f}{h}", "rad", scale)
+            ErrorTerm(k, self.name, f"{self.name}.{f}{h}", "rad", scale, width=self.width)
             for k, joint in enumerate(robot.chain) if not joint.prismatic
             for h in range(1, self.order + 1) for f in ("sin", "cos")
         )
@@ -118,8 +125,12 @@ class Harmonic:
         return out
 
     def as_document(self) -> dict:
-        return {"order": self.order,
-                "features": [f"{f}({h} q)" if h > 1 else f"{f}(q)" for h in range(1, self.order + 1) for f in ("sin", "cos")]}
+        document = {"order": self.order,
+                    "features": [f"{f}({h} q)" if h > 1 else f"{f}(q)" for h in range(1, self.order + 1)
+                                 for f in ("sin", "cos")]}
+        if self.width is not None:
+            document["prior_width"] = self.width
+        return document
 
 
 #: Each harmonic kind's function and multiple of the reading.
@@ -157,10 +168,16 @@ class Compliance:
 
     Attributes:
         payload: The payload on the tool (none by default).
+        width: Prior standard deviation of each joint's RMS deflection under gravity over the
+            workspace [rad] (None: the prior's ``deflection``).
     """
 
     payload: Payload = Payload()
+    width: float | None = None
     name = "compliance"
+
+    def __post_init__(self) -> None:
+        _check_width(self.width)
 
     def terms(self, robot: Robot) -> tuple[ErrorTerm, ...]:
         check_inertias(robot)
@@ -169,7 +186,7 @@ class Compliance:
         scale = np.sqrt(np.mean(self.torques(robot, sample) ** 2, axis=1))
         loaded = scale > UNLOADED * scale.max() if scale.max() > 0 else np.zeros(len(scale), bool)
         return tuple(
-            ErrorTerm(k, self.name, self.name, "rad/(N m)", float(scale[k]), lower=0.0)
+            ErrorTerm(k, self.name, self.name, "rad/(N m)", float(scale[k]), lower=0.0, width=self.width)
             for k, joint in enumerate(robot.chain) if not joint.prismatic and loaded[k]
         )
 
@@ -188,9 +205,17 @@ class Compliance:
         return -(bare + unit * masses)
 
     def as_document(self) -> dict:
-        return {"payload": self.payload.as_document(), "gravity": [0.0, 0.0, -9.81],
-                "torque": "torque gravity exerts on the joint [N m] (minus Pinocchio's computeGeneralizedGravity) "
-                "at the reading, nominal URDF inertias plus the payload"}
+        document = {"payload": self.payload.as_document(), "gravity": [0.0, 0.0, -9.81],
+                    "torque": "torque gravity exerts on the joint [N m] (minus Pinocchio's computeGeneralizedGravity) "
+                    "at the reading, nominal URDF inertias plus the payload"}
+        if self.width is not None:
+            document["prior_width"] = self.width
+        return document
+
+
+def _check_width(width: float | None) -> None:
+    if width is not None and not (np.isfinite(width) and width > 0.0):
+        raise ValueError(f"a joint error model's prior width must be a positive number of radians, not {width}")
 
 
 def check_inertias(robot: Robot) -> None:

@@ -42,14 +42,23 @@ def accuracy_text(summary: dict, source: str) -> str:
     """A screenful, in mm."""
     lines = [f"{source}: {summary['rows']} rows, {summary['targets']} targets "
              f"({summary['repeated_targets']} visited more than once), {summary['measured_points']} measured points"
-             + ("; measurement frame refitted per model" if summary["registered"] else "")]
+             + (f"; refitted per model on this data: {' and '.join(summary['refitted'])}" if summary["registered"]
+                else "")]
     lines.append(f"{'[mm]':40s}{'mean':>10s}{'RMS':>10s}{'p95':>10s}{'max':>10s}")
     for label, key in _ROWS:
         lines.append(f"{label}")
-        for model in ("nominal", "calibrated"):
-            lines.append(f"  {model:38s}" + _figures(summary[key][model]))
+        for model in _models(summary[key]):
+            lines.append(f"  {_LABELS[model]:38s}" + _figures(summary[key][model]))
     lines.append(f"{'RP (repeatability per repeated target)':40s}" + _figures(summary["RP"]))
     return "\n".join(lines)
+
+
+#: How each model's row is labelled.
+_LABELS = {"nominal": "nominal", "calibrated": "calibrated", "geometry_alone": "geometry alone (the URDF)"}
+
+
+def _models(figures: dict) -> list[str]:
+    return [m for m in _LABELS if m in figures]
 
 
 def _figures(stats: dict) -> str:
@@ -64,14 +73,15 @@ def accuracy_html(summary: dict, result: Accuracy, title: str) -> str:
     header = [escape(h) for h in ("[mm]", "mean", "RMS", "95th percentile", "max")]
     rows = []
     for label, key in _ROWS:
-        for model in ("nominal", "calibrated"):
-            rows.append([escape(f"{label}, {model}")] + _cells(summary[key][model]))
+        for model in _models(summary[key]):
+            rows.append([escape(f"{label}, {_LABELS[model]}")] + _cells(summary[key][model]))
     rows.append([escape("RP (repeatability per repeated target)")] + _cells(summary["RP"]))
     facts = table(None, [[escape(k), escape(v)] for k, v in (
         ("validation data", summary["inputs"].get("data")), ("calibration", summary["inputs"].get("calibration")),
         ("rows", summary["rows"]), ("targets", summary["targets"]),
         ("targets visited more than once", summary["repeated_targets"]),
-        ("measurement frame", "refitted per model on this data" if summary["registered"] else "as calibrated"))],
+        ("refitted per model on this data", ", ".join(summary["refitted"]) if summary["registered"]
+         else "nothing: as calibrated"))],
         cls="facts")
     per_target = table(
         [escape(h) for h in ("target", "file line", "marker", "visits", "AP nominal [mm]", "AP calibrated [mm]",

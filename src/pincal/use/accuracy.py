@@ -51,6 +51,9 @@ class Accuracy:
         errors_nominal: (M,) error norm of every measured point, nominal model [m].
         errors_calibrated: (M,) the same, calibrated model [m].
         registered: True if each model's measurement-frame placement was refitted on the data.
+        refitted: What was refitted on the data before judging (``"base"``, ``"tool"``), per model.
+        errors_alone: (M,) the error of every measured point for the calibration's geometry
+            alone (what its URDF holds), where that is not the calibrated model; else None.
     """
 
     targets: np.ndarray
@@ -64,18 +67,24 @@ class Accuracy:
     errors_nominal: np.ndarray
     errors_calibrated: np.ndarray
     registered: bool = False
+    refitted: tuple[str, ...] = ()
+    errors_alone: np.ndarray | None = None
 
     def as_dict(self) -> dict:
-        """Summary figures (metres) for both models."""
+        """Summary figures (metres) for both models (and the geometry alone, where it differs)."""
         repeated = self.visits >= 2
+        errors = {"nominal": statistics(self.errors_nominal), "calibrated": statistics(self.errors_calibrated)}
+        if self.errors_alone is not None:
+            errors["geometry_alone"] = statistics(self.errors_alone)
+        refitted = self.refitted or (("base",) if self.registered else ())
         return {
             "rows": int(self.targets.size),
             "targets": int(self.first_rows.size),
             "repeated_targets": int(len(np.unique(self.points_target[repeated]))),
             "measured_points": int(self.errors_calibrated.size),
-            "registered": self.registered,
-            "position_error": {"nominal": statistics(self.errors_nominal),
-                               "calibrated": statistics(self.errors_calibrated)},
+            "registered": bool(refitted),
+            "refitted": [{"base": "measurement frame placement", "tool": "marker points"}[p] for p in refitted],
+            "position_error": errors,
             "AP": {"nominal": statistics(self.ap_nominal), "calibrated": statistics(self.ap_calibrated)},
             "RP": statistics(self.rp[repeated]),
         }
@@ -129,7 +138,7 @@ def accuracy(
         DataError: The file's markers are not the calibration's, or nothing was measured.
     """
     n_markers = points.shape[1]
-    if len(calibrated.calibrated.tool_points) != n_markers:
+    if len(calibrated.calibrated.tool_points) != n_markers:  # (re-mounted markers: refit them first)
         raise DataError(f"the validation data has {n_markers} marker(s), the calibration "
                         f"{len(calibrated.calibrated.tool_points)}")
     seen = ~np.isnan(points).any(axis=2)
@@ -169,7 +178,18 @@ def accuracy(
         errors_nominal=np.linalg.norm(points[seen] - predicted_nom[seen], axis=1),
         errors_calibrated=np.linalg.norm(points[seen] - predicted_cal[seen], axis=1),
         registered=register,
+        errors_alone=_alone_errors(calibrated, joint_positions, points, seen, register),
     )
+
+
+def _alone_errors(calibrated: CalibratedRobot, joint_positions, points, seen, register: bool) -> np.ndarray | None:
+    """(M,) the geometry alone's error of every measured point, or None (it is the calibrated model)."""
+    alone = calibrated.geometry_alone
+    if alone is None:
+        return None
+    poses = frame_poses(calibrated.robot, alone.chain_model(), joint_positions)
+    predicted = _predicted(poses, alone.calibrated, points, seen, register)
+    return np.linalg.norm(points[seen] - predicted[seen], axis=1)
 
 
 def _repeatability(x: np.ndarray, centre: np.ndarray) -> float:
