@@ -128,7 +128,7 @@ def main() -> None:
         baseline_seconds = time.perf_counter() - start
         geometry = validation.rms_calibrated
         def urdf(fit, load=urdf_alone) -> float:
-            return held_out_alone(robot, measurements, args.folds, args.seed, fit=fit, load=load).rms_calibrated
+            return held_out_alone(robot, measurements, args.folds, args.seed, fit=fit, load=load).rms_alone
 
         geometric_urdf = urdf(refit_chosen((), selection.weighting))
         auto_urdf = urdf(refit_chosen(models, selection.weighting))

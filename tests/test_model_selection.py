@@ -96,3 +96,52 @@ def test_without_inertias_compliance_is_not_tried_and_cannot_be_asked_for(robots
     assert [name for name, _ in skipped] == ["compliance", "all"] and "no inertias" in skipped[0][1]
     with pytest.raises(PincalError, match="--model compliance cannot be used: .*no inertias"):
         named_candidate("compliance", robot)
+
+
+@pytest.mark.parametrize("amplitude", [0.2e-3, 3e-3], ids=["0.2mrad", "3mrad"])
+def test_the_prior_width_is_chosen_by_the_data(robots, amplitude):
+    """Small and large harmonics: harmonic chosen, each with a width that lets it fit, held out at the noise."""
+    from pincal.fit.model_selection import WIDER_GAIN, WIDTHS
+
+    robot = robots("ur10", "tool0")
+    rng = np.random.default_rng(1)
+    truth = perturbed_truth(robot, rng, Perturbation(harmonic=amplitude))
+    selection = select_model(robot, simulate_campaign(truth, 80, NOISE, rng), candidates(robot)[0][:2])
+    assert selection.chosen == "harmonic"
+    width = selection.chosen_widths["harmonic"]
+    tried = [s for s in selection.ladder if s.name == "harmonic"]
+    held = {s.widths[0]: s.rms_held_out for s in tried}
+    # Widened from the narrowest while a doubling helped by more than WIDER_GAIN, and no further.
+    assert [s.widths[0] for s in tried] == list(WIDTHS["harmonic"][:len(tried)]) and width in held
+    steps, at = list(held.values()), list(held).index(width)
+    assert all(b < (1 - WIDER_GAIN) * a for a, b in zip(steps[:at], steps[1:at + 1]))
+    assert at == len(steps) - 1 or steps[at + 1] >= (1 - WIDER_GAIN) * steps[at]
+    assert held[width] < 1.5 * np.sqrt(3) * NOISE
+    if amplitude > 1e-3:  # the former fixed 0.5 mrad is too narrow for 3 mrad: a wider one was needed
+        assert width > 0.5e-3 or held[0.5e-3] > 1.5 * np.sqrt(3) * NOISE
+        assert held[WIDTHS["harmonic"][0]] > 10 * held[width]
+    q = robot.random_joint_positions(200, rng, 0.05)
+    result = selection.result
+    assert [m.width for m in result.param.error_models] == [width]
+    held_out = rms(PositionMeasurements(q, truth.measure(q, NOISE, rng)).position_errors(result.param, result.phi))
+    assert held_out < 1.15 * np.sqrt(3) * NOISE, held_out
+    table = selection.as_dict()
+    assert table["chosen_prior_widths"] == {"harmonic": width}
+    assert [(c["model"], c["prior_width"]) for c in table["prior_widths"]] == [("harmonic", w) for w in held]
+
+
+def test_fanuc_nested_held_out_error_stays(robots):
+    """fanuc.csv: model and width chosen again on each fold's training rows: no worse than with the fixed prior."""
+    from conftest import SHARED_DATA
+    from pincal.fit.model_selection import calibrate_auto
+    from pincal.io.measurements_csv import read_measurements
+    from pincal.measurements.from_table import model_from_table
+
+    path = SHARED_DATA / "fanuc.csv"
+    if not path.is_file():
+        pytest.skip(f"fanuc.csv is not shipped (no licence) and not present in {SHARED_DATA}")
+    robot = robots("fanuc_r2000ic_165f", "tool0")
+    measurements = model_from_table(read_measurements(path, robot.joint_names), 1e-5)
+    tried = candidates(robot)[0]
+    nested = cross_validate(robot, measurements, 5, 0, fit=lambda r, m, **kw: calibrate_auto(r, m, tried, **kw))
+    assert nested.rms_calibrated <= 0.8825e-3, nested.rms_calibrated  # 0.8824 mm with the former fixed 0.5 mrad

@@ -73,14 +73,15 @@ def held_out_alone(robot: Robot, measurements, folds: int = 5, seed: int = 0, fi
             and known distances also apply to fitting base and tool.
 
     Returns:
-        A :class:`~pincal.fit.validation.Validation` whose ``errors_calibrated``
-        are the loaded geometry's held-out errors (``errors_nominal``: the
-        nominal URDF's, base and tool fitted on the same training rows).
+        A :class:`~pincal.fit.validation.Validation` whose ``errors_alone``
+        are the loaded geometry's held-out errors, ``errors_calibrated`` the
+        folds' calibrations' as fitted (the whole model) and ``errors_nominal``
+        the nominal URDF's, base and tool fitted on the same training rows.
     """
     fit = fit or calibrate
     models = tuple(measurements) if isinstance(measurements, (list, tuple)) else (measurements,)
     placement = {k: v for k, v in calibrate_options.items() if k in _PLACEMENT_OPTIONS}
-    nominal, alone, rows = [], [], []
+    nominal, whole, alone, rows = [], [], [], []
     for tests in fold_parts(models, folds, seed):
         train = [m.subset(np.setdiff1d(np.arange(m.n_rows), t)) for m, t in zip(models, tests)]
         result = fit(robot, train if len(train) > 1 else train[0], **calibrate_options)
@@ -91,8 +92,10 @@ def held_out_alone(robot: Robot, measurements, folds: int = 5, seed: int = 0, fi
             alone.append(judged.position_errors(loaded.param, loaded.phi))
             judged = bind_one(result.param, model.subset(test))
             nominal.append(judged.position_errors(result.param, result.stages[0].solver.phi))
+            whole.append(judged.position_errors(result.param, result.phi))
         rows.append(np.concatenate(tests))
-    return Validation(len(rows), np.concatenate(nominal), np.concatenate(alone), np.concatenate(rows))
+    return Validation(len(rows), np.concatenate(nominal), np.concatenate(whole), np.concatenate(rows),
+                      np.concatenate(alone))
 
 
 __all__ = ["as_weighted", "held_out_alone", "urdf_alone"]

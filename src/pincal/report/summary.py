@@ -115,12 +115,19 @@ def selection_lines(selection) -> list[str]:
     """The candidates' held-out errors and the choice, for the terminal."""
     if selection is None:
         return []
-    lines = [f"model selection ({selection.folds}-fold held-out RMS [mm], a richer model must be "
-             f"{selection.margin:.0%} better than each model it contains):"]
+    rule = (f"the model given by --model" if selection.given
+            else f"a richer model must be {selection.margin:.0%} better than each model it contains")
+    lines = [f"model selection ({selection.folds}-fold held-out RMS [mm], {rule}; "
+             "each prior widened while it helps):"]
     for score in selection.scores:
         mark = "  <- chosen" if score.name == selection.chosen else ""
+        widths = [w for w in score.widths if w is not None]
+        prior = f"; prior {'/'.join(f'{w * 1e3:g}' for w in widths)} mrad" if widths else ""
         lines.append(f"  {score.name:12s} {score.rms_held_out * 1e3:9.4f}   ({score.parameters} parameters, fitted "
-                     f"{score.rms_fitted * 1e3:.4f}){mark}")
+                     f"{score.rms_fitted * 1e3:.4f}{prior}){mark}")
+    for name in dict.fromkeys(s.name for s in selection.ladder):
+        steps = [f"{s.widths[0] * 1e3:g}: {s.rms_held_out * 1e3:.4f}" for s in selection.ladder if s.name == name]
+        lines.append(f"    {name} prior width [mrad]: held-out   " + "   ".join(steps))
     lines += [f"  {name:12s} not tried: {reason}" for name, reason in selection.skipped]
     return lines
 
