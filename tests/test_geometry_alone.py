@@ -71,6 +71,8 @@ def test_urdf_dh_and_ur_yaml_alone_are_the_geometric_fit_on_a_harmonic_ur(tmp_pa
     assert main(args + ["--model", "geometric", "--out", str(tmp_path / "g.urdf"), "--report",
                         str(tmp_path / "g.json")]) == EXIT_OK
     assert main(["dh", str(files["report"]), "--out", str(tmp_path / "dh.yaml"), "--quiet"]) == EXIT_OK
+    assert main(args + ["--offsets", "separate", "--offsets-file", str(tmp_path / "offsets.yaml"), "--out",
+                        str(tmp_path / "separate.urdf"), "--report", str(tmp_path / "s.json")]) == EXIT_OK
     report = json.loads(files["report"].read_text())
     assert report["joint_error_model"] == ["harmonic"]
     q, qt = train.joint_positions, test.joint_positions
@@ -83,8 +85,12 @@ def test_urdf_dh_and_ur_yaml_alone_are_the_geometric_fit_on_a_harmonic_ur(tmp_pa
     write_corrected_urdf(robot.urdf_path, tmp_path / "from_yaml.urdf", {JOINTS[s]: kinematics.segments[s] for s in JOINTS})
     calibration = read_calibration(files["report"])
     table = dh_table(calibration.alone(), "classic")
+    offsets = yaml.safe_load((tmp_path / "offsets.yaml").read_text())
+    assert "fitted without joint errors" in offsets["geometry"]
+    shift = np.array([offsets["joint_offsets"][name] for name in robot.joint_names])
+    separate = urdf_poses(tmp_path / "separate.urdf")  # a controller adds the offsets to the readings
     exported = {"urdf": urdf_poses(files["out"]), "ur yaml": urdf_poses(tmp_path / "from_yaml.urdf"),
-                "dh": table.forward}
+                "dh": table.forward, "offsets separate": lambda x: separate(x + shift)}
     for name, poses in exported.items():
         alone = placed_error(poses(q), poses(qt), train, test)
         assert alone <= (1 + WITHIN) * reference, (name, alone, reference)
@@ -100,6 +106,15 @@ def test_urdf_dh_and_ur_yaml_alone_are_the_geometric_fit_on_a_harmonic_ur(tmp_pa
     assert "fitted without joint errors" in files["ur-yaml"].read_text().splitlines()[1]
     dh = yaml.safe_load((tmp_path / "dh.yaml").read_text())
     assert dh["geometry"] == "alone" and "do not apply the correction" in dh["note"]
+    assert main(["dh", str(files["report"]), "--out", str(tmp_path / "whole.json"), "--geometry", "whole",
+                 "--quiet"]) == EXIT_OK
+    assert json.loads((tmp_path / "whole.json").read_text())["geometry"] == "whole"
+    older = dict(report, model={k: v for k, v in report["model"].items() if k != "geometry_alone"})
+    (tmp_path / "older.json").write_text(json.dumps(older))  # a report of a pincal before the geometry alone
+    capsys.readouterr()
+    assert main(["dh", str(tmp_path / "older.json"), "--out", str(tmp_path / "older_dh.json"), "--quiet"]) == EXIT_OK
+    assert "holds no geometry_alone" in capsys.readouterr().err
+    assert json.loads((tmp_path / "older_dh.json").read_text())["geometry"] == "whole"
     assert report["geometry_alone"]["same_as_whole_model"] is False
     # The joint-correction file alone rebuilds the whole model: its own joint origins and the corrections.
     corrections = yaml.safe_load(files["joint-corrections"].read_text())

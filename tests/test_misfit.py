@@ -83,3 +83,28 @@ def test_a_wrong_tool_frame_is_refused(large_robot, tmp_path, capsys):
     err = capsys.readouterr().err
     assert code == EXIT_USER_ERROR and report is None and err.count("error:") == 1
     assert "misses the measurements" in err and "data do not fit this robot" in err
+
+
+def test_a_urdf_alone_worse_than_nominal_is_refused(robots):
+    """With joint errors the URDF holds the geometry alone: judged on its own held-out error and parameters."""
+    from dataclasses import replace
+
+    from pincal.campaigns.simulate import simulate_campaign
+    from pincal.fit.calibration import calibrate
+    from pincal.fit.validation import cross_validate
+    from pincal.fit.verdict import refusals
+    from pincal.model.joint_errors import Harmonic
+
+    robot = robots("ur10", "tool0")
+    rng = np.random.default_rng(5)
+    data = simulate_campaign(perturbed_truth(robot, rng, Perturbation(harmonic=1e-3)), 40, 20e-6, rng)
+    result = calibrate(robot, data, joint_errors=(Harmonic(),))
+    validation = cross_validate(robot, data, 4, joint_errors=(Harmonic(),))
+    assert validation.errors_alone is not None and refusals(result, 0.0, validation) == []
+    worse = replace(validation, errors_alone=validation.errors_nominal * 1.1)
+    reasons = refusals(result, 0.0, worse)
+    assert len(reasons) == 1 and reasons[0].startswith("the calibrated URDF (the geometry alone")
+    geometric = result.geometric  # its lengths 8 cm off: 16 tolerances
+    far = replace(result, geometric=replace(geometric, phi=geometric.phi + 0.08 * geometric.param.length_mask()))
+    assert any(r.startswith("in the calibrated URDF (the geometry alone)") and "times its tolerance" in r
+               for r in refusals(far, 0.0))

@@ -46,6 +46,8 @@ _EXPORTS = {
     "Payload": "pincal.model.joint_errors",
     "select_model": "pincal.fit.model_selection",
     "cross_validate": "pincal.fit.validation",
+    "held_out_alone": "pincal.fit.geometry_alone",
+    "fit_base_and_tool": "pincal.fit.calibration",
     "simulate_pose_campaign": "pincal.campaigns.simulate",
     "session_truths": "pincal.campaigns.kinds",
     "simulate_sessions": "pincal.campaigns.kinds",

@@ -172,14 +172,19 @@ def _run_dh(args) -> int:
     calibrated = read_calibration(args.calibration, args.urdf)
     with Outputs(inputs=[args.calibration, calibrated.robot.urdf_path]) as outputs:
         out = outputs.file(args.out, "--out")
-        chosen = calibrated.alone() if args.geometry == "alone" else calibrated
+        kind = calibrated.correction.as_document()["kind"]
+        geometry = args.geometry
+        if geometry == "alone" and kind != "none" and calibrated.geometry_alone is None:
+            geometry = "whole"  # a report of an older pincal: it holds the whole model only
+            print(f"note: {args.calibration} holds no geometry_alone (calibrate again to get it): the table holds "
+                  "the whole model's geometry", file=sys.stderr)
+        chosen = calibrated.alone() if geometry == "alone" else calibrated
         try:
             table = dh_table(chosen, args.convention)
         except PincalError as exc:
             raise PincalError(f"{args.calibration}: {exc}") from None
         robot = calibrated.robot
-        document = dh_document(table, args.units, robot.source, robot.tool_frame, args.calibration,
-                               calibrated.correction.as_document()["kind"], args.geometry)
+        document = dh_document(table, args.units, robot.source, robot.tool_frame, args.calibration, kind, geometry)
         outputs.write(out, document_bytes(document, args.out))
         outputs.commit()
     if not args.quiet:

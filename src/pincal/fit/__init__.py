@@ -6,7 +6,10 @@
 - ``calibration``: the staged fit (:func:`calibrate`); ``result``: its outcome.
 - ``identifiability``, ``weak_directions``, ``uncertainty``: what the data identifies and how well.
 - ``validation``, ``fold_refit``, ``model_selection``, ``pose_weighting``: held-out errors and the choices
-  they decide; ``verdict``: whether a result may be used.
+  they decide (the joint error model and its prior width, the orientation weight); ``verdict``: whether a
+  result may be used.
+- ``geometry_alone``: the geometry a user loads alone (the URDF), judged as loaded back;
+  ``session_registration``: a calibration placed on another session's rows (``validate --register``).
 
 Imports the measurement models, the calibrated robot (:mod:`pincal.use`), the model and io.
 """

@@ -125,9 +125,11 @@ class ModelSelection:
         return {m.name: m.width for m in self.result.param.error_models if m.width is not None}
 
     def as_dict(self) -> dict:
-        rule = (f"given (--model {self.chosen}); its prior width the one of lowest {self.folds}-fold held-out RMS"
-                if self.given else f"lowest {self.folds}-fold held-out RMS among the models that beat every model "
-                f"they contain by {self.margin:.0%}; each model's prior width the one of lowest held-out RMS")
+        widening = (f"each model's prior widened from the narrowest while a doubling lowers the {self.folds}-fold "
+                    f"held-out RMS by more than {WIDER_GAIN:.0%}")
+        rule = (f"given (--model {self.chosen}); {widening}" if self.given else
+                f"lowest {self.folds}-fold held-out RMS among the models that beat every model they contain by "
+                f"{self.margin:.0%}; {widening}")
         return {
             "chosen": self.chosen,
             "rule": rule,
@@ -203,7 +205,7 @@ def select_model(
     widths: dict[str, tuple[float, ...]] | None = None,
     **calibrate_options,
 ) -> ModelSelection:
-    """Fit every candidate to all rows (every prior width), judge each by its K-fold held-out error, choose by the rule.
+    """Fit every candidate to all rows (its prior widened while it helps), judge each by its K-fold held-out error, choose.
 
     With pose rows, how their orientations weigh is decided first, on the
     geometric model (:func:`pincal.fit.pose_weighting.select_weighting`, the same
@@ -238,37 +240,19 @@ def select_model(
         widths = WIDTHS if calibrate_options.get("prior", DEFAULT_PRIOR) is not None else {}
     models = measurements if isinstance(measurements, (list, tuple)) else (measurements,)
     folds = min(folds, min(m.n_rows for m in models))
-    geometric = calibrate_geometry(robot, measurements, **calibrate_options)
-    robust = calibrate_options.get("robust")
-
-    def judged(name: str, chosen: tuple[JointErrorModel, ...]):
-        try:
-            outcome = geometric.continued(chosen)
-        except PincalError as exc:
-            return None, str(exc)
-        held_out = one_step_cross_validation(outcome, folds, seed, robust).rms_calibrated
-        score = CandidateScore(name, outcome.identifiability.n_identifiable, outcome.rms_after, held_out,
-                               tuple(m.width for m in chosen))
-        return (score, outcome), None
-
-    scores, results, ladder, best = [], {}, [], {}
+    judge = _Judge(calibrate_geometry(robot, measurements, **calibrate_options), folds, seed,
+                   calibrate_options.get("robust"))
+    scores, results, ladder, reached = [], {}, [], {}
     for candidate in tried:
         if len(candidate.models) == 1 and candidate.models[0].name in widths:
             model = candidate.models[0]
-            outcome, reason = None, None
-            for width in widths[model.name]:  # widened while it helps
-                wider, reason = judged(candidate.name, (replace(model, width=width),))
-                if wider is None:
-                    break
-                ladder.append(wider[0])
-                if outcome is not None and wider[0].rms_held_out >= (1.0 - WIDER_GAIN) * outcome[0].rms_held_out:
-                    break
-                outcome = wider
+            outcome, reason, steps = _widened(judge, candidate.name, model, widths[model.name])
+            ladder += steps
             if outcome is not None:
-                best[model.name] = outcome[0].widths[0]
-        else:
-            chosen = tuple(replace(m, width=best[m.name]) if m.name in best else m for m in candidate.models)
-            outcome, reason = judged(candidate.name, chosen)
+                reached[model.name] = outcome[0].widths[0]
+        else:  # several models (all): each at the width its own ladder reached
+            outcome, reason = judge(candidate.name, tuple(replace(m, width=reached[m.name]) if m.name in reached
+                                                          else m for m in candidate.models))
         if outcome is None:
             skipped += ((candidate.name, reason),)
             continue
@@ -280,6 +264,44 @@ def select_model(
         raise PincalError(f"--model {given} cannot be fitted: {dict(skipped).get(given, 'not a candidate')}")
     return ModelSelection(tuple(scores), chosen, results[chosen], folds, margin, skipped, choice, tuple(ladder),
                           given is not None)
+
+
+@dataclass(frozen=True, eq=False)
+class _Judge:
+    """Fits joint error models after the one geometric fit and scores them by their one-step held-out error."""
+
+    geometric: object
+    folds: int
+    seed: int
+    robust: object
+
+    def __call__(self, name: str, models: tuple[JointErrorModel, ...]):
+        """((score, result), None), or (None, why the models could not be fitted)."""
+        try:
+            outcome = self.geometric.continued(models)
+        except PincalError as exc:
+            return None, str(exc)
+        held_out = one_step_cross_validation(outcome, self.folds, self.seed, self.robust).rms_calibrated
+        score = CandidateScore(name, outcome.identifiability.n_identifiable, outcome.rms_after, held_out,
+                               tuple(m.width for m in models))
+        return (score, outcome), None
+
+
+def _widened(judge: _Judge, name: str, model: JointErrorModel, widths: Sequence[float]):
+    """``model`` widened from the narrowest of ``widths`` while a step lowers the held-out error by :data:`WIDER_GAIN`.
+
+    Returns the reached (score, result) or None, why none could be fitted, and every step's score.
+    """
+    outcome, reason, steps = None, None, []
+    for width in widths:
+        wider, reason = judge(name, (replace(model, width=width),))
+        if wider is None:
+            break
+        steps.append(wider[0])
+        if outcome is not None and wider[0].rms_held_out >= (1.0 - WIDER_GAIN) * outcome[0].rms_held_out:
+            break  # a plateau: the data have no more to say
+        outcome = wider
+    return outcome, reason, steps
 
 
 def refit_chosen(models: Sequence[JointErrorModel], weighting: WeightingChoice | None = None):

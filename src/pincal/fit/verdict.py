@@ -63,6 +63,22 @@ def refusals(
     moved = _largest_move(result, reference)
     if moved is not None:
         out.append(moved)
+    return out + _alone_refusals(result, validation, reference)
+
+
+def _alone_refusals(result: CalibrationResult, validation, reference: Prior) -> list[str]:
+    """Why the geometry written alone (the URDF of a calibration with joint errors) should not be used."""
+    alone = result.geometry_alone
+    if alone is result:
+        return []
+    out = []
+    if validation is not None and validation.errors_alone is not None and validation.rms_alone > validation.rms_nominal:
+        out.append(f"the calibrated URDF (the geometry alone, without the joint errors) predicts the held-out rows "
+                   f"worse than the nominal model ({validation.rms_alone * 1e3:.4g} against "
+                   f"{validation.rms_nominal * 1e3:.4g} mm RMS)")
+    moved = _largest_move(alone, reference)
+    if moved is not None:
+        out.append(f"in the calibrated URDF (the geometry alone): {moved}")
     return out
 
 

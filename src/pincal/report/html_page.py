@@ -368,6 +368,12 @@ def _settings(report: dict) -> str:
     threshold = report.get("robust_threshold")
     rows.append(["robust threshold", "least squares (no robust loss)" if threshold is None
                  else escape(f"{threshold:.4g} × the stated noise (group norm)")])
+    selection = report.get("model_selection")
+    widths = ", ".join(f"{m} {w * 1e3:g} mrad" for m, w in (selection or {}).get("chosen_prior_widths", {}).items())
+    models = report["joint_error_model"]
+    models = models if isinstance(models, str) else " and ".join(models)
+    rows.append(["joint errors", escape(models + (f" (prior widths {widths})" if widths else "")
+                                        + f"; the URDF holds {report['geometry_alone']['holds']}")])
     weighting = report.get("pose_weighting")
     if weighting:
         from pincal.report.summary import weighting_text

@@ -115,7 +115,7 @@ def selection_lines(selection) -> list[str]:
     """The candidates' held-out errors and the choice, for the terminal."""
     if selection is None:
         return []
-    rule = (f"the model given by --model" if selection.given
+    rule = ("the model given by --model" if selection.given
             else f"a richer model must be {selection.margin:.0%} better than each model it contains")
     lines = [f"model selection ({selection.folds}-fold held-out RMS [mm], {rule}; "
              "each prior widened while it helps):"]
