@@ -11,15 +11,6 @@ from dataclasses import dataclass, replace
 
 from pincal.errors import PincalError
 
-#: The comment the corrected URDF carries when the calibration has joint errors.
-URDF_NOTE = (
-    "pincal: this URDF holds the calibrated geometry and encoder offsets only. The calibration also found "
-    "joint errors that depend on the configuration ({models}), which no URDF can hold: apply them from the "
-    "joint-correction file that pincal calibrate writes on request, or from its report (pincal compensate and "
-    "pincal validate read it)."
-)
-
-
 def add_calibrate_arguments(parser: argparse.ArgumentParser) -> None:
     """``--model``, ``--harmonic-order``, ``--payload``, ``--joint-corrections``."""
     parser.add_argument(
@@ -96,31 +87,31 @@ class ModelFit:
 def fit(robot, measurements, args, options: dict) -> ModelFit:
     """Calibrate with the model ``--model`` names (choosing it by held-out error for auto)."""
     from pincal.fit.model_selection import candidates, named_candidate, refit_chosen, select_model
-    from pincal.fit.pose_weighting import effective_weighting, has_poses, reweighted, select_weighting
+    from pincal.fit.pose_weighting import effective_weighting, has_poses, select_weighting
 
     chosen = payload(args.payload)
     weighting = effective_weighting(args.orientation_weight, options.get("noise", "estimate"))
-    if args.model != "auto":
-        models = named_candidate(args.model, robot, chosen, args.harmonic_order).models
+    if args.model == "geometric":
         choice = None
         if has_poses(measurements) and weighting != "stated":
             choice = select_weighting(robot, measurements, weighting=weighting, **options)
-        refit = refit_chosen(models, choice)
-        if choice is not None and not models:  # geometric: the weighting's own fit is the calibration
-            return ModelFit(choice.result, None, refit, choice)
-        factor = 1.0 if choice is None else choice.lever_factor
-        return ModelFit(_fitted(models, reweighted(measurements, factor), robot, options), None, refit, choice)
+            return ModelFit(choice.result, None, refit_chosen((), choice), choice)  # the weighting's own fit
+        return ModelFit(_fitted(measurements, robot, options), None, refit_chosen(()), None)
     tried, skipped = candidates(robot, chosen, args.harmonic_order)
-    selection = select_model(robot, measurements, tried, weighting=weighting, **options)
+    given = None
+    if args.model != "auto":  # the model given, its prior width chosen: it and the models it contains are fitted
+        named = named_candidate(args.model, robot, chosen, args.harmonic_order)
+        tried, skipped, given = tuple(c for c in tried if c.name == named.name or c.name in named.contains), (), named.name
+    selection = select_model(robot, measurements, tried, weighting=weighting, given=given, **options)
     selection = replace(selection, skipped=skipped + selection.skipped)
-    models = next(c.models for c in tried if c.name == selection.chosen)
+    models = selection.result.param.error_models  # with the prior widths chosen
     return ModelFit(selection.result, selection, refit_chosen(models, selection.weighting), selection.weighting)
 
 
-def _fitted(models, measurements, robot, options):
+def _fitted(measurements, robot, options):
     from pincal.fit.calibration import calibrate
 
-    return calibrate(robot, measurements, joint_errors=models, **options)
+    return calibrate(robot, measurements, **options)
 
 
 def payload_per_row(args) -> bool:
@@ -129,10 +120,17 @@ def payload_per_row(args) -> bool:
 
 
 def urdf_note(result) -> str | None:
-    """The corrected URDF's comment, when the calibration has joint errors."""
-    if not result.param.has_joint_errors:
-        return None
-    return URDF_NOTE.format(models=", ".join(m.name for m in result.param.error_models))
+    """The corrected URDF's comment, when the calibration has joint errors (its URDF then holds the geometry alone)."""
+    from pincal.report.geometry_alone import urdf_note as note
+
+    return note(result)
+
+
+def file_note(result) -> str | None:
+    """What a file loaded alone (UR kinematics) holds, when the calibration has joint errors."""
+    from pincal.report.geometry_alone import file_note as note
+
+    return note(result)
 
 
 def _std(value: float) -> float | None:
@@ -149,11 +147,14 @@ def joint_corrections_document(result) -> dict:
         return {"kind": "none", "formula": "model angle = reading (+ encoder offset where kept apart): "
                 "the calibration has no configuration-dependent joint errors",
                 "joints": {name: {} for name in result.param.robot.joint_names}}
+    from pincal.report.geometry_alone import whole_model_geometry
+
     document = errors.as_document()
     std = dict(zip(result.param.names, result.std))
     document["std"] = {joint: {kind: _std(std[f"{joint}.{kind}"]) for kind in terms}
                        for joint, terms in document["joints"].items()}
     document["formula"] = JOINT_ERRORS_FORMULA
+    document["geometry"] = whole_model_geometry(result)  # self-contained: the corrections with their own geometry
     return document
 
 

@@ -153,6 +153,9 @@ def _dh_parser(commands) -> None:
                     help="classic (distal) or modified (proximal, Craig) DH (default classic)")
     dh.add_argument("--units", choices=("m-rad", "mm-deg"), default="m-rad",
                     help="metres and radians (default) or millimetres and degrees")
+    dh.add_argument("--geometry", choices=("alone", "whole"), default="alone",
+                    help="alone (default): the geometry best used without joint errors, as the calibrated URDF "
+                    "holds it; whole: the whole model's geometry, exact only with its joint correction")
     dh.add_argument("--quiet", action="store_true", help="print nothing but errors")
     dh.set_defaults(run=_run_dh)
 
@@ -169,13 +172,19 @@ def _run_dh(args) -> int:
     calibrated = read_calibration(args.calibration, args.urdf)
     with Outputs(inputs=[args.calibration, *calibrated.robot.input_files]) as outputs:
         out = outputs.file(args.out, "--out")
+        kind = calibrated.correction.as_document()["kind"]
+        geometry = args.geometry
+        if geometry == "alone" and kind != "none" and calibrated.geometry_alone is None:
+            geometry = "whole"  # a report of an older pincal: it holds the whole model only
+            print(f"note: {args.calibration} holds no geometry_alone (calibrate again to get it): the table holds "
+                  "the whole model's geometry", file=sys.stderr)
+        chosen = calibrated.alone() if geometry == "alone" else calibrated
         try:
-            table = dh_table(calibrated, args.convention)
+            table = dh_table(chosen, args.convention)
         except PincalError as exc:
             raise PincalError(f"{args.calibration}: {exc}") from None
         robot = calibrated.robot
-        document = dh_document(table, args.units, robot.source, robot.tool_frame, args.calibration,
-                               calibrated.correction.as_document()["kind"])
+        document = dh_document(table, args.units, robot.source, robot.tool_frame, args.calibration, kind, geometry)
         outputs.write(out, document_bytes(document, args.out))
         outputs.commit()
     if not args.quiet:
@@ -201,8 +210,10 @@ def _validate_parser(commands) -> None:
     val.add_argument("--html", metavar="ACCURACY.html", help="also write a self-contained HTML page")
     val.add_argument("--same-target", type=float, default=1e-4, metavar="TOL",
                      help="rows whose readings all agree within TOL [rad, m] visit the same target (default 1e-4)")
-    val.add_argument("--register", action="store_true",
-                     help="refit the measurement frame's placement per model on this data (the instrument moved)")
+    val.add_argument("--register", nargs="?", const="base", metavar="base|tool|base,tool",
+                     help="refit per model on this data, before judging: base, the measurement frame's placement "
+                     "(the instrument moved; the default of a bare --register), tool, the marker points (re-mounted), "
+                     "or both (another session)")
     val.add_argument("--units", choices=("m", "mm"), default="m",
                      help="lengths in the data file: m (default) or mm (converted)")
     val.add_argument("--angles", choices=("rad", "deg"), default="rad",
@@ -227,6 +238,9 @@ def _validation_table(args, robot):
 
 
 def _run_validate(args) -> int:
+    from dataclasses import replace
+
+    from pincal.fit.session_registration import parse_parts, register_session
     from pincal.use.accuracy import accuracy
     from pincal.errors import PincalError
     from pincal.report.accuracy import accuracy_dict, accuracy_html, accuracy_text
@@ -234,6 +248,7 @@ def _run_validate(args) -> int:
     from pincal.io.outputs import Outputs
     from pincal.io.strict_json import strict_json
 
+    parts = parse_parts(args.register) if args.register is not None else ()
     calibrated = read_calibration(args.calibration, args.urdf)
     with Outputs(inputs=[args.calibration, args.data, *calibrated.robot.input_files]) as outputs:
         report = outputs.file(args.report, "--report") if args.report else None
@@ -242,7 +257,9 @@ def _run_validate(args) -> int:
         if table.ignored_columns:
             print(f"note: ignoring columns {', '.join(table.ignored_columns)} of {args.data}", file=sys.stderr)
         try:
-            result = accuracy(calibrated, table.joint_positions, table.points, args.same_target, args.register)
+            registered = register_session(calibrated, table.joint_positions, table.points, parts)
+            result = replace(accuracy(registered, table.joint_positions, table.points, args.same_target),
+                             refitted=parts, registered=bool(parts))
         except PincalError as exc:
             raise PincalError(f"{args.data}: {exc}") from None
         summary = accuracy_dict(result, {"calibration": args.calibration, "data": args.data,

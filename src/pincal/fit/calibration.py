@@ -145,15 +145,39 @@ def calibrate(
     """
     settings = _Settings(options, rank_tolerance, prior, robust, noise, tuple(known_distances))
     state = _geometry(robot, _as_models(measurements), stages, settings, remounted)
-    if joint_errors:
-        state = _with_joint_errors(state, joint_errors, settings)
-    return _finish(state, settings)
+    geometric = _finish(state, settings)
+    if not joint_errors:
+        return geometric
+    return replace(_finish(_with_joint_errors(state, joint_errors, settings), settings), geometric=geometric)
 
 
-def calibrate_geometry_then(
+@dataclass(frozen=True, eq=False)
+class GeometricFit:
+    """A geometric calibration, and its continuation by joint error models (each from the same geometric state).
+
+    Attributes:
+        result: The geometric calibration (what ``--model geometric`` gives).
+    """
+
+    result: CalibrationResult
+    _state: _FitState
+    _settings: _Settings
+
+    def continued(self, models: Sequence[JointErrorModel]) -> CalibrationResult:
+        """The calibration with ``models``' stage after the geometry (as :func:`calibrate` with ``joint_errors``).
+
+        Raises:
+            PincalError: Their stage cannot be solved (too few measurements for the weights, say).
+        """
+        if not models:
+            return self.result
+        return replace(_finish(_with_joint_errors(self._state, models, self._settings), self._settings),
+                       geometric=self.result)
+
+
+def calibrate_geometry(
     robot: Robot,
     measurements: MeasurementModel | Sequence[MeasurementModel],
-    candidates: Sequence[Sequence[JointErrorModel]],
     stages: tuple[Stage, ...] = DEFAULT_STAGES,
     options: SolverOptions = SolverOptions(),
     rank_tolerance: float = RANK_TOLERANCE,
@@ -162,37 +186,76 @@ def calibrate_geometry_then(
     noise: str = "estimate",
     remounted: bool = False,
     known_distances: Sequence[PointDistance] = (),
+) -> GeometricFit:
+    """The geometric stages of :func:`calibrate` (same arguments), solved once for any joint error models after them.
+
+    What model selection needs: every candidate continues the one geometric fit.
+
+    Raises:
+        DataError, IdentifiabilityError: As :func:`calibrate`.
+    """
+    settings = _Settings(options, rank_tolerance, prior, robust, noise, tuple(known_distances))
+    geometry = _geometry(robot, _as_models(measurements), stages, settings, remounted)
+    return GeometricFit(_finish(geometry, settings), geometry, settings)
+
+
+def calibrate_geometry_then(
+    robot: Robot,
+    measurements: MeasurementModel | Sequence[MeasurementModel],
+    candidates: Sequence[Sequence[JointErrorModel]],
+    **calibrate_options,
 ) -> list[CalibrationResult | PincalError]:
     """One geometric calibration, continued by each set of joint error models in ``candidates``.
 
     The same as :func:`calibrate` with ``joint_errors=candidate`` for each
     candidate (an empty one is the geometric result), with the geometric
-    stages solved once for all: what model selection needs. The other
-    arguments are those of :func:`calibrate`.
+    stages solved once for all. The other arguments are those of
+    :func:`calibrate_geometry`.
 
     Returns:
         Per candidate its result, or the error that stopped its joint error
         stage (too few measurements for its weights, say). Errors of the
         geometric stages are raised.
     """
-    settings = _Settings(options, rank_tolerance, prior, robust, noise, tuple(known_distances))
-    geometry = _geometry(robot, _as_models(measurements), stages, settings, remounted)
+    geometric = calibrate_geometry(robot, measurements, **calibrate_options)
     out: list[CalibrationResult | PincalError] = []
     for candidate in candidates:
         try:
-            out.append(_finish(_with_joint_errors(geometry, candidate, settings) if candidate else geometry, settings))
+            out.append(geometric.continued(candidate))
         except PincalError as exc:
             out.append(exc)
     return out
 
 
-def _geometry(robot: Robot, models: tuple, stages: tuple[Stage, ...], settings: _Settings, remounted: bool) -> _FitState:
+def fit_base_and_tool(
+    robot: Robot,
+    measurements: MeasurementModel | Sequence[MeasurementModel],
+    options: SolverOptions = SolverOptions(),
+    robust: RobustLoss | None = None,
+    remounted: bool = False,
+    known_distances: Sequence[PointDistance] = (),
+) -> CalibrationResult:
+    """The robot's geometry as it is, with only the outside world fitted: base, tool, planes, points.
+
+    What a user does with a URDF (or any geometry) loaded alone: place the
+    instrument and the markers on it. The result's ``rms_before`` and
+    ``rms_after`` are that fit's; the measurements keep their weights as
+    given (the noise level is not estimated: only the relative weights
+    matter for where base and tool land).
+    """
+    settings = _Settings(options, RANK_TOLERANCE, None, robust, "known", tuple(known_distances))
+    state = _geometry(robot, _as_models(measurements), (BASE_AND_TOOL,), settings, remounted, check_joints=False)
+    return _finish(state, settings)
+
+
+def _geometry(robot: Robot, models: tuple, stages: tuple[Stage, ...], settings: _Settings, remounted: bool,
+              check_joints: bool = True) -> _FitState:
     """The geometric stages from the closed-form start."""
     check_campaign(models, settings.known_distances)
     param = campaign_parametrisation(robot, models, remounted)
     param, phi = initial_campaign(param, models)
     state = _run_stages(_FitState(param, phi, NoiseLevel.of(settings.noise, models)), stages, settings, first=True)
-    if not any(state.identifiability.identified[s].any() for s in param.joint_slices):
+    if check_joints and not any(state.identifiability.identified[s].any() for s in param.joint_slices):
         raise IdentifiabilityError("the data identifies no joint parameter: the configurations are too few or too alike")
     return state
 

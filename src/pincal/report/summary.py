@@ -51,6 +51,8 @@ def summary_text(result: CalibrationResult, report: dict, validation=None, verbo
         how = f"{validation.folds}-fold" if validation.folds > 1 else f"{validation.held_out_rows.size} held out"
         lines += [_error_line(f"nominal, {how}", validation.errors_nominal),
                   _error_line(f"calibrated, {how}", validation.errors_calibrated)]
+        if validation.errors_alone is not None:
+            lines.append(_error_line(f"URDF alone, {how}", validation.errors_alone))
     if result.param.has_frame and result.orientation_rms() is not None:
         lines.append(f"orientation RMS: nominal {result.orientation_rms(result.stages[0].solver.phi) * 1e3:.3f} mrad "
                      f"-> calibrated {result.orientation_rms() * 1e3:.3f} mrad")
@@ -113,12 +115,19 @@ def selection_lines(selection) -> list[str]:
     """The candidates' held-out errors and the choice, for the terminal."""
     if selection is None:
         return []
-    lines = [f"model selection ({selection.folds}-fold held-out RMS [mm], a richer model must be "
-             f"{selection.margin:.0%} better than each model it contains):"]
+    rule = ("the model given by --model" if selection.given
+            else f"a richer model must be {selection.margin:.0%} better than each model it contains")
+    lines = [f"model selection ({selection.folds}-fold held-out RMS [mm], {rule}; "
+             "each prior widened while it helps):"]
     for score in selection.scores:
         mark = "  <- chosen" if score.name == selection.chosen else ""
+        widths = [w for w in score.widths if w is not None]
+        prior = f"; prior {'/'.join(f'{w * 1e3:g}' for w in widths)} mrad" if widths else ""
         lines.append(f"  {score.name:12s} {score.rms_held_out * 1e3:9.4f}   ({score.parameters} parameters, fitted "
-                     f"{score.rms_fitted * 1e3:.4f}){mark}")
+                     f"{score.rms_fitted * 1e3:.4f}{prior}){mark}")
+    for name in dict.fromkeys(s.name for s in selection.ladder):
+        steps = [f"{s.widths[0] * 1e3:g}: {s.rms_held_out * 1e3:.4f}" for s in selection.ladder if s.name == name]
+        lines.append(f"    {name} prior width [mrad]: held-out   " + "   ".join(steps))
     lines += [f"  {name:12s} not tried: {reason}" for name, reason in selection.skipped]
     return lines
 
@@ -145,8 +154,9 @@ def _model_lines(result: CalibrationResult, selection) -> list[str]:
     """The model selection table, and the joint error model in use."""
     lines = selection_lines(selection)
     models = [m.name for m in result.param.error_models]
-    lines.append(f"joint errors: {' and '.join(models)} (not in the URDF: see the joint-correction file)" if models
-                 else "joint errors: none (geometric model)")
+    lines.append(f"joint errors: {' and '.join(models)}; the URDF holds the geometric calibration, best used alone "
+                 f"(fitted RMS {result.geometry_alone.rms_after * 1e3:.4f} mm), the joint-correction file the whole "
+                 "model's own geometry with its corrections" if models else "joint errors: none (geometric model)")
     if result.identifiability.at_bound:
         lines.append(f"held at zero (a negative compliance is not physical): {', '.join(result.identifiability.at_bound)}")
     return lines
