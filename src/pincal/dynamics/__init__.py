@@ -1,0 +1,1 @@
+"""Dynamic identification: inertial parameters, friction, offsets and rotor inertia from recordings."""
