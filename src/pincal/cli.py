@@ -113,6 +113,9 @@ def _parser() -> argparse.ArgumentParser:
     ide.set_defaults(run=_run_identify)
 
     cli_campaigns.add_parsers(commands)
+    from pincal import cli_dynamics
+
+    cli_dynamics.add_parser(commands)
 
 
     demo = commands.add_parser(

@@ -32,8 +32,9 @@ def _simulate_parser(commands) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     robot_arguments(sim)
-    sim.add_argument("--n", type=int, required=True,
-                     help="rows per session (tracker, mocap, camera, fixture), per pivot (ballbar), or pairs (gauge)")
+    sim.add_argument("--n", type=int,
+                     help="rows per session (tracker, mocap, camera, fixture), per pivot (ballbar), or pairs (gauge); "
+                     "required but with --dynamics")
     sim.add_argument("--out", required=True, help="measurements CSV to write")
     sim.add_argument("--instrument", choices=("tracker", "mocap", "camera", "fixture", "ballbar", "gauge",
                                               "theodolite", "cameras", "wrist-camera"),
@@ -62,6 +63,9 @@ def _simulate_parser(commands) -> None:
 
     add_simulate_arguments(sim)
     collision_arguments(sim)
+    from pincal.cli_dynamics import add_simulate_arguments as add_dynamics_arguments
+
+    add_dynamics_arguments(sim)
     sim.set_defaults(run=_run_simulate)
 
 
@@ -109,6 +113,14 @@ def _run_simulate(args) -> int:
     from pincal.cli_models import simulated_perturbation, truth_joint_errors_bytes
     from pincal.simulate import INSTRUMENTS, perturbed_truth
 
+    if args.dynamics or args.trajectory:  # a torque recording for dynamic identification
+        from pincal.cli_dynamics import run_simulate
+
+        return run_simulate(args)
+    if args.n is None:
+        from pincal.errors import PincalError
+
+        raise PincalError("simulate: --n is required (rows of the campaign), unless --dynamics")
     robot = load_robot(args.robot, args.tool)
     check_sizes("simulate", args, robot)
     default_sessions = {"fixture": 6, "theodolite": 2, "cameras": 2}.get(args.instrument, 1)

@@ -189,8 +189,10 @@ def _run_dh(args) -> int:
 
 def _validate_parser(commands) -> None:
     val = commands.add_parser(
-        "validate", help="ISO 9283-style accuracy (AP, RP) of the calibrated and the nominal model on new measurements",
+        "validate", help="ISO 9283-style accuracy (AP, RP) of the calibrated and the nominal model on new measurements; "
+        "held-out torques of a dynamics report",
         epilog="examples:\n  pincal validate report.json --data validation.csv\n"
+        "  pincal validate dyn.json --data recording.csv --predictions predictions.csv\n"
         "  pincal validate report.json --data validation.csv --report accuracy.json --html accuracy.html\n",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -204,6 +206,9 @@ def _validate_parser(commands) -> None:
     val.add_argument("--register", action="store_true",
                      help="refit the measurement frame's placement per model on this data (the instrument moved)")
     val.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    from pincal.cli_dynamics import add_validate_arguments
+
+    add_validate_arguments(val)
     val.set_defaults(run=_run_validate)
 
 
@@ -215,7 +220,12 @@ def _run_validate(args) -> int:
     from pincal.io.measurements_csv import read_measurements
     from pincal.io.outputs import Outputs
     from pincal.io.strict_json import strict_json
+    from pincal.cli_dynamics import is_dynamics_report, run_validate
 
+    if is_dynamics_report(args.calibration):  # a report of pincal dynamics: held-out torques
+        return run_validate(args)
+    if args.predictions:
+        raise PincalError(f"--predictions is for dynamics reports; {args.calibration} is not one")
     calibrated = read_calibration(args.calibration, args.urdf)
     with Outputs(inputs=[args.calibration, args.data, calibrated.robot.urdf_path]) as outputs:
         report = outputs.file(args.report, "--report") if args.report else None

@@ -125,6 +125,7 @@ RANGES: dict[str, tuple[Range, ...]] = {
         _SEED,
     ),
     "demo": (_SEED,),
+    "dynamics": (),  # checked by pincal.cli_dynamics
     "import-ur": (),
     "compensate": (),
     "dh": (),
@@ -223,6 +224,8 @@ def check_options(command: str, args: argparse.Namespace) -> None:
     Raises:
         PincalError: Naming the option, what it must be and what was given.
     """
+    if command == "simulate" and getattr(args, "dynamics", False):
+        return  # a torque recording: pincal.cli_dynamics checks its own options (--noise is in N m there)
     for rule in RANGES[command]:
         rule.check(getattr(args, rule.attribute))
     meaning = MEANINGS.get(command)

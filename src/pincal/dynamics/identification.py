@@ -112,10 +112,12 @@ def identify_dynamics(robot: Robot, recordings, held_out=None, transmission: Tra
         pairs = [r.split(settings.held_out_fraction) for r in training]
         description = f"the last {100 * settings.held_out_fraction:.0f}% of each recording (a later time block)"
     trains = [train for train, _ in pairs]
-    cutoff = settings.filter.cutoff or _common_cutoff(trains, settings.filter)
+    cutoff, bandwidth = (settings.filter.cutoff, None) if settings.filter.cutoff else _common_cutoff(trains,
+                                                                                                     settings.filter)
     train_parts = []
+    coulomb = regressor.coulomb_features if "coulomb" in settings.drives.terms else None
     for recording in trains:
-        processed = process(recording, settings.filter, cutoff)
+        processed = process(recording, settings.filter, cutoff, coulomb)
         found = check_signals(recording, processed, tuple(j.prismatic for j in robot.chain))
         train_parts.append(_Part(recording, processed, ~found.unusable, found))
     held_parts = _held_parts(pairs, separate, train_parts, settings.filter, cutoff, robot)
@@ -142,7 +144,7 @@ def identify_dynamics(robot: Robot, recordings, held_out=None, transmission: Tra
     return DynamicsResult(robot=robot, regressor=regressor, settings=settings, theta=theta, nominal=nominal,
                           nominal_with_offsets=offsets, least_squares=ls, consistent=consistent, weight_choice=choice,
                           validation=validation, recordings=_summaries(train_parts, held_parts), cutoff=cutoff,
-                          scales=scales,
+                          bandwidth=bandwidth, scales=scales,
                           train_rows=int(train.counts.sum()))
 
 
@@ -163,11 +165,12 @@ def _recordings(given, robot: Robot, transmission: Transmission) -> list[TorqueR
     return out
 
 
-def _common_cutoff(recordings: list[TorqueRecording], settings: FilterSettings) -> float:
-    """One cut-off for every recording: the highest their spectra ask for, below each one's Nyquist frequency."""
+def _common_cutoff(recordings: list[TorqueRecording], settings: FilterSettings) -> tuple[float, float]:
+    """One cut-off for every recording: the highest their spectra ask for, below each one's Nyquist frequency;
+    and the widest motion bandwidth it came from."""
     chosen = [process(r, settings) for r in recordings]
-    cutoff = max(p.cutoff for p in chosen)
-    return min(cutoff, min(0.4 * p.rate for p in chosen))
+    widest = max(chosen, key=lambda p: p.cutoff)
+    return min(widest.cutoff, min(0.4 * p.rate for p in chosen)), widest.bandwidth
 
 
 def _held_parts(pairs, separate, train_parts, settings, cutoff, robot) -> list[_Part]:
@@ -213,8 +216,9 @@ def _selection_equations(regressor, train_parts: list[_Part], settings: Settings
     for part in train_parts:
         first, later = part.recording.split(settings.selection_fraction)
         try:
-            fits.append(_Part(first, process(first, settings.filter, cutoff), part.usable))
-            selections.append(_Part(later, process(later, settings.filter, cutoff), part.usable))
+            coulomb = regressor.coulomb_features if "coulomb" in settings.drives.terms else None
+            fits.append(_Part(first, process(first, settings.filter, cutoff, coulomb), part.usable))
+            selections.append(_Part(later, process(later, settings.filter, cutoff, coulomb), part.usable))
         except DataError as exc:
             raise DataError(f"{exc}: too few samples to choose the prior's weight on a later block (state it with "
                             "--prior-weight, or record longer)") from None

@@ -23,8 +23,6 @@ from __future__ import annotations
 
 import io
 import os
-from dataclasses import replace
-
 import numpy as np
 
 from pincal.dynamics.recording import TorqueRecording
@@ -36,13 +34,15 @@ SUFFIXES = ("velocity", "effort", "current", "model_effort")
 _MAX_MAGNITUDE = 1e6
 
 
-def read_recording(path: str | os.PathLike, transmission: Transmission, rate: float | None = None) -> TorqueRecording:
+def read_recording(path: str | os.PathLike, transmission: Transmission, rate: float | None = None,
+                   require_torques: bool = True) -> TorqueRecording:
     """Read ``path`` (see the module's contract) through ``transmission``.
 
     Args:
         path: The CSV file.
         transmission: Chain joints, gears and drive gains (:class:`~pincal.dynamics.transmission.Transmission`).
         rate: Sample rate [Hz] for a file without a ``time`` column (then required).
+        require_torques: False for a trajectory file (positions only; its torques are NaN).
 
     Raises:
         DataError: What is wrong, with the line and column.
@@ -62,16 +62,16 @@ def read_recording(path: str | os.PathLike, transmission: Transmission, rate: fl
                         "<joint>.effort ...)")
     header_line, header_text = numbered[0]
     header = [cell.strip() for cell in header_text.split(",")]
-    columns = _columns(header, source, header_line, transmission.joint_names)
+    columns = _columns(header, source, header_line, transmission.joint_names, require_torques)
     rows = numbered[1:]
     if not rows:
         raise DataError(f"{source}: no samples after the header")
     table = _numbers(rows, len(header), header, source)
     file_lines = np.array([number for number, _ in rows])
-    return _recording(source, table, file_lines, columns, header, transmission, rate)
+    return _recording(source, table, file_lines, columns, transmission, rate)
 
 
-def _columns(header: list[str], source: str, line: int, joints: tuple[str, ...]) -> dict:
+def _columns(header: list[str], source: str, line: int, joints: tuple[str, ...], require_torques: bool) -> dict:
     """Where each quantity is: {"time": index or None, "position": {joint: index}, suffix: {joint: index}, "ignored": [...]}."""
     seen: dict[str, int] = {}
     for index, name in enumerate(header):
@@ -95,7 +95,7 @@ def _columns(header: list[str], source: str, line: int, joints: tuple[str, ...])
     if missing:
         raise DataError(f"{source}, line {line}: no position column for chain joint{'s' if len(missing) > 1 else ''} "
                         f"{', '.join(missing)} (a column named as the joint in the URDF)")
-    if not found["effort"] and not found["current"]:
+    if require_torques and not found["effort"] and not found["current"]:
         raise DataError(f"{source}, line {line}: no effort columns: give <joint>.effort [N m, N] or <joint>.current "
                         "(with --drive-gains) for the chain joints")
     if found["effort"] and found["current"]:
@@ -133,8 +133,8 @@ def _numbers(rows: list[tuple[int, str]], width: int, header: list[str], source:
     raise DataError(f"{source}: cannot read the numbers")  # (loadtxt refused what float() reads: not expected)
 
 
-def _recording(source: str, table: np.ndarray, lines: np.ndarray, columns: dict, header: list[str],
-               transmission: Transmission, rate: float | None) -> TorqueRecording:
+def _recording(source: str, table: np.ndarray, lines: np.ndarray, columns: dict, transmission: Transmission,
+               rate: float | None) -> TorqueRecording:
     joints = transmission.joint_names
     n_samples = table.shape[0]
     if columns["time"] is not None:
@@ -174,11 +174,13 @@ def _recording(source: str, table: np.ndarray, lines: np.ndarray, columns: dict,
                             "per unit of the signal, motor side)")
         torques = transmission.joint_torques(block("current"))
         notes.append("joint torques from the .current columns: tau = G^T (k * signal)")
-    else:
+    elif columns["effort"]:
         if transmission.drive_gains is not None:
             raise DataError(f"{source}: --drive-gains convert .current columns, and this file holds joint torques "
                             "(.effort)")
         torques = block("effort")
+    else:
+        torques = np.full((n_samples, len(joints)), np.nan)
     velocities = block("velocity")
     if velocities is not None and transmission.motor_positions:
         velocities = np.linalg.solve(transmission.gear, np.nan_to_num(velocities).T).T
@@ -191,8 +193,22 @@ def _recording(source: str, table: np.ndarray, lines: np.ndarray, columns: dict,
     if columns["ignored"]:
         notes.append(f"ignored columns: {', '.join(columns['ignored'])}")
     unmeasured = [j for k, j in enumerate(joints) if np.isnan(torques[:, k]).all()]
-    if unmeasured:
+    if unmeasured and len(unmeasured) < len(joints):
         notes.append(f"no torque for {', '.join(unmeasured)}: their rows are not fitted")
-    recording = TorqueRecording(source, joints, times, positions, torques, velocities, model, lines, clock,
-                                notes=tuple(notes))
-    return replace(recording)
+    return TorqueRecording(source, joints, times, positions, torques, velocities, model, lines, clock,
+                           notes=tuple(notes))
+
+
+def recording_bytes(recording: TorqueRecording) -> bytes:
+    """``recording`` in this format: ``time``, positions, ``.velocity`` (if it has them), ``.effort``
+    (every number as the shortest text that reads back to the same double)."""
+    names = recording.joint_names
+    velocities = recording.velocities
+    header = ["time", *names, *((f"{j}.velocity" for j in names) if velocities is not None else ()),
+              *(f"{j}.effort" for j in names)]
+    blocks = [recording.times[:, None], recording.positions, *((velocities,) if velocities is not None else ()),
+              recording.torques]
+    table = np.hstack(blocks)
+    lines = [",".join(header)]
+    lines += [",".join(repr(float(v)) for v in row) for row in table]
+    return ("\n".join(lines) + "\n").encode()

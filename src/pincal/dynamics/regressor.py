@@ -186,6 +186,11 @@ class TorqueRegressor:
         """(M, n, p) d(error)/d(theta): the regressor, constant (the model is linear)."""
         return self.matrix(motion, payload)
 
+    def coulomb_features(self, qd: np.ndarray) -> np.ndarray:
+        """(N, n) ``tanh(v_k / (v_c |G_kk|))`` per motor ``k``, from joint velocities (N, n)."""
+        gear = self.transmission.gear
+        return np.tanh(self.transmission.motor_rates(qd) / (self.drives.coulomb_velocity * np.abs(np.diag(gear))))
+
     def support(self, joint: int) -> np.ndarray:
         """Indices of the columns that can be nonzero in joint ``joint``'s rows: the bodies it carries (itself
         and those after it in the chain), the drives that act on it, the payload and its own gain."""
@@ -218,9 +223,10 @@ class TorqueRegressor:
         gear = self.transmission.gear
         if self.drives.terms:
             velocity = self.transmission.motor_rates(motion.qd[pick])
+            coulomb = motion.coulomb[pick] if motion.coulomb is not None else self.coulomb_features(motion.qd[pick])
             features = {
                 "viscous": velocity,
-                "coulomb": np.tanh(velocity / (self.drives.coulomb_velocity * np.abs(np.diag(gear)))),
+                "coulomb": coulomb,
                 "offset": np.ones_like(velocity),
                 "rotor_inertia": self.transmission.motor_rates(motion.qdd[pick]),
             }

@@ -68,6 +68,7 @@ class DynamicsResult:
         validation: Held-out figures.
         recordings: Each training and held-out recording's signal stage and checks.
         cutoff: The low-pass cut-off [Hz].
+        bandwidth: The motion's bandwidth it was chosen from [Hz] (None: the cut-off was stated).
         scales: (p,) the parameters' scales.
         train_rows: Torque rows fitted.
     """
@@ -84,10 +85,20 @@ class DynamicsResult:
     validation: Validation
     recordings: tuple[RecordingSummary, ...]
     cutoff: float
+    bandwidth: float | None
     scales: np.ndarray
     train_rows: int
 
     # ------------------------------------------------------------------ using it
+
+    def cutoff_text(self) -> str:
+        """How the low-pass cut-off was chosen, in a sentence."""
+        if self.bandwidth is None:
+            return f"{self.cutoff:.4g} Hz (stated)"
+        factor = self.settings.filter.bandwidth_factor
+        capped = "" if abs(self.cutoff - factor * self.bandwidth) < 1e-9 * self.cutoff else ", capped below Nyquist"
+        return (f"{self.cutoff:.4g} Hz ({factor:g} x the motion's {self.bandwidth:.3g} Hz bandwidth: "
+                f"{100 * self.settings.filter.power_fraction:g}% of the position power lies below it{capped})")
 
     def predict(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, payload: Payload | None = None) -> np.ndarray:
         """(N, n) joint torques [N m, N] at positions ``q`` [rad, m], velocities and accelerations (N, n)."""

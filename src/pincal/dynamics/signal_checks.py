@@ -97,10 +97,6 @@ def _clock(recording: TorqueRecording, processed: Processed) -> list[SignalCheck
         checks.append(SignalCheck("jitter", None, f"clock steps {1e3 * shortest:.3g} to {1e3 * longest:.3g} ms "
                                   f"(median {1e3 * median:.3g} ms): resampled onto a uniform {processed.rate:.4g} Hz "
                                   "grid"))
-    how = (f"{processed.cutoff / processed.bandwidth:.3g} x the motion's {processed.bandwidth:.3g} Hz bandwidth"
-           if processed.bandwidth else "stated")
-    checks.append(SignalCheck("cutoff", None, f"zero-phase low-pass at {processed.cutoff:.3g} Hz ({how}); fit rows "
-                              f"every {processed.decimation} samples"))
     return checks
 
 

@@ -20,7 +20,14 @@ Steps, per recording:
    see the same filter.
 4. **Derivatives.** Velocities and accelerations of every joint, the last
    included, by second-order central differences of the filtered positions.
-5. **Rows.** Samples within one cut-off period of a piece's ends are left
+5. **Coulomb friction in parallel.** The one sharply nonlinear term, the
+   (smooth) sign of the velocity, is filtered like the torques: the fit's
+   torques hold ``filter(f_c sign(v))``, spread over a cut-off period at
+   each reversal, not ``f_c sign(filter(v))``. The caller passes the
+   feature (``coulomb``, a function of the grid's velocities); the fit rows
+   carry it filtered. Every other term is linear in the filtered signals,
+   or smooth.
+6. **Rows.** Samples within one cut-off period of a piece's ends are left
    out (filter transients). Fit rows are the filtered grid decimated to
    four samples per cut-off period (neighbours closer than that carry the
    same information and correlated noise); scored rows are the recorded
@@ -71,6 +78,7 @@ class Motion:
         lines: (M,) the recording's file line of each instant (scored rows), or None (fit rows).
         model_torques: (M, n) the controller's model torque, or None.
         filtered_torques: (M, n) scored rows: the torques low-pass filtered as the fit's were, or None.
+        coulomb: (M, n) fit rows: the Coulomb feature filtered as the torques were, or None (computed from qd).
     """
 
     times: np.ndarray
@@ -81,6 +89,7 @@ class Motion:
     lines: np.ndarray | None = None
     model_torques: np.ndarray | None = None
     filtered_torques: np.ndarray | None = None
+    coulomb: np.ndarray | None = None
 
     @property
     def n_samples(self) -> int:
@@ -118,8 +127,11 @@ class Processed:
 
 
 def process(recording: TorqueRecording, settings: FilterSettings = FilterSettings(),
-            cutoff: float | None = None) -> Processed:
+            cutoff: float | None = None, coulomb=None) -> Processed:
     """Run the signal stage on ``recording`` (``cutoff`` [Hz] overrides the settings', e.g. a report's).
+
+    ``coulomb``: a function of (N, n) velocities giving the (N, n) Coulomb features, filtered in parallel
+    with the torques for the fit rows (see the module's docstring).
 
     Raises:
         DataError: Too few samples to filter, or a cut-off at or above the Nyquist frequency.
@@ -157,7 +169,10 @@ def process(recording: TorqueRecording, settings: FilterSettings = FilterSetting
         if len(grid_times) <= 2 * edge:
             continue
         pick = np.arange(len(grid_times))[keep][::decimation]
-        fits.append(Motion(grid_times[pick], qf[pick], qd[pick], qdd[pick], tauf[pick]))
+        feature = None
+        if coulomb is not None:
+            feature = _lowpass(coulomb(qd), rate, stated, settings.order)[pick]
+        fits.append(Motion(grid_times[pick], qf[pick], qd[pick], qdd[pick], tauf[pick], coulomb=feature))
         scored.append(_at_recorded(recording, grid_times, qf, qd, qdd, tauf, edge))
     if not fits:
         raise DataError(f"{recording.source}: too short to filter at {stated:.3g} Hz (each piece needs more than "
@@ -207,6 +222,14 @@ def _grid(recording: TorqueRecording, start: int, stop: int, step: float, resamp
     return grid, positions, torques
 
 
+def _lowpass(values: np.ndarray, rate: float, cutoff: float, order: int) -> np.ndarray:
+    """``values`` (N, k) through the zero-phase low-pass, as :func:`_filtered` filters."""
+    from scipy.signal import sosfiltfilt
+
+    return sosfiltfilt(butterworth(rate, cutoff, order), values, axis=0, padlen=min(len(values) - 1,
+                                                                                   int(3 * rate / cutoff)))
+
+
 def _filtered(q: np.ndarray, tau: np.ndarray, rate: float, cutoff: float, order: int):
     """Filtered positions, their first and second derivatives, and filtered torques (NaN columns kept)."""
     from scipy.signal import sosfiltfilt
@@ -251,4 +274,4 @@ def _joined(parts: list[Motion]) -> Motion:
         return None if any(v is None for v in values) else np.concatenate(values)
 
     return Motion(cat("times"), cat("q"), cat("qd"), cat("qdd"), cat("torques"), cat("lines"), cat("model_torques"),
-                  cat("filtered_torques"))
+                  cat("filtered_torques"), cat("coulomb"))
