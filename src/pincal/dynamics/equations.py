@@ -60,6 +60,14 @@ class Equations:
             start += len(block)
         return equations
 
+    @classmethod
+    def from_blocks(cls, regressor: TorqueRegressor, blocks, usable: np.ndarray) -> "Equations":
+        """The equations of ``(Y, target)`` blocks (:func:`pincal.dynamics.fit_rows.fit_blocks`)."""
+        equations = cls.empty(regressor)
+        for block, target in blocks:
+            equations = equations._added(block, target, usable)
+        return equations
+
     def _added(self, block: np.ndarray, target: np.ndarray, usable: np.ndarray) -> "Equations":
         factors = list(self.factors)
         counts = self.counts.copy()

@@ -27,7 +27,8 @@ import numpy as np
 from pincal.dynamics.base_parameters import STD_FRACTION
 from pincal.dynamics.consistent import ConsistentProblem, choose_weight
 from pincal.dynamics.equations import Equations
-from pincal.dynamics.least_squares import correlation_factor, weighted_least_squares
+from pincal.dynamics.fit_rows import fit_blocks
+from pincal.dynamics.least_squares import robust_covariance, weighted_least_squares
 from pincal.dynamics.recording import TorqueRecording
 from pincal.dynamics.regressor import DriveModel, TorqueRegressor
 from pincal.dynamics.result import DynamicsResult, RecordingSummary
@@ -42,6 +43,7 @@ from pincal.robot import Robot
 METHODS = ("consistent", "least-squares")
 #: The fit needs at least this many torque rows per parameter.
 ROWS_PER_PARAMETER = 2
+LAGS = None
 
 
 @dataclass(frozen=True)
@@ -115,9 +117,8 @@ def identify_dynamics(robot: Robot, recordings, held_out=None, transmission: Tra
     cutoff, bandwidth = (settings.filter.cutoff, None) if settings.filter.cutoff else _common_cutoff(trains,
                                                                                                      settings.filter)
     train_parts = []
-    coulomb = regressor.coulomb_features if "coulomb" in settings.drives.terms else None
     for recording in trains:
-        processed = process(recording, settings.filter, cutoff, coulomb)
+        processed = process(recording, settings.filter, cutoff)
         found = check_signals(recording, processed, tuple(j.prismatic for j in robot.chain))
         train_parts.append(_Part(recording, processed, ~found.unusable, found))
     held_parts = _held_parts(pairs, separate, train_parts, settings.filter, cutoff, robot)
@@ -126,7 +127,7 @@ def identify_dynamics(robot: Robot, recordings, held_out=None, transmission: Tra
     scales = parameter_scales(regressor)
     nominal = regressor.nominal()
     ls = weighted_least_squares(train, scales, nominal, regressor.names, std_fraction=settings.std_fraction)
-    ls = ls.with_correlation(_residual_correlation(regressor, train_parts, ls.theta))
+    ls = ls.with_covariance(robust_covariance(ls, _scores(regressor, train_parts, ls), LAGS))
     choice, consistent = None, None
     if settings.method == "consistent":
         problem = ConsistentProblem(regressor, scales, body_lengths(regressor))
@@ -195,7 +196,8 @@ def _summaries(train_parts: list[_Part], held_parts: list[_Part]) -> tuple[Recor
 def _equations(regressor: TorqueRegressor, parts: list[_Part]) -> Equations:
     total = None
     for part in parts:
-        built = Equations.build(regressor, part.processed.fit, part.usable, part.recording.payload)
+        blocks = fit_blocks(regressor, part.processed, part.recording.payload)
+        built = Equations.from_blocks(regressor, blocks, part.usable)
         total = built if total is None else total.combined(built)
     return total
 
@@ -216,22 +218,27 @@ def _selection_equations(regressor, train_parts: list[_Part], settings: Settings
     for part in train_parts:
         first, later = part.recording.split(settings.selection_fraction)
         try:
-            coulomb = regressor.coulomb_features if "coulomb" in settings.drives.terms else None
-            fits.append(_Part(first, process(first, settings.filter, cutoff, coulomb), part.usable))
-            selections.append(_Part(later, process(later, settings.filter, cutoff, coulomb), part.usable))
+            fits.append(_Part(first, process(first, settings.filter, cutoff), part.usable))
+            selections.append(_Part(later, process(later, settings.filter, cutoff), part.usable))
         except DataError as exc:
             raise DataError(f"{exc}: too few samples to choose the prior's weight on a later block (state it with "
                             "--prior-weight, or record longer)") from None
     return _equations(regressor, fits), _equations(regressor, selections)
 
 
-def _residual_correlation(regressor: TorqueRegressor, parts: list[_Part], theta: np.ndarray) -> float:
-    residuals = []
+def _scores(regressor: TorqueRegressor, parts: list[_Part], ls) -> list[np.ndarray]:
+    """Per training recording, the (M, r) scores ``sum_j A_tj r_tj`` of its fit rows (weighted by the noise)."""
+    base = ls.base.base
+    out = []
     for part in parts:
-        fit = part.processed.fit
-        error = regressor.compute_error(theta, fit, part.recording.payload)
-        residuals.append(np.where(part.usable, error, np.nan))
-    return correlation_factor(np.concatenate(residuals))
+        weights = np.where(part.usable & np.isfinite(ls.noise), 1.0 / np.where(np.isfinite(ls.noise), ls.noise, 1.0),
+                           0.0)
+        scores = []
+        for block, target in fit_blocks(regressor, part.processed, part.recording.payload):
+            residual = np.nan_to_num((block @ ls.theta - target) * weights)
+            scores.append(np.einsum("mjb,mj->mb", block[:, :, base] * weights[None, :, None], residual))
+        out.append(np.concatenate(scores))
+    return out
 
 
 def _nominal_with_offsets(regressor: TorqueRegressor, equations: Equations, nominal: np.ndarray) -> np.ndarray:

@@ -10,10 +10,14 @@
    scale are *identified*, the others *weak* (still estimated here, as plain
    least squares does, with their large standard deviations; the physically
    consistent fit leaves them to the prior).
-3. The covariance of the base parameters is ``(A^T A)^-1`` of the weighted
-   design ``A`` (unit noise), inflated by the residuals' correlation in time
-   (filtered residuals of neighbouring fit rows are not independent;
-   :func:`correlation_factor`).
+3. The covariance of the base parameters is ``B = (A^T A)^-1`` of the
+   weighted design ``A`` (unit noise) where the residuals are white; the
+   fit rows' filtered residuals are not (neighbours share the filter's
+   response, and what the model misses is slow), so
+   :func:`robust_covariance` replaces it by the sandwich ``B S B`` with
+   ``S`` the long-run covariance of the scores ``g_t = A_t^T r_t``
+   (Newey-West, Bartlett weights): standard deviations that hold for
+   correlated and uneven residuals.
 """
 
 from __future__ import annotations
@@ -41,7 +45,8 @@ class LeastSquaresFit:
         theta: (p,) standard parameters reproducing ``values``: the nearest to the URDF's in the
             scaled metric (what the data does not see stays at the URDF's).
         noise: (n,) each joint's noise [N m, N] (NaN for a joint without rows).
-        correlation_factor: The variance inflation applied for correlated residuals (>= 1).
+        correlation_factor: The median ratio of the robust variances to the white-noise ones (1 until
+            :func:`robust_covariance` is applied).
     """
 
     base: BaseParameters
@@ -52,12 +57,12 @@ class LeastSquaresFit:
     noise: np.ndarray
     correlation_factor: float = 1.0
 
-    def with_correlation(self, factor: float) -> "LeastSquaresFit":
-        """The same fit with its covariance inflated by ``factor`` (see :func:`correlation_factor`)."""
-        factor = max(1.0, float(factor))
-        scale = factor / self.correlation_factor
-        return LeastSquaresFit(self.base, self.values, self.std * np.sqrt(scale), self.covariance * scale, self.theta,
-                               self.noise, factor)
+    def with_covariance(self, covariance: np.ndarray) -> "LeastSquaresFit":
+        """The same fit with another covariance of its base parameters."""
+        with np.errstate(invalid="ignore", divide="ignore"):
+            ratio = float(np.nanmedian(np.diag(covariance) / np.diag(self.covariance))) if len(covariance) else 1.0
+        return LeastSquaresFit(self.base, self.values, np.sqrt(np.maximum(np.diag(covariance), 0.0)), covariance,
+                               self.theta, self.noise, ratio)
 
 
 def weighted_least_squares(equations: Equations, scales: np.ndarray, nominal: np.ndarray, names: tuple[str, ...],
@@ -88,27 +93,27 @@ def weighted_least_squares(equations: Equations, scales: np.ndarray, nominal: np
     return LeastSquaresFit(base, base.values(theta), std, covariance, theta, noise)
 
 
-def correlation_factor(residuals: np.ndarray, max_lag: int = 50) -> float:
-    """Variance inflation for residuals correlated in time: ``1 + 2 sum_k rho_k`` over the lags until the
-    autocorrelation first drops to zero (Geyer's initial positive sequence), at least 1.
+def robust_covariance(fit: LeastSquaresFit, scores: list[np.ndarray], lags: int | None = None) -> np.ndarray:
+    """The sandwich covariance ``B S B`` of the base parameters (see the module's docstring).
 
     Args:
-        residuals: (M, n) fit-row residuals in time order, NaN columns ignored.
+        fit: Its ``covariance`` is the bread ``B`` (white, unit weighted noise).
+        scores: Per recording, (M, r) the scores ``g_t = sum_j A_tj r_tj`` of its fit rows in time order
+            (``A`` the weighted base columns, ``r`` the weighted residuals).
+        lags: Bartlett window (default Newey-West's ``4 (M / 100)^(2/9)``, at least 8).
     """
-    factors = []
-    for column in residuals.T:
-        if np.isnan(column).any() or np.std(column) == 0:
-            continue
-        r = column - column.mean()
-        variance = float(r @ r)
-        total = 1.0
-        for lag in range(1, min(max_lag, len(r) // 4) + 1):
-            rho = float(r[:-lag] @ r[lag:]) / variance
-            if rho <= 0:
-                break
-            total += 2 * rho
-        factors.append(total)
-    return max(1.0, float(np.median(factors))) if factors else 1.0
+    r = fit.base.n_base
+    middle = np.zeros((r, r))
+    for g in scores:
+        count = len(g)
+        window = lags if lags is not None else max(8, int(np.ceil(4 * (count / 100) ** (2 / 9))))
+        middle += g.T @ g
+        for lag in range(1, min(window, count - 1) + 1):
+            weight = 1.0 - lag / (window + 1)
+            cross = g[lag:].T @ g[:-lag]
+            middle += weight * (cross + cross.T)
+    bread = fit.covariance
+    return bread @ middle @ bread
 
 
 def _solve(equations: Equations, weights: np.ndarray, base: BaseParameters, nominal: np.ndarray,

@@ -151,6 +151,14 @@ class TorqueRegressor:
         for start in range(0, motion.n_samples, size):
             yield self._block(motion, slice(start, min(start + size, motion.n_samples)), payload)
 
+    def matrix_and_known(self, motion: Motion, payload: Payload | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(M, n, p) the regressor and (M, n) the known payload's torques, from one pass of Pinocchio."""
+        rigid = self._rigid(motion, slice(0, motion.n_samples))
+        known = np.zeros((motion.n_samples, self.n_joints))
+        if payload is not None and payload.known:
+            known = rigid[:, :, -10:] @ (self._payload_map @ payload.parameters)
+        return self._block(motion, slice(0, motion.n_samples), payload, rigid), known
+
     def known_torques(self, motion: Motion, payload: Payload | None) -> np.ndarray:
         """(M, n) the torques of a known payload [N m] (zero without one)."""
         known = np.zeros((motion.n_samples, self.n_joints))
@@ -216,17 +224,16 @@ class TorqueRegressor:
             out[i] = pin.computeJointTorqueRegressor(model, data, q, qd[i], qdd[i])
         return out
 
-    def _block(self, motion: Motion, pick: slice, payload: Payload | None) -> np.ndarray:
-        rigid = self._rigid(motion, pick)
+    def _block(self, motion: Motion, pick: slice, payload: Payload | None, rigid: np.ndarray | None = None) -> np.ndarray:
+        rigid = self._rigid(motion, pick) if rigid is None else rigid
         m, n = rigid.shape[0], self.n_joints
         parts = [rigid]
         gear = self.transmission.gear
         if self.drives.terms:
             velocity = self.transmission.motor_rates(motion.qd[pick])
-            coulomb = motion.coulomb[pick] if motion.coulomb is not None else self.coulomb_features(motion.qd[pick])
             features = {
                 "viscous": velocity,
-                "coulomb": coulomb,
+                "coulomb": self.coulomb_features(motion.qd[pick]),
                 "offset": np.ones_like(velocity),
                 "rotor_inertia": self.transmission.motor_rates(motion.qdd[pick]),
             }

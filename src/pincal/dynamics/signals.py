@@ -20,17 +20,13 @@ Steps, per recording:
    see the same filter.
 4. **Derivatives.** Velocities and accelerations of every joint, the last
    included, by second-order central differences of the filtered positions.
-5. **Coulomb friction in parallel.** The one sharply nonlinear term, the
-   (smooth) sign of the velocity, is filtered like the torques: the fit's
-   torques hold ``filter(f_c sign(v))``, spread over a cut-off period at
-   each reversal, not ``f_c sign(filter(v))``. The caller passes the
-   feature (``coulomb``, a function of the grid's velocities); the fit rows
-   carry it filtered. Every other term is linear in the filtered signals,
-   or smooth.
-6. **Rows.** Samples within one cut-off period of a piece's ends are left
+5. **Rows.** Samples within one cut-off period of a piece's ends are left
    out (filter transients). Fit rows are the filtered grid decimated to
    four samples per cut-off period (neighbours closer than that carry the
-   same information and correlated noise); scored rows are the recorded
+   same information and correlated noise); their regressor is filtered as
+   the torques were before it is decimated (:mod:`pincal.dynamics.fit_rows`:
+   both sides of the equation see one filter, whatever the model's
+   nonlinearity, a Coulomb law's sign included). Scored rows are the recorded
    instants, with the raw recorded torque, for validation that no
    processing of the measurement can flatter.
 """
@@ -44,6 +40,10 @@ import numpy as np
 
 from pincal.dynamics.recording import TorqueRecording
 from pincal.errors import DataError
+
+
+#: Samples within this many cut-off periods of a piece's ends are left out (the filter's transients).
+EDGE_PERIODS = 1.0
 
 
 @dataclass(frozen=True)
@@ -78,7 +78,6 @@ class Motion:
         lines: (M,) the recording's file line of each instant (scored rows), or None (fit rows).
         model_torques: (M, n) the controller's model torque, or None.
         filtered_torques: (M, n) scored rows: the torques low-pass filtered as the fit's were, or None.
-        coulomb: (M, n) fit rows: the Coulomb feature filtered as the torques were, or None (computed from qd).
     """
 
     times: np.ndarray
@@ -89,7 +88,6 @@ class Motion:
     lines: np.ndarray | None = None
     model_torques: np.ndarray | None = None
     filtered_torques: np.ndarray | None = None
-    coulomb: np.ndarray | None = None
 
     @property
     def n_samples(self) -> int:
@@ -111,6 +109,11 @@ class Processed:
         pieces: (start [s], end [s]) of each piece the clock gaps left.
         resampled: Whether the clock jittered and the pieces were resampled.
         steps: (shortest, median, longest) clock step [s].
+        grid: The filtered grid (every piece, joined).
+        piece_grids: The filtered grid of each piece long enough to keep (filtered torques included).
+        fit_rows: Per kept piece, the grid indices of its fit rows.
+        order: The Butterworth order.
+        stride: The regressor is filtered on every ``stride``-th grid sample (the fit rows among them).
     """
 
     source: str
@@ -124,14 +127,15 @@ class Processed:
     resampled: bool
     steps: tuple[float, float, float]
     grid: Motion
+    piece_grids: tuple[Motion, ...]
+    fit_rows: tuple[np.ndarray, ...]
+    order: int
+    stride: int = 1
 
 
 def process(recording: TorqueRecording, settings: FilterSettings = FilterSettings(),
-            cutoff: float | None = None, coulomb=None) -> Processed:
+            cutoff: float | None = None) -> Processed:
     """Run the signal stage on ``recording`` (``cutoff`` [Hz] overrides the settings', e.g. a report's).
-
-    ``coulomb``: a function of (N, n) velocities giving the (N, n) Coulomb features, filtered in parallel
-    with the torques for the fit rows (see the module's docstring).
 
     Raises:
         DataError: Too few samples to filter, or a cut-off at or above the Nyquist frequency.
@@ -159,27 +163,32 @@ def process(recording: TorqueRecording, settings: FilterSettings = FilterSetting
     if not 0.0 < stated < 0.5 * rate:
         raise DataError(f"{recording.source}: a {stated:g} Hz cut-off is not below the Nyquist frequency "
                         f"({0.5 * rate:g} Hz at {rate:g} Hz)")
-    decimation = settings.decimation or max(1, int(rate / (4.0 * stated)))
-    edge = int(math.ceil(rate / stated))
-    fits, scored, filtered_grids = [], [], []
+    # The regressor is filtered on every stride-th grid sample (twenty per cut-off period: all of its content),
+    # and the fit rows fall on that sub-grid.
+    stride = max(1, int(rate / (20.0 * stated)))
+    decimation = settings.decimation or stride * max(1, int(rate / (4.0 * stated)) // stride)
+    stride = stride if decimation % stride == 0 else 1
+    edge = int(math.ceil(EDGE_PERIODS * rate / stated))
+    fits, scored, filtered_grids, kept, rows = [], [], [], [], []
     for grid_times, q, tau in grids:
         qf, qd, qdd, tauf = _filtered(q, tau, rate, stated, settings.order)
-        filtered_grids.append(Motion(grid_times, qf, qd, qdd, tauf))
+        filtered = Motion(grid_times, qf, qd, qdd, tauf)
+        filtered_grids.append(filtered)
         keep = slice(edge, len(grid_times) - edge)
         if len(grid_times) <= 2 * edge:
             continue
         pick = np.arange(len(grid_times))[keep][::decimation]
-        feature = None
-        if coulomb is not None:
-            feature = _lowpass(coulomb(qd), rate, stated, settings.order)[pick]
-        fits.append(Motion(grid_times[pick], qf[pick], qd[pick], qdd[pick], tauf[pick], coulomb=feature))
+        fits.append(Motion(grid_times[pick], qf[pick], qd[pick], qdd[pick], tauf[pick]))
+        kept.append(filtered)
+        rows.append(pick)
         scored.append(_at_recorded(recording, grid_times, qf, qd, qdd, tauf, edge))
     if not fits:
         raise DataError(f"{recording.source}: too short to filter at {stated:.3g} Hz (each piece needs more than "
                         f"{2 * edge} samples: one cut-off period is left out at both ends)")
     pieces = tuple((float(times[a]), float(times[b - 1])) for a, b in bounds)
     return Processed(recording.source, _joined(fits), _joined(scored), rate, float(stated), bandwidth, decimation,
-                     pieces, bool(jitter), (float(steps.min()), median, float(steps.max())), _joined(filtered_grids))
+                     pieces, bool(jitter), (float(steps.min()), median, float(steps.max())), _joined(filtered_grids),
+                     tuple(kept), tuple(rows), settings.order, stride)
 
 
 def motion_bandwidth(positions: list[np.ndarray], rate: float, fraction: float) -> float:
@@ -189,7 +198,7 @@ def motion_bandwidth(positions: list[np.ndarray], rate: float, fraction: float) 
     best = 0.0
     longest = max(positions, key=len)
     length = len(longest)
-    segment = min(length, max(256, 2 ** int(math.log2(max(length // 2, 1)))))
+    segment = min(length, 2 ** int(math.log2(max(length, 1))))  # one long window: fine frequency resolution
     frequencies, power = welch(longest, fs=rate, axis=0, nperseg=segment, detrend="constant")
     spread = np.ptp(longest, axis=0)
     for k in range(power.shape[1]):
@@ -222,29 +231,25 @@ def _grid(recording: TorqueRecording, start: int, stop: int, step: float, resamp
     return grid, positions, torques
 
 
-def _lowpass(values: np.ndarray, rate: float, cutoff: float, order: int) -> np.ndarray:
-    """``values`` (N, k) through the zero-phase low-pass, as :func:`_filtered` filters."""
-    from scipy.signal import sosfiltfilt
-
-    return sosfiltfilt(butterworth(rate, cutoff, order), values, axis=0, padlen=min(len(values) - 1,
-                                                                                   int(3 * rate / cutoff)))
-
-
 def _filtered(q: np.ndarray, tau: np.ndarray, rate: float, cutoff: float, order: int):
     """Filtered positions, their first and second derivatives, and filtered torques (NaN columns kept)."""
-    from scipy.signal import sosfiltfilt
-
-    sos = butterworth(rate, cutoff, order)
-    pad = min(len(q) - 1, int(3 * rate / cutoff))
-    qf = sosfiltfilt(sos, q, axis=0, padlen=pad)
+    qf = lowpass(q, rate, cutoff, order)
     step = 1.0 / rate
     qd = np.gradient(qf, step, axis=0)
     qdd = np.gradient(qd, step, axis=0)
     tauf = np.full_like(tau, np.nan)
     measured = ~np.isnan(tau).any(axis=0)
     if measured.any():
-        tauf[:, measured] = sosfiltfilt(sos, tau[:, measured], axis=0, padlen=pad)
+        tauf[:, measured] = lowpass(tau[:, measured], rate, cutoff, order)
     return qf, qd, qdd, tauf
+
+
+def lowpass(values: np.ndarray, rate: float, cutoff: float, order: int = 4) -> np.ndarray:
+    """``values`` (N, ...) through the zero-phase low-pass along time (odd extension of three cut-off periods)."""
+    from scipy.signal import sosfiltfilt
+
+    return sosfiltfilt(butterworth(rate, cutoff, order), values, axis=0,
+                       padlen=min(len(values) - 1, int(3 * rate / cutoff)))
 
 
 def _at_recorded(recording: TorqueRecording, grid: np.ndarray, q, qd, qdd, tauf, edge: int) -> Motion:
@@ -274,4 +279,4 @@ def _joined(parts: list[Motion]) -> Motion:
         return None if any(v is None for v in values) else np.concatenate(values)
 
     return Motion(cat("times"), cat("q"), cat("qd"), cat("qdd"), cat("torques"), cat("lines"), cat("model_torques"),
-                  cat("filtered_torques"), cat("coulomb"))
+                  cat("filtered_torques"))
