@@ -78,9 +78,9 @@ def test_lagging_velocities_mostly_zero_channels_and_still_joints_are_named(pand
 
 def test_too_short_or_too_fast_a_recording_is_refused(panda_trajectory):
     robot, trajectory = panda_trajectory
-    with pytest.raises(DataError, match="too few to filter"):
+    with pytest.raises(DataError, match="too few samples"):
         process(recording_of(robot, trajectory, np.arange(5) * 0.01))
-    with pytest.raises(DataError, match="too short to filter at 1 Hz"):
+    with pytest.raises(DataError, match="too few samples to filter at 1 Hz"):
         process(recording_of(robot, trajectory, np.arange(150) * 0.01), FilterSettings(cutoff=1.0))
     with pytest.raises(DataError, match="Nyquist"):
         process(recording_of(robot, trajectory, np.arange(0, 5, 0.01)), FilterSettings(cutoff=80.0))

@@ -43,6 +43,8 @@ _EXPORTS = {
     "Compliance": "pincal.joint_errors",
     "Payload": "pincal.joint_errors",
     "select_model": "pincal.model_selection",
+    "identify_dynamics": "pincal.dynamics.identification",
+    "read_recording": "pincal.dynamics.recording_csv",
 }
 
 __all__ = sorted(_EXPORTS) + ["__version__"]

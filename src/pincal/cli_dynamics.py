@@ -279,6 +279,9 @@ def add_simulate_arguments(parser: argparse.ArgumentParser) -> None:
                         help="--dynamics: the trajectory (time and positions), or random: a random Fourier "
                         "trajectory of --duration inside the limits")
     parser.add_argument("--duration", type=float, default=20.0, help="--dynamics, random trajectory: [s] (20)")
+    parser.add_argument("--trajectory-seed", type=int, default=0,
+                        help="--dynamics, random trajectory: its seed (the truth's is --seed: one truth, several "
+                        "trajectories)")
     parser.add_argument("--rate", type=float, metavar="HZ", help="--dynamics: sample rate (default: the trajectory's; "
                         "100 for random)")
     parser.add_argument("--friction", metavar="VISCOUS,COULOMB[,ROTOR[,OFFSET]]",
@@ -325,7 +328,9 @@ def run_simulate(args) -> int:
     if args.truth_parameters:
         check_document_path(args.truth_parameters, "--truth-parameters")
     robot = load_robot(args.robot, args.tool)
-    rng = np.random.default_rng(args.seed)
+    if not 0 <= args.seed < 2**63 or not 0 <= args.trajectory_seed < 2**63:
+        raise PincalError("--seed and --trajectory-seed take integers in [0, 2^63)")
+    rng = np.random.default_rng(args.seed)  # the truth, then the noise: one truth per seed, whatever the trajectory
     inputs = [robot.urdf_path] + ([args.trajectory] if args.trajectory != "random" else [])
     with Outputs(inputs=inputs) as outputs:
         out = outputs.file(args.out, "--out")
@@ -335,14 +340,14 @@ def run_simulate(args) -> int:
         if args.bag:
             name = Path(args.bag).name
             bag = outputs.folder(args.bag, bag_file_names(name), "--bag")
+        truth = perturbed_dynamics(robot, rng, drives=drives)
         if args.trajectory == "random":
-            trajectory = fourier_trajectory(robot, args.duration, rng)
+            trajectory = fourier_trajectory(robot, args.duration, np.random.default_rng(args.trajectory_seed))
             rate = args.rate or 100.0
         else:
             recorded = read_recording(args.trajectory, Transmission.direct(robot.joint_names), require_torques=False)
             trajectory = sampled_trajectory(recorded)
             rate = args.rate or 1.0 / float(np.median(np.diff(recorded.times)))
-        truth = perturbed_dynamics(robot, rng, drives=drives)
         recording = simulate_torques(truth, trajectory, rate, noise, rng, args.jitter, args.quantum, args.out)
         outputs.write(out, recording_bytes(recording))
         if truth_path is not None:

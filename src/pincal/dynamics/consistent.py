@@ -23,6 +23,7 @@ prior. A solver that does not report an optimal solution raises
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -135,7 +136,9 @@ class ConsistentProblem:
         self._weight.value = weight
         started = time.perf_counter()
         try:
-            self._problem.solve(solver=cp.CLARABEL)
+            with warnings.catch_warnings():  # cvxpy warns of an inaccurate solution: its status says so, below
+                warnings.simplefilter("ignore", UserWarning)
+                self._problem.solve(solver=cp.CLARABEL)
         except cp.error.SolverError as exc:
             raise SolverFailure(f"the physically consistent fit failed (Clarabel: {exc}); nothing written") from None
         status = str(self._problem.status)

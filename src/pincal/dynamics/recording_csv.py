@@ -34,13 +34,14 @@ SUFFIXES = ("velocity", "effort", "current", "model_effort")
 _MAX_MAGNITUDE = 1e6
 
 
-def read_recording(path: str | os.PathLike, transmission: Transmission, rate: float | None = None,
+def read_recording(path: str | os.PathLike, transmission, rate: float | None = None,
                    require_torques: bool = True) -> TorqueRecording:
     """Read ``path`` (see the module's contract) through ``transmission``.
 
     Args:
         path: The CSV file.
-        transmission: Chain joints, gears and drive gains (:class:`~pincal.dynamics.transmission.Transmission`).
+        transmission: Chain joints, gears and drive gains (:class:`~pincal.dynamics.transmission.Transmission`),
+            or a :class:`~pincal.robot.Robot` (its chain, no gears).
         rate: Sample rate [Hz] for a file without a ``time`` column (then required).
         require_torques: False for a trajectory file (positions only; its torques are NaN).
 
@@ -48,6 +49,8 @@ def read_recording(path: str | os.PathLike, transmission: Transmission, rate: fl
         DataError: What is wrong, with the line and column.
     """
     source = os.fspath(path)
+    if not isinstance(transmission, Transmission):
+        transmission = Transmission.direct(transmission.joint_names)
     try:
         with open(path, "rb") as stream:
             text = stream.read().decode("utf-8-sig")

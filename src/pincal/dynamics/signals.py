@@ -142,7 +142,7 @@ def process(recording: TorqueRecording, settings: FilterSettings = FilterSetting
     """
     times = recording.times
     if len(times) < 8:
-        raise DataError(f"{recording.source}: {len(times)} samples are too few to filter and differentiate")
+        raise DataError(f"{recording.source}: too few samples ({len(times)}) to filter and differentiate")
     steps = np.diff(times)
     median = float(np.median(steps))
     cuts = np.nonzero(steps > settings.gap_factor * median)[0] + 1
@@ -183,8 +183,8 @@ def process(recording: TorqueRecording, settings: FilterSettings = FilterSetting
         rows.append(pick)
         scored.append(_at_recorded(recording, grid_times, qf, qd, qdd, tauf, edge))
     if not fits:
-        raise DataError(f"{recording.source}: too short to filter at {stated:.3g} Hz (each piece needs more than "
-                        f"{2 * edge} samples: one cut-off period is left out at both ends)")
+        raise DataError(f"{recording.source}: too few samples to filter at {stated:.3g} Hz (each piece needs more "
+                        f"than {2 * edge} samples: one cut-off period is left out at both ends)")
     pieces = tuple((float(times[a]), float(times[b - 1])) for a, b in bounds)
     return Processed(recording.source, _joined(fits), _joined(scored), rate, float(stated), bandwidth, decimation,
                      pieces, bool(jitter), (float(steps.min()), median, float(steps.max())), _joined(filtered_grids),

@@ -24,8 +24,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from pincal.dynamics.bodies import Body, standard_parameters
-from pincal.dynamics.recording import TorqueRecording
+from pincal.dynamics.bodies import Body, inertia_from_parameters, standard_parameters
+from pincal.dynamics.recording import Payload, TorqueRecording
 from pincal.dynamics.regressor import DriveModel, TorqueRegressor
 from pincal.dynamics.scales import gravity_torque_scale
 from pincal.robot import Robot
@@ -79,7 +79,7 @@ class DynamicsTruth:
         for k, joint in enumerate(self.robot.chain):
             values = {c.kind: self.theta[i] for i, c in enumerate(self.regressor.columns) if c.drive == k}
             dynamics[joint.name] = (float(values.get("viscous", 0.0)), float(values.get("coulomb", 0.0)))
-        return patch_inertials(self.robot.urdf, self.links, dynamics, "pincal simulate --dynamics: a simulated truth")
+        return patch_inertials(self.robot.urdf, self.links, dynamics, "a simulated truth of pincal simulate (dynamics)")
 
     def parameters_document(self) -> dict:
         from pincal.dynamics.parameter_file import parameters_document
@@ -117,7 +117,8 @@ def perturbed_dynamics(robot: Robot, rng: np.random.Generator, tolerances: Toler
 
 
 def simulate_torques(truth: DynamicsTruth, trajectory, rate: float, noise: float, rng: np.random.Generator,
-                     jitter: float = 0.0, quantum: float = 0.0, source: str = "simulated") -> TorqueRecording:
+                     jitter: float = 0.0, quantum: float = 0.0, source: str = "simulated",
+                     payload: Payload | None = None) -> TorqueRecording:
     """A recording of ``trajectory`` (anything with ``at(times)`` and ``duration``) on ``truth``.
 
     Args:
@@ -125,6 +126,7 @@ def simulate_torques(truth: DynamicsTruth, trajectory, rate: float, noise: float
         noise: Torque noise, standard deviation per sample [N m, N].
         jitter: Each clock step is ``(1 + U(-jitter, jitter)) / rate``.
         quantum: Position readings are rounded to multiples of it [rad, m] (0: exact).
+        payload: A known payload on the tool frame during the recording (the recording carries it).
     """
     count = int(np.floor(trajectory.duration * rate + 1e-9)) + 1
     steps = np.full(count - 1, 1.0 / rate)
@@ -133,14 +135,20 @@ def simulate_torques(truth: DynamicsTruth, trajectory, rate: float, noise: float
     times = np.concatenate([[0.0], np.cumsum(steps)])
     times = times[times <= trajectory.duration + 1e-12]
     q, qd, qdd = trajectory.at(times)
-    torques = true_torques(truth, q, qd, qdd) + rng.normal(0.0, noise, q.shape)
+    torques = true_torques(truth, q, qd, qdd, payload) + rng.normal(0.0, noise, q.shape)
     readings = np.round(q / quantum) * quantum if quantum else q
-    return TorqueRecording(source, truth.robot.joint_names, times, readings, torques, qd.copy())
+    return TorqueRecording(source, truth.robot.joint_names, times, readings, torques, qd.copy(), payload=payload)
 
 
-def true_torques(truth: DynamicsTruth, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
-    """(N, n) noise-free joint torques: RNEA on the truth's bodies plus its drive terms."""
+def true_torques(truth: DynamicsTruth, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
+                 payload: Payload | None = None) -> np.ndarray:
+    """(N, n) noise-free joint torques: RNEA on the truth's bodies (and a payload on the tool) plus its drive terms."""
     robot, model = truth.robot, truth.model
+    if payload is not None:
+        model = pin.Model(model)
+        last = robot.chain[-1].index
+        model.inertias[last] = model.inertias[last] + robot.tool_in_last_joint.act(
+            inertia_from_parameters(payload.parameters))
     data = model.createData()
     rigid = np.array([pin.rnea(model, data, c, v, a) for c, v, a in zip(robot.configuration(q), qd, qdd)])
     drive = np.zeros_like(rigid)
