@@ -107,7 +107,8 @@ def _dynamics(*extra) -> list:
     ("nan", ["rec.csv, line 6, column 'elbow_joint'", "not a finite number"]),
     ("missing-joint", ["rec.csv, line 1", "no position column for chain joint wrist_2_joint"]),
     ("unknown-gain", ["--drive-gains", "'arm_9_joint' is not a joint of the chain"]),
-    ("too-few", ["too few samples for the parameters"]),
+    ("too-few", ["too few samples"]),
+    ("too-few-rows", ["too few samples for the parameters", "84 parameters"]),
     ("too-short", ["too few samples to filter"]),
     ("current-without-gain", ["shoulder_pan_joint.current needs a drive gain"]),
     ("bad-rows", ["rows takes A-B"]),
@@ -136,6 +137,9 @@ def test_bad_input_is_refused_with_one_line(tmp_path, case, expected):
     elif case == "too-few":
         _recording(tmp_path, _table(robot, rows=60))
         extra = ["--cutoff", "10"]
+    elif case == "too-few-rows":  # long enough to filter, too short for 84 parameters
+        _recording(tmp_path, _table(robot, rows=60))
+        extra = ["--cutoff", "10", "--prior-weight", "1"]
     elif case == "too-short":
         _recording(tmp_path, _table(robot, rows=30))
         extra = ["--cutoff", "2"]

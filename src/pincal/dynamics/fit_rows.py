@@ -17,7 +17,7 @@ exact), except the drive-gain columns: they are the recorded torques,
 filtered already.
 
 The regressor is evaluated and filtered on every ``stride``-th grid sample
-(:attr:`pincal.dynamics.signals.Processed.stride`: twenty samples per
+(:attr:`pincal.dynamics.signals.Processed.stride`: twelve samples per
 cut-off period, more than its content needs), in chunks of about
 ``CHUNK`` samples, each widened by ``OVERLAP_PERIODS`` cut-off periods on
 both sides (the filter's response has died out there), so memory stays

@@ -114,26 +114,31 @@ def identify_dynamics(robot: Robot, recordings, held_out=None, transmission: Tra
         pairs = [r.split(settings.held_out_fraction) for r in training]
         description = f"the last {100 * settings.held_out_fraction:.0f}% of each recording (a later time block)"
     trains = [train for train, _ in pairs]
-    cutoff, bandwidth = (settings.filter.cutoff, None) if settings.filter.cutoff else _common_cutoff(trains,
-                                                                                                     settings.filter)
+    cutoff, bandwidth, first = _common_cutoff(trains, settings.filter)
     train_parts = []
-    for recording in trains:
-        processed = process(recording, settings.filter, cutoff)
+    for recording, processed in zip(trains, first):
+        if processed.cutoff != cutoff:
+            processed = process(recording, settings.filter, cutoff)
         found = check_signals(recording, processed, tuple(j.prismatic for j in robot.chain))
         train_parts.append(_Part(recording, processed, ~found.unusable, found))
-    train = _equations(regressor, train_parts)
+    choosing = settings.method == "consistent" and settings.prior_weight is None
+    if choosing:  # the training rows in two blocks: the earlier fits, the later chooses the prior's weight
+        fit_parts, selection_parts = _selection_parts(train_parts, settings, cutoff)
+        fit, selection = _equations(regressor, fit_parts), _equations(regressor, selection_parts)
+        train, fitted_parts = fit.combined(selection), fit_parts + selection_parts
+    else:
+        train, fitted_parts = _equations(regressor, train_parts), train_parts
     _check_rows(train, regressor, trains)
     held_parts = _held_parts(pairs, separate, train_parts, settings.filter, cutoff, robot)
     scales = parameter_scales(regressor)
     nominal = regressor.nominal()
     ls = weighted_least_squares(train, scales, nominal, regressor.names, std_fraction=settings.std_fraction)
-    ls = ls.with_covariance(robust_covariance(ls, _scores(regressor, train_parts, ls), LAGS))
+    ls = ls.with_covariance(robust_covariance(ls, _scores(regressor, fitted_parts, ls), LAGS))
     choice, consistent = None, None
     if settings.method == "consistent":
         problem = ConsistentProblem(regressor, scales, body_lengths(regressor))
         weight = settings.prior_weight
-        if weight is None:
-            fit, selection = _selection_equations(regressor, train_parts, settings, cutoff)
+        if choosing:
             choice = choose_weight(problem, fit, selection, ls.noise)
             weight = choice.chosen
         consistent = problem.solve(train, ls.noise, weight)
@@ -166,12 +171,15 @@ def _recordings(given, robot: Robot, transmission: Transmission) -> list[TorqueR
     return out
 
 
-def _common_cutoff(recordings: list[TorqueRecording], settings: FilterSettings) -> tuple[float, float]:
-    """One cut-off for every recording: the highest their spectra ask for, below each one's Nyquist frequency;
-    and the widest motion bandwidth it came from."""
-    chosen = [process(r, settings) for r in recordings]
-    widest = max(chosen, key=lambda p: p.cutoff)
-    return min(widest.cutoff, min(0.4 * p.rate for p in chosen)), widest.bandwidth
+def _common_cutoff(recordings: list[TorqueRecording], settings: FilterSettings):
+    """One cut-off for every recording (the stated one, or the highest their spectra ask for, below each one's
+    Nyquist frequency), the widest motion bandwidth it came from (None when stated), and each recording's
+    signal stage at its own cut-off."""
+    processed = [process(r, settings) for r in recordings]
+    if settings.cutoff is not None:
+        return settings.cutoff, None, processed
+    widest = max(processed, key=lambda p: p.cutoff)
+    return min(widest.cutoff, min(0.4 * p.rate for p in processed)), widest.bandwidth, processed
 
 
 def _held_parts(pairs, separate, train_parts, settings, cutoff, robot) -> list[_Part]:
@@ -212,8 +220,8 @@ def _check_rows(equations: Equations, regressor: TorqueRegressor, recordings: li
                         "longer, or move more joints")
 
 
-def _selection_equations(regressor, train_parts: list[_Part], settings: Settings, cutoff: float):
-    """Equations of each training block's first part (fit) and its later part (chooses the prior's weight)."""
+def _selection_parts(train_parts: list[_Part], settings: Settings, cutoff: float):
+    """Each training block's first part (fit) and its later part (chooses the prior's weight)."""
     fits, selections = [], []
     for part in train_parts:
         first, later = part.recording.split(settings.selection_fraction)
@@ -223,7 +231,7 @@ def _selection_equations(regressor, train_parts: list[_Part], settings: Settings
         except DataError as exc:
             raise DataError(f"{exc}: too few samples to choose the prior's weight on a later block (state it with "
                             "--prior-weight, or record longer)") from None
-    return _equations(regressor, fits), _equations(regressor, selections)
+    return fits, selections
 
 
 def _scores(regressor: TorqueRegressor, parts: list[_Part], ls) -> list[np.ndarray]:
@@ -260,11 +268,8 @@ def _held_out(regressor: TorqueRegressor, part: _Part, theta: np.ndarray, ls_the
               nominal: np.ndarray) -> HeldOutPart:
     motion = part.processed.scored
     payload = part.recording.payload
-    predictions = {
-        "nominal": regressor.predict(nominal, motion, payload),
-        "least_squares": regressor.predict(ls_theta, motion, payload),
-        "identified": regressor.predict(theta, motion, payload),
-    }
+    predicted = regressor.predict_many([nominal, ls_theta, theta], motion, payload)
+    predictions = dict(zip(("nominal", "least_squares", "identified"), predicted))
     if motion.model_torques is not None:
         predictions["controller"] = motion.model_torques
     measured = regressor.corrected(theta, motion.torques)

@@ -180,6 +180,18 @@ class TorqueRegressor:
             start += len(block)
         return out + self.known_torques(motion, payload)
 
+    def predict_many(self, thetas: list[np.ndarray], motion: Motion, payload: Payload | None = None) -> list[np.ndarray]:
+        """:meth:`predict` for several parameter vectors, the regressor built once."""
+        gains = np.array([c.kind == "gain" for c in self.columns])
+        stacked = np.stack([np.where(gains, 0.0, theta) for theta in thetas], axis=1)  # (p, k)
+        out = np.empty((len(thetas), motion.n_samples, self.n_joints))
+        start = 0
+        for block in self.blocks(motion, payload):
+            out[:, start:start + len(block)] = np.moveaxis(block @ stacked, 2, 0)
+            start += len(block)
+        known = self.known_torques(motion, payload)
+        return [out[k] + known for k in range(len(thetas))]
+
     def corrected(self, theta: np.ndarray, torques: np.ndarray) -> np.ndarray:
         """Recorded torques with the identified gain corrections applied: ``tau (1 + delta)``."""
         if not self.gains_identified:

@@ -163,9 +163,9 @@ def process(recording: TorqueRecording, settings: FilterSettings = FilterSetting
     if not 0.0 < stated < 0.5 * rate:
         raise DataError(f"{recording.source}: a {stated:g} Hz cut-off is not below the Nyquist frequency "
                         f"({0.5 * rate:g} Hz at {rate:g} Hz)")
-    # The regressor is filtered on every stride-th grid sample (twenty per cut-off period: all of its content),
-    # and the fit rows fall on that sub-grid.
-    stride = max(1, int(rate / (20.0 * stated)))
+    # The regressor is filtered on every stride-th grid sample (twelve per cut-off period: its Nyquist frequency
+    # six cut-offs up, beyond its content), and the fit rows fall on that sub-grid.
+    stride = max(1, int(rate / (12.0 * stated)))
     decimation = settings.decimation or stride * max(1, int(rate / (4.0 * stated)) // stride)
     stride = stride if decimation % stride == 0 else 1
     edge = int(math.ceil(EDGE_PERIODS * rate / stated))
