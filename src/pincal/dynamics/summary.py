@@ -18,7 +18,7 @@ def summary_lines(result: DynamicsResult, document: dict) -> list[str]:
     dependent = len(base.dependent)
     lines.append(f"base parameters: {base.n_base} combinations of the {result.regressor.n_parameters} parameters, "
                  f"{base.n_identified} identified to within their scale (condition number {base.condition_number:.4g}); "
-                 f"{dependent} folded into combinations or without effect")
+                 f"{dependent} folded into combinations or without effect (the report lists them)")
     estimation = document["estimation"]
     if result.consistent is not None:
         chosen = "chosen on a later block of the training rows" if result.weight_choice else "stated"
@@ -34,25 +34,34 @@ def summary_lines(result: DynamicsResult, document: dict) -> list[str]:
 
 
 def validation_lines(validation: dict, title: str | None = None) -> list[str]:
-    """The held-out table: per joint, RMS per model (and % of the signal's RMS)."""
+    """The held-out table: per joint, RMS per model against the recorded torque, the identified model's
+    against the filtered torque, and the signal's RMS (with the identified model's share of it)."""
     models = [m for m in ("nominal", "least_squares", "identified", "controller") if m in validation["models"]]
     head = title or f"held out ({validation['held_out']}), RMS of recorded minus predicted torque:"
-    lines = [head, "  " + f"{'joint':22s}" + "".join(f"{_LABELS[m]:>13s}" for m in models) + "   signal RMS"]
+    lines = [head, "  " + f"{'joint':20s}" + "".join(f"{_LABELS[m]:>14s}" for m in models)
+             + f"{'(filtered)':>14s}{'signal':>14s}"]
     for row in validation["joints"]:
-        cells = "".join(f"{row['rms'][m]:9.4g} {row['unit']:>3s}" if m in row["rms"] else " " * 13 for m in models)
+        unit = row["unit"]
+        cells = "".join(f"{row['rms'][m]:10.4g} {unit:<3s}" if m in row["rms"] else " " * 14 for m in models)
+        filtered = row["rms_filtered"].get("identified")
+        cells += f"{filtered:10.4g} {unit:<3s}" if filtered is not None else " " * 14
         percent = row["percent"].get("identified")
-        lines.append(f"  {row['joint']:22s}{cells}   {row['signal_rms']:.4g} {row['unit']}"
-                     + (f" (identified {percent:.1f}%)" if percent is not None else ""))
+        lines.append(f"  {row['joint']:20s}{cells}{row['signal_rms']:10.4g} {unit:<3s}"
+                     + (f" (identified: {percent:.1f}%)" if percent is not None else ""))
     for row in validation.get("not_scored", []):
         lines.append(f"  not scored: {row['reason']}")
     return lines
 
 
 def _signal_lines(result: DynamicsResult) -> list[str]:
-    lines = []
+    """Each recording's findings; a held-out recording's only where the training ones did not say the same."""
+    lines, said = [], set()
     for summary in result.recordings:
         if summary.checks is None:
             continue
         for check in summary.checks.checks:
+            if summary.role == "held-out" and (check.kind, check.joint) in said:
+                continue
+            said.add((check.kind, check.joint))
             lines.append(f"  {summary.source}: {check.text}")
     return lines
