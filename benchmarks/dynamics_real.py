@@ -13,9 +13,9 @@ base-parameter OLS and physically consistent (LMI) fit (its documentation's figu
 (torque offsets fitted on the training rows), a plain OLS reference of the same physics (positions and
 torques zero-phase filtered at a fixed cut-off, 20 Hz on the TX40 and 2 Hz on TIAGo as FIGAROH filters,
 the full regressor solved by least squares, no weighting, no parallel filtering), pincal's weighted least
-squares and its default (physically consistent) fit. "filtered": against the recorded torque low-pass
-filtered as the fit's (FIGAROH compares with its filtered, decimated torques); "raw": against the recorded
-torque at the recorded instants. The same figures come from `pincal dynamics` (the command is printed).
+squares and its default (physically consistent) fit. "filtered": recorded and predicted torques both
+low-pass filtered as the fit's (FIGAROH compares with its filtered, decimated torques); "raw": the
+prediction against the recorded torque at the recorded instants. The same figures come from `pincal dynamics` (the command is printed).
 """
 
 from __future__ import annotations
@@ -36,6 +36,7 @@ sys.path.insert(0, str(REPO / "tools"))
 import pincal  # noqa: E402
 from convert_tx40_dynamics import HELD_OUT, OPTIONS, RATE, TRAIN, tx40_csv  # noqa: E402
 from pincal.dynamics.equations import Equations  # noqa: E402
+from pincal.dynamics.fit_rows import filtered_predictions  # noqa: E402
 from pincal.dynamics.recording_files import parse_recording_argument, read_recording_argument  # noqa: E402
 from pincal.dynamics.regressor import TorqueRegressor  # noqa: E402
 from pincal.dynamics.signals import FilterSettings, process  # noqa: E402
@@ -102,8 +103,9 @@ def plain_least_squares(case: dict, train, held, scored_joints: list[int]) -> tu
     theta = np.linalg.lstsq(system, target, rcond=1e-10)[0]
     scored = judged.scored
     predicted = regressor.predict(theta, scored)
+    smoothed = filtered_predictions(regressor, [theta], judged)[0]
     raw = np.sqrt(np.mean((scored.torques - predicted) ** 2, axis=0))
-    filtered = np.sqrt(np.mean((scored.filtered_torques - predicted) ** 2, axis=0))
+    filtered = np.sqrt(np.mean((scored.filtered_torques - smoothed) ** 2, axis=0))
     return raw[scored_joints], filtered[scored_joints]
 
 

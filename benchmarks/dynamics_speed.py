@@ -23,6 +23,9 @@ import time
 from pathlib import Path
 
 PINCAL = [sys.executable, "-m", "pincal.cli"]
+#: The command line as `pincal` runs it, reporting its own peak resident memory on stderr when done.
+MEASURED = [sys.executable, "-c", "import resource, sys; from pincal.cli import main; code = main(sys.argv[1:]); "
+            "print('peak', resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, file=sys.stderr); sys.exit(code)"]
 
 
 def simulate(folder: Path, rate: float, duration: float) -> Path:
@@ -36,15 +39,16 @@ def identify(folder: Path, data: Path) -> tuple[float, float, float, str]:
     """(wall [s], CPU [s], peak memory [MB], the held-out line) of one whole process."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     started = time.perf_counter()
-    done = subprocess.run([*PINCAL, "dynamics", "panda", "--data", str(data), "--out", str(folder / "id.urdf"),
+    done = subprocess.run([*MEASURED, "dynamics", "panda", "--data", str(data), "--out", str(folder / "id.urdf"),
                            "--report", str(folder / "dyn.json")], capture_output=True, text=True)
     wall = time.perf_counter() - started
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if done.returncode != 0:
         raise SystemExit(done.stderr)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    peak = int(done.stderr.split("peak")[-1].split()[0]) / 1024.0
     rows = [line for line in done.stdout.splitlines() if line.strip().startswith("panda_joint")]
-    return wall, cpu, after.ru_maxrss / 1024.0, rows[0].strip() if rows else ""
+    return wall, cpu, peak, rows[0].strip() if rows else ""
 
 
 def main() -> None:

@@ -167,3 +167,18 @@ def test_validate_refuses_a_changed_urdf_and_simulate_needs_a_trajectory(recordi
     assert_refused(run, tmp_path, before, {}, "--dynamics needs --trajectory")
     run = pincal("simulate", "ur10", "--out", "x.csv", cwd=tmp_path)
     assert_refused(run, tmp_path, before, {}, "--n is required")
+
+
+def test_the_controllers_model_torque_is_scored_beside(recordings, identified, tmp_path):
+    lines = (recordings / "held.csv").read_text().splitlines()
+    header = lines[0].split(",")
+    efforts = [k for k, name in enumerate(header) if name.endswith(".effort")]
+    rows = [[header[k].replace(".effort", ".model_effort") for k in efforts]]
+    rows += [[repr(float(line.split(",")[k]) + 0.05) for k in efforts] for line in lines[1:]]
+    (tmp_path / "held.csv").write_text("\n".join(f"{a},{','.join(b)}" for a, b in zip(lines, rows)) + "\n")
+    assert main(["validate", str(identified[0] / "dyn.json"), "--data", str(tmp_path / "held.csv"),
+                 "--report", str(tmp_path / "v.json")]) == 0
+    validation = json.loads((tmp_path / "v.json").read_text())
+    assert "controller" in validation["models"]
+    for row in validation["joints"]:  # the controller's model here: the recorded torque plus 0.05 N m
+        assert row["rms"]["controller"] == pytest.approx(0.05, rel=1e-6)

@@ -79,3 +79,21 @@ def _nonlinear_columns(regressor: TorqueRegressor) -> np.ndarray:
 
 def _window(grid: Motion, pick: np.ndarray) -> Motion:
     return Motion(grid.times[pick], grid.q[pick], grid.qd[pick], grid.qdd[pick], grid.torques[pick])
+
+
+def filtered_predictions(regressor: TorqueRegressor, thetas: list[np.ndarray], processed: Processed,
+                         payload: Payload | None = None) -> list[np.ndarray]:
+    """Each parameter vector's torques on the filtered grid, low-pass filtered there as the torques were,
+    at the scored instants (:attr:`~pincal.dynamics.signals.Processed.scored`): (M, n) each."""
+    scored = processed.scored.times
+    out = [np.empty((len(scored), regressor.n_joints)) for _ in thetas]
+    for grid in processed.piece_grids:
+        inside = (scored >= grid.times[0]) & (scored <= grid.times[-1])
+        if not inside.any():
+            continue
+        predicted = regressor.predict_many(thetas, grid, payload)
+        for k, values in enumerate(predicted):
+            smooth = lowpass(values, processed.rate, processed.cutoff, processed.order)
+            out[k][inside] = np.stack([np.interp(scored[inside], grid.times, smooth[:, j])
+                                       for j in range(regressor.n_joints)], axis=1)
+    return out

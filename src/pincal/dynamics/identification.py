@@ -27,7 +27,7 @@ import numpy as np
 from pincal.dynamics.base_parameters import STD_FRACTION
 from pincal.dynamics.consistent import ConsistentProblem, choose_weight
 from pincal.dynamics.equations import Equations
-from pincal.dynamics.fit_rows import fit_blocks
+from pincal.dynamics.fit_rows import filtered_predictions, fit_blocks
 from pincal.dynamics.least_squares import robust_covariance, weighted_least_squares
 from pincal.dynamics.recording import TorqueRecording
 from pincal.dynamics.regressor import DriveModel, TorqueRegressor
@@ -43,7 +43,6 @@ from pincal.robot import Robot
 METHODS = ("consistent", "least-squares")
 #: The fit needs at least this many torque rows per parameter.
 ROWS_PER_PARAMETER = 2
-LAGS = None
 
 
 @dataclass(frozen=True)
@@ -133,7 +132,7 @@ def identify_dynamics(robot: Robot, recordings, held_out=None, transmission: Tra
     scales = parameter_scales(regressor)
     nominal = regressor.nominal()
     ls = weighted_least_squares(train, scales, nominal, regressor.names, std_fraction=settings.std_fraction)
-    ls = ls.with_covariance(robust_covariance(ls, _scores(regressor, fitted_parts, ls), LAGS))
+    ls = ls.with_covariance(robust_covariance(ls, _scores(regressor, fitted_parts, ls)))
     choice, consistent = None, None
     if settings.method == "consistent":
         problem = ConsistentProblem(regressor, scales, body_lengths(regressor))
@@ -268,10 +267,11 @@ def _held_out(regressor: TorqueRegressor, part: _Part, theta: np.ndarray, ls_the
               nominal: np.ndarray) -> HeldOutPart:
     motion = part.processed.scored
     payload = part.recording.payload
-    predicted = regressor.predict_many([nominal, ls_theta, theta], motion, payload)
-    predictions = dict(zip(("nominal", "least_squares", "identified"), predicted))
+    names = ("nominal", "least_squares", "identified")
+    predictions = dict(zip(names, regressor.predict_many([nominal, ls_theta, theta], motion, payload)))
+    smoothed = dict(zip(names, filtered_predictions(regressor, [nominal, ls_theta, theta], part.processed, payload)))
     if motion.model_torques is not None:
         predictions["controller"] = motion.model_torques
     measured = regressor.corrected(theta, motion.torques)
     filtered = regressor.corrected(theta, motion.filtered_torques)
-    return HeldOutPart(part.recording.source, motion, measured, filtered, predictions, part.usable.copy())
+    return HeldOutPart(part.recording.source, motion, measured, filtered, predictions, part.usable.copy(), smoothed)

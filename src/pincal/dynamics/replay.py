@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pincal.dynamics.fit_rows import filtered_predictions
 from pincal.dynamics.recording import TorqueRecording
 from pincal.dynamics.report_file import StoredModel
 from pincal.dynamics.signal_checks import SignalChecks, check_signals
@@ -48,12 +49,14 @@ def replay(stored: StoredModel, recording: TorqueRecording) -> Replay:
     checks = check_signals(recording, processed, tuple(j.prismatic for j in stored.robot.chain))
     scored = processed.scored
     usable = ~checks.unusable
+    thetas = [stored.nominal, stored.theta]
+    predicted = dict(zip(("nominal", "identified"), regressor.predict_many(thetas, scored, recording.payload)))
+    smoothed = dict(zip(("nominal", "identified"),
+                        filtered_predictions(regressor, thetas, processed, recording.payload)))
+    if scored.model_torques is not None:
+        predicted["controller"] = scored.model_torques
     part = HeldOutPart(recording.source, scored, regressor.corrected(stored.theta, scored.torques),
-                       regressor.corrected(stored.theta, scored.filtered_torques),
-                       {"nominal": regressor.predict(stored.nominal, scored, recording.payload),
-                        "identified": regressor.predict(stored.theta, scored, recording.payload),
-                        **({"controller": scored.model_torques} if scored.model_torques is not None else {})},
-                       usable)
+                       regressor.corrected(stored.theta, scored.filtered_torques), predicted, usable, smoothed)
     units = tuple("N" if j.prismatic else "N m" for j in stored.robot.chain)
     validation = validate([part], stored.robot.joint_names, units, f"{recording.source} (a recording the fit did "
                           "not see)")

@@ -3,9 +3,11 @@
 Held out by default: a separate recording when one is given, otherwise
 the last quarter of each recording (a later time block, filtered on its
 own); never a training row. Scored at the recorded instants against the
-raw recorded torque (``rms``), and against the torque low-pass filtered as
-the fit's was (``rms_filtered``: what the model can be asked to predict,
-and what FIGAROH's published figures compare with). Per joint, in N m (N)
+raw recorded torque (``rms``), and in the band the fit sees
+(``rms_filtered``: recorded and predicted torques both low-pass filtered
+as the fit's were, so that what neither the measurement's noise nor a
+sharp Coulomb reversal puts above the cut-off counts; FIGAROH's published
+figures compare filtered torques too). Per joint, in N m (N)
 and in % of the recorded signal's RMS, for every model given: the nominal
 URDF (with its torque offsets fitted on the training rows), the
 identified model, plain least squares, and the controller's own model
@@ -31,6 +33,7 @@ class HeldOutPart:
         measured: (M, n) the recorded torques, gain-corrected where gains were identified [N m, N].
         filtered: (M, n) the same, filtered as the fit's.
         predictions: Model name -> (M, n) predicted torques.
+        filtered_predictions: Model name -> (M, n) the predicted torques filtered as the fit's.
         scored: (n,) the joints whose torque is scored here.
     """
 
@@ -40,6 +43,7 @@ class HeldOutPart:
     filtered: np.ndarray
     predictions: dict[str, np.ndarray]
     scored: np.ndarray
+    filtered_predictions: dict[str, np.ndarray] | None = None
 
 
 @dataclass(frozen=True)
@@ -103,8 +107,10 @@ def validate(parts: list[HeldOutPart], joint_names: tuple[str, ...], units: tupl
             if not all(model in part.predictions for part in used):
                 continue
             predicted = np.concatenate([part.predictions[model][:, k] for part in used])
+            smoothed = np.concatenate([(part.filtered_predictions or part.predictions).get(
+                model, part.predictions[model])[:, k] for part in used])
             rms[model] = _rms(measured - predicted)
-            rms_filtered[model] = _rms(filtered - predicted)
+            rms_filtered[model] = _rms(filtered - smoothed)
         scores.append(JointScore(joint, unit, len(measured), _rms(measured), rms, rms_filtered))
     return Validation(description, tuple(parts), tuple(scores), models)
 
