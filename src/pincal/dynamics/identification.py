@@ -100,26 +100,10 @@ def identify_dynamics(robot: Robot, recordings, held_out=None, transmission: Tra
     transmission = transmission or Transmission.direct(robot.joint_names)
     training = _recordings(recordings, robot, transmission)
     separate = _recordings(held_out, robot, transmission) if held_out is not None else []
-    if not training:
-        raise DataError("no recording to identify from")
-    payload_unknown = any(r.payload is not None and not r.payload.known for r in training)
-    if settings.identify_gains and not any(r.payload is not None and r.payload.known for r in training):
-        raise DataError("identifying the drive gains needs a recording with a known payload (and one without)")
-    regressor = TorqueRegressor(robot, transmission, settings.drives, payload_unknown, settings.identify_gains)
-    if separate:
-        pairs = [(r, None) for r in training]
-        description = "separate recording" + ("s " if len(separate) > 1 else " ") + ", ".join(r.source for r in separate)
-    else:
-        pairs = [r.split(settings.held_out_fraction) for r in training]
-        description = f"the last {100 * settings.held_out_fraction:.0f}% of each recording (a later time block)"
+    regressor = _regressor(robot, transmission, settings, training)
+    pairs, description = _split(training, separate, settings)
     trains = [train for train, _ in pairs]
-    cutoff, bandwidth, first = _common_cutoff(trains, settings.filter)
-    train_parts = []
-    for recording, processed in zip(trains, first):
-        if processed.cutoff != cutoff:
-            processed = process(recording, settings.filter, cutoff)
-        found = check_signals(recording, processed, tuple(j.prismatic for j in robot.chain))
-        train_parts.append(_Part(recording, processed, ~found.unusable, found))
+    cutoff, bandwidth, train_parts = _training_parts(robot, trains, settings)
     choosing = settings.method == "consistent" and settings.prior_weight is None
     if choosing:  # the training rows in two blocks: the earlier fits, the later chooses the prior's weight
         fit_parts, selection_parts = _selection_parts(train_parts, settings, cutoff)
@@ -129,28 +113,55 @@ def identify_dynamics(robot: Robot, recordings, held_out=None, transmission: Tra
         train, fitted_parts = _equations(regressor, train_parts), train_parts
     _check_rows(train, regressor, trains)
     held_parts = _held_parts(pairs, separate, train_parts, settings.filter, cutoff, robot)
-    scales = parameter_scales(regressor)
-    nominal = regressor.nominal()
+    scales, nominal = parameter_scales(regressor), regressor.nominal()
     ls = weighted_least_squares(train, scales, nominal, regressor.names, std_fraction=settings.std_fraction)
     ls = ls.with_covariance(robust_covariance(ls, _scores(regressor, fitted_parts, ls)))
     choice, consistent = None, None
     if settings.method == "consistent":
         problem = ConsistentProblem(regressor, scales, body_lengths(regressor))
-        weight = settings.prior_weight
-        if choosing:
-            choice = choose_weight(problem, fit, selection, ls.noise)
-            weight = choice.chosen
-        consistent = problem.solve(train, ls.noise, weight)
+        choice = choose_weight(problem, fit, selection, ls.noise) if choosing else None
+        consistent = problem.solve(train, ls.noise, choice.chosen if choosing else settings.prior_weight)
     theta = consistent.theta if consistent is not None else ls.theta
     offsets = _nominal_with_offsets(regressor, train, nominal)
     parts = [_held_out(regressor, part, theta, ls.theta, offsets) for part in held_parts]
-    units = tuple("N" if j.prismatic else "N m" for j in robot.chain)
-    validation = validate(parts, robot.joint_names, units, description)
+    validation = validate(parts, robot.joint_names, tuple("N" if j.prismatic else "N m" for j in robot.chain),
+                          description)
     return DynamicsResult(robot=robot, regressor=regressor, settings=settings, theta=theta, nominal=nominal,
                           nominal_with_offsets=offsets, least_squares=ls, consistent=consistent, weight_choice=choice,
                           validation=validation, recordings=_summaries(train_parts, held_parts), cutoff=cutoff,
-                          bandwidth=bandwidth, scales=scales,
-                          train_rows=int(train.counts.sum()))
+                          bandwidth=bandwidth, scales=scales, train_rows=int(train.counts.sum()))
+
+
+def _regressor(robot: Robot, transmission: Transmission, settings: Settings,
+               training: list[TorqueRecording]) -> TorqueRegressor:
+    """The torque model the recordings call for (an unknown payload's columns, the gains')."""
+    if not training:
+        raise DataError("no recording to identify from")
+    payload_unknown = any(r.payload is not None and not r.payload.known for r in training)
+    if settings.identify_gains and not any(r.payload is not None and r.payload.known for r in training):
+        raise DataError("identifying the drive gains needs a recording with a known payload (and one without)")
+    return TorqueRegressor(robot, transmission, settings.drives, payload_unknown, settings.identify_gains)
+
+
+def _split(training: list[TorqueRecording], separate: list[TorqueRecording], settings: Settings):
+    """(training block, held-out block or None) per recording, and what is held out, in words."""
+    if separate:
+        names = ", ".join(r.source for r in separate)
+        return [(r, None) for r in training], f"separate recording{'s' if len(separate) > 1 else ''} {names}"
+    return ([r.split(settings.held_out_fraction) for r in training],
+            f"the last {100 * settings.held_out_fraction:.0f}% of each recording (a later time block)")
+
+
+def _training_parts(robot: Robot, trains: list[TorqueRecording], settings: Settings):
+    """The common cut-off, the bandwidth it came from, and each training block's signal stage and checks."""
+    cutoff, bandwidth, first = _common_cutoff(trains, settings.filter)
+    parts = []
+    for recording, processed in zip(trains, first):
+        if processed.cutoff != cutoff:
+            processed = process(recording, settings.filter, cutoff)
+        found = check_signals(recording, processed, tuple(j.prismatic for j in robot.chain))
+        parts.append(_Part(recording, processed, ~found.unusable, found))
+    return cutoff, bandwidth, parts
 
 
 def _recordings(given, robot: Robot, transmission: Transmission) -> list[TorqueRecording]:
