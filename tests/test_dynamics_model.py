@@ -162,3 +162,20 @@ def test_equations_keep_every_residual(robots):
     direct[3] = 0.0
     assert np.allclose(equations.residual_squares(theta), direct, rtol=1e-9)
     assert list(equations.counts) == [160, 160, 160, 0, 160, 160, 160]
+
+
+def test_structural_base_parameters_and_a_trajectorys_condition_number(robots):
+    from pincal.dynamics.structure import base_regressor_condition, structural_base_parameters
+    from pincal.dynamics.trajectory import fourier_trajectory
+
+    robot = robots("ur10", "tool0")
+    regressor = TorqueRegressor(robot)
+    base = structural_base_parameters(regressor)
+    assert base.n_base == structural_base_parameters(regressor, seed=1).n_base  # the structure, not the draw
+    assert not base.identified.size or base.identified.all()  # no noise: structure only
+    times = np.linspace(0.0, 10.0, 500)
+    slow = fourier_trajectory(robot, 10.0, np.random.default_rng(0), harmonics=2)
+    rich = fourier_trajectory(robot, 10.0, np.random.default_rng(0), harmonics=6)
+    conditions = [base_regressor_condition(regressor, Motion(times, *t.at(times), np.zeros((500, 6))), base)
+                  for t in (slow, rich)]
+    assert conditions[1] < conditions[0]  # six harmonics excite more than two

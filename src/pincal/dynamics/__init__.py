@@ -9,6 +9,7 @@ One concept per module, data flowing one way (see :mod:`pincal.dynamics.identifi
   (``TorqueRegressor``: named columns, ``compute_error`` / ``linearize``), :mod:`~.fit_rows`
   (parallel filtering), :mod:`~.equations` (per-joint triangular factors), :mod:`~.scales`;
 - estimation: :mod:`~.base_parameters` (pivoted QR, noise-tied tolerance, named combinations),
+  :mod:`~.structure` (the base parameters without data, a trajectory's condition number),
   :mod:`~.least_squares`, :mod:`~.consistent` (the LMI fit), :mod:`~.validation`;
 - results and files: :mod:`~.result`, :mod:`~.report`, :mod:`~.report_file`, :mod:`~.summary`,
   :mod:`~.report_html`, :mod:`~.figures`, :mod:`~.parameter_file`, :mod:`~.urdf_inertials`, :mod:`~.replay`;
@@ -38,6 +39,8 @@ _EXPORTS = {
     "BaseParameters": "pincal.dynamics.base_parameters",
     "base_parameters": "pincal.dynamics.base_parameters",
     "parameter_scales": "pincal.dynamics.scales",
+    "structural_base_parameters": "pincal.dynamics.structure",
+    "base_regressor_condition": "pincal.dynamics.structure",
     "fourier_trajectory": "pincal.dynamics.trajectory",
     "perturbed_dynamics": "pincal.dynamics.simulation",
     "simulate_torques": "pincal.dynamics.simulation",

@@ -89,11 +89,13 @@ def fourier_trajectory(robot: Robot, duration: float, rng: np.random.Generator, 
         max_acceleration: [rad/s^2, m/s^2] (default: three times the velocity limit per second).
 
     Raises:
-        DataError: A duration too short for the harmonics (the highest must fit ten samples a second at least).
+        DataError: A duration or period that is not positive, or fewer than 2 harmonics.
     """
     period = min(duration, 10.0) if period is None else period
-    if period <= 0 or duration <= 0 or harmonics < 1:
-        raise DataError("a Fourier trajectory needs a positive duration, period and number of harmonics")
+    if period <= 0 or duration <= 0:
+        raise DataError("a Fourier trajectory needs a positive duration and period")
+    if harmonics < 2:
+        raise DataError("a Fourier trajectory at rest at its ends needs at least 2 harmonics (one leaves no motion)")
     periods = max(1, int(math.ceil(duration / period - 1e-9)))
     n = robot.n_joints
     model = robot.chain_model
