@@ -167,6 +167,9 @@ def test_validate_refuses_a_changed_urdf_and_simulate_needs_a_trajectory(recordi
     assert_refused(run, tmp_path, before, {}, "--dynamics needs --trajectory")
     run = pincal("simulate", "ur10", "--out", "x.csv", cwd=tmp_path)
     assert_refused(run, tmp_path, before, {}, "--n is required")
+    run = pincal("simulate", "ur10", "--dynamics", "--trajectory", "random", "--payload", "2", "--out", "x.csv",
+                 cwd=tmp_path)
+    assert_refused(run, tmp_path, before, {}, "--payload is for measurement campaigns, not --dynamics")
 
 
 def test_the_controllers_model_torque_is_scored_beside(recordings, identified, tmp_path):

@@ -314,8 +314,14 @@ def run_simulate(args) -> int:
         raise PincalError("--trajectory goes with --dynamics (a torque recording)")
     if not args.trajectory:
         raise PincalError("--dynamics needs --trajectory TRAJ.csv (or random)")
-    for flag, value in (("--n", args.n), ("--instrument", None if args.instrument == "tracker" else args.instrument)):
-        if value is not None:
+    campaign = (("--n", args.n is not None), ("--instrument", args.instrument != "tracker"),
+                ("--rotation-noise", args.rotation_noise is not None), ("--markers", args.markers != 1),
+                ("--sessions", args.sessions is not None), ("--remounted", args.remounted), ("--frames", args.frames != 1),
+                ("--harmonic", args.harmonic != 0.0), ("--compliance", args.compliance != 0.0),
+                ("--payload", args.payload is not None), ("--truth-joint-errors", args.truth_joint_errors is not None),
+                ("--srdf", args.srdf is not None))
+    for flag, given in campaign:
+        if given:
             raise PincalError(f"{flag} is for measurement campaigns, not --dynamics")
     drives = _drive_truth(args.friction)
     noise = 0.2 if args.noise is None else args.noise
