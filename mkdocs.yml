@@ -83,6 +83,7 @@ nav:
           - model: reference/api/model.md
           - measurements: reference/api/measurements.md
           - fit: reference/api/fit.md
+          - dynamics: reference/api/dynamics.md
           - use: reference/api/use.md
           - ur: reference/api/ur.md
           - campaigns: reference/api/campaigns.md

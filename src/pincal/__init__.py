@@ -52,6 +52,8 @@ _EXPORTS = {
     "simulate_recording": "pincal.campaigns.simulate_recording",
     "write_bag": "pincal.io.bag_writer",
     "shipped_data": "pincal.io.shipped_data",
+    "identify_dynamics": "pincal.dynamics.identification",
+    "read_recording": "pincal.dynamics.recording_csv",
 }
 
 __all__ = sorted(_EXPORTS) + ["__version__"]

@@ -119,6 +119,9 @@ def _parser() -> argparse.ArgumentParser:
     ide.set_defaults(run=_run_identify)
 
     campaigns.add_parsers(commands)
+    from pincal.cli import dynamics
+
+    dynamics.add_parser(commands)
 
 
     demo = commands.add_parser(

@@ -124,6 +124,7 @@ RANGES: dict[str, tuple[Range, ...]] = {
     ),
     "demo": (_SEED,),
     "data": (),
+    "dynamics": (),  # checked by pincal.cli.dynamics
     "import-ur": (),
     "compensate": (),
     "dh": (),
@@ -230,6 +231,8 @@ def check_options(command: str, args: argparse.Namespace) -> None:
     Raises:
         PincalError: Naming the option, what it must be and what was given.
     """
+    if command == "simulate" and getattr(args, "dynamics", False):
+        return  # a torque recording: pincal.cli.dynamics checks its own options (--noise is in N m there)
     for rule in RANGES[command]:
         rule.check(getattr(args, rule.attribute))
     meaning = MEANINGS.get(command)

@@ -198,8 +198,10 @@ def _run_dh(args) -> int:
 
 def _validate_parser(commands) -> None:
     val = commands.add_parser(
-        "validate", help="ISO 9283-style accuracy (AP, RP) of the calibrated and the nominal model on new measurements",
+        "validate", help="ISO 9283-style accuracy (AP, RP) of the calibrated and the nominal model on new measurements; "
+        "held-out torques of a dynamics report",
         epilog="examples:\n  pincal validate report.json --data validation.csv\n"
+        "  pincal validate dyn.json --data recording.csv --predictions predictions.csv\n"
         "  pincal validate report.json --data validation.csv --report accuracy.json --html accuracy.html\n",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -219,6 +221,9 @@ def _validate_parser(commands) -> None:
     val.add_argument("--angles", choices=("rad", "deg"), default="rad",
                      help="angles in the data file: rad (default) or deg (converted)")
     val.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    from pincal.cli.dynamics import add_validate_arguments
+
+    add_validate_arguments(val)
     val.set_defaults(run=_run_validate)
 
 
@@ -247,7 +252,12 @@ def _run_validate(args) -> int:
     from pincal.use.calibration_file import read_calibration
     from pincal.io.outputs import Outputs
     from pincal.io.strict_json import strict_json
+    from pincal.cli.dynamics import is_dynamics_report, run_validate
 
+    if is_dynamics_report(args.calibration):  # a report of pincal dynamics: held-out torques
+        return run_validate(args)
+    if args.predictions:
+        raise PincalError(f"--predictions is for dynamics reports; {args.calibration} is not one")
     parts = parse_parts(args.register) if args.register is not None else ()
     calibrated = read_calibration(args.calibration, args.urdf)
     with Outputs(inputs=[args.calibration, args.data, *calibrated.robot.input_files]) as outputs:

@@ -117,16 +117,16 @@ def read_bag(path: str | os.PathLike, joints_topic: str, measure: Sequence[str])
         raise DataError("give at least one --measure topic or tf:PARENT->CHILD edge")
     if len({s.text for s in sources}) != len(sources):
         raise DataError("the same --measure is given twice")
-    bag = _bag_path(Path(path))
-    with parsing(str(path), "bag", _rosbags_errors()):  # a damaged bag: its length fields can ask for anything
-        reader = _opened(bag)
+    bag = bag_path(Path(path))
+    with parsing(str(path), "bag", rosbags_errors()):  # a damaged bag: its length fields can ask for anything
+        reader = open_bag(bag)
         try:
             return _read(reader, str(path), joints_topic, sources)
         finally:
             reader.close()
 
 
-def _opened(bag: Path):
+def open_bag(bag: Path):
     """An open AnyReader; ROS's standard message types are loaded only for a bag without its own.
 
     (Building rosbags' full type store takes about half a second; ROS 1 bags
@@ -144,7 +144,7 @@ def _opened(bag: Path):
     return reader
 
 
-def _rosbags_errors() -> tuple[type[Exception], ...]:
+def rosbags_errors() -> tuple[type[Exception], ...]:
     """What rosbags raises on a damaged or foreign file."""
     from rosbags.highlevel import AnyReaderError
     from rosbags.rosbag1 import ReaderError as Bag1Error
@@ -155,7 +155,7 @@ def _rosbags_errors() -> tuple[type[Exception], ...]:
     return AnyReaderError, Bag1Error, Bag2Error, SerdeError, TypesysError
 
 
-def _bag_path(path: Path) -> Path:
+def bag_path(path: Path) -> Path:
     if not path.exists():
         raise DataError(f"{path}: no such bag (a ROS 1 .bag file or a ROS 2 bag folder)")
     if path.is_file() and path.suffix != ".bag":

@@ -25,6 +25,7 @@ LIMITS = {
     "YAML file": 1_000_000,
     "calibration": 256_000_000,
     "measurement file": 512_000_000,
+    "recording": 1_000_000_000,
     "URDF": 64_000_000,
     "camera file": 1_000_000,
 }

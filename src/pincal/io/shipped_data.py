@@ -21,7 +21,7 @@ def shipped_data_names() -> tuple[str, ...]:
     """The shipped files (measurement sets, their README and licences), sorted."""
     folder = resources.files("pincal.data")
     return tuple(sorted(entry.name for entry in folder.iterdir()
-                        if entry.is_file() and entry.name.endswith((".csv", ".md", ".txt"))))
+                        if entry.is_file() and entry.name.endswith((".csv", ".md", ".txt", ".urdf"))))
 
 
 def shipped_data(name: str) -> Path:

@@ -88,7 +88,7 @@ def decode_urdf(data: bytes, declared: str | None, source: str) -> tuple[bytes, 
 
 # One markup token of a well-formed document. Character data never contains
 # a raw "<", so scanning for these tokens from the left sees every tag.
-_TOKEN = re.compile(
+TOKEN = re.compile(
     r"""
       <!--.*?-->
     | <!\[CDATA\[.*?\]\]>
@@ -101,7 +101,7 @@ _TOKEN = re.compile(
 )
 
 
-_ATTRIBUTE = re.compile(
+ATTRIBUTE = re.compile(
     r"""(?P<head>\s+(?P<name>[^\s=/>]+)\s*=\s*)(?P<q>["'])(?P<value>.*?)(?P=q)""",
     re.DOTALL,
 )
@@ -154,17 +154,17 @@ def patch_joint_origins(
         if name in origins:
             edits.append(_origin_edit(text, span, _origin_values(origins[name], source, name)))
     if note is not None:
-        edits.append(_note_edit(text, note))
+        edits.append(note_edit(text, note))
     for start, end, replacement in sorted(edits, reverse=True):
         text = text[:start] + replacement + text[end:]
     return bom + text.encode(encoding)
 
 
-def _note_edit(text: str, note: str) -> tuple[int, int, str]:
+def note_edit(text: str, note: str) -> tuple[int, int, str]:
     """``(start, end, replacement)`` that puts ``<!-- note -->`` after the root element's start tag."""
     if "--" in note or note.endswith("-"):
         raise ValueError("an XML comment cannot hold '--' or end with '-'")
-    root = next(t for t in _TOKEN.finditer(text) if t["start"] is not None)
+    root = next(t for t in TOKEN.finditer(text) if t["start"] is not None)
     following = text[root.end():text.find("<", root.end())]
     indent = re.search(r"\r?\n[ \t]*\Z", following)
     return root.end(), root.end(), f"{indent[0] if indent else ' '}<!-- {note} -->"
@@ -183,7 +183,7 @@ def _locate_joints(text: str) -> list[_JointSpan]:
     spans: list[_JointSpan] = []
     current: _JointSpan | None = None
     depth = 0
-    for token in _TOKEN.finditer(text):
+    for token in TOKEN.finditer(text):
         if token["end"] is not None:
             depth -= 1
             continue
@@ -206,10 +206,10 @@ def _origin_values(placement: pinocchio.SE3, source: str, joint: str) -> dict[st
     rpy = rotation_to_rpy(placement.rotation)
     if not (np.all(np.isfinite(xyz)) and np.all(np.isfinite(rpy))):
         raise RobotError(f"{source}: joint {joint!r} has a non-finite placement")
-    return {"xyz": _numbers(xyz), "rpy": _numbers(rpy)}
+    return {"xyz": format_numbers(xyz), "rpy": format_numbers(rpy)}
 
 
-def _numbers(values: np.ndarray) -> str:
+def format_numbers(values: np.ndarray) -> str:
     # repr() is the shortest text that parses back to the same double; -0.0
     # would print as "-0.0", which is noise in a diff.
     return " ".join(repr(float(v) if v != 0 else 0.0) for v in values)
@@ -218,7 +218,7 @@ def _numbers(values: np.ndarray) -> str:
 def _origin_edit(text: str, span: _JointSpan, values: dict[str, str]) -> tuple[int, int, str]:
     """``(start, end, replacement)`` that puts ``values`` into the joint's origin."""
     if span.origin is not None:
-        return span.origin.start(), span.origin.end(), _set_attributes(span.origin[0], values)
+        return span.origin.start(), span.origin.end(), set_attributes(span.origin[0], values)
     new = "<origin" + "".join(f' {k}="{v}"' for k, v in values.items()) + "/>"
     tag = span.start
     if tag["empty"]:
@@ -233,13 +233,13 @@ def _origin_edit(text: str, span: _JointSpan, values: dict[str, str]) -> tuple[i
 
 def _attribute(tag: str, name: str) -> str | None:
     """The value of attribute ``name`` in a start tag's text, references resolved as XML does."""
-    for match in _ATTRIBUTE.finditer(tag):
+    for match in ATTRIBUTE.finditer(tag):
         if match["name"] == name:
             return html.unescape(match["value"])
     return None
 
 
-def _set_attributes(tag: str, values: dict[str, str]) -> str:
+def set_attributes(tag: str, values: dict[str, str]) -> str:
     """Set attributes of a start tag in place, appending those it lacks."""
     missing = dict(values)
 
@@ -248,6 +248,6 @@ def _set_attributes(tag: str, values: dict[str, str]) -> str:
             return match[0]
         return f'{match["head"]}{match["q"]}{missing.pop(match["name"])}{match["q"]}'
 
-    tag = _ATTRIBUTE.sub(replace, tag)
+    tag = ATTRIBUTE.sub(replace, tag)
     end = re.search(r"\s*/?>\Z", tag).start()
     return tag[:end] + "".join(f' {k}="{v}"' for k, v in missing.items()) + tag[end:]
