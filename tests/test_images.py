@@ -112,7 +112,9 @@ def test_camera_files(tmp_path):
         ("fx: 1\nfy: 1\ncx: 0\n", "no key 'cy'"),
         ("fx: -1\nfy: 1\ncx: 0\ncy: 0\n", "focal lengths must be positive"),
         ("fx: 1\nfy: 1\ncx: 0\ncy: .nan\n", "key 'cy'"),
-        ("fx: 1\nfy: 1\ncx: 0\ncy: 0\ndistortion: [1, 2, 3, 4, 5, 6, 7, 8]\n", "plumb_bob"),
+        ("fx: 1\nfy: 1\ncx: 0\ncy: 0\ndistortion: [1, 2, 3, 4, 5, 6]\n", "plumb_bob"),
+        ("camera_matrix: {rows: 3, cols: 3, data: [1, 0, 0, 0, 1, 0, 0, 0, 1]}\ndistortion_model: rational_polynomial\n"
+         "distortion_coefficients: {rows: 1, cols: 5, data: [0, 0, 0, 0, 0]}\n", "has 8"),
         ("camera_matrix: {rows: 3, cols: 3, data: [1, 0, 0, 0, 1, 0, 0, 0, 1]}\ndistortion_model: equidistant\n",
          "'distortion_model'"),
         ("camera_matrix: {rows: 3, cols: 3, data: [1, 0.5, 0, 0, 1, 0, 0, 0, 1]}\n", "skew"),
@@ -226,7 +228,7 @@ def test_image_rows_on_the_command_line(capsys, tmp_path):
     assert "0.3 px per coordinate" in out or "px per coordinate" in out
     assert (tmp_path / "figures" / "12_observation_residuals.png").exists()
     for fragments, suffix in (
-        (["need the camera and its target"], ""),
+        (["need their target and the camera"], ""),
         (["no key 'cy'"], ":camera={bad},board=9x6x0.03"),
         (["board '9x6'", "COLUMNSxROWSxSQUARE"], ":camera={camera},board=9x6"),
         (["54 image points per row", "the target has 20"], ":camera={camera},board=5x4x0.03"),

@@ -1,10 +1,11 @@
-"""Simulated camera campaigns: fixed cameras watching a marker body on the tool, a wrist camera over a checkerboard.
+"""Simulated camera campaigns: fixed cameras watching a marker body or a board on the tool, a wrist camera over a board.
 
 Pixels are the true points projected by the camera model plus Gaussian
-noise; rows are kept where every target point is in front of the camera
-and inside the image (occlusion by the robot is not simulated). The wrist
-camera's configurations come from inverse kinematics of chosen camera views
-on the true robot.
+noise; rows are kept where every target point (or every point of
+``outline``: a board's outer squares, for rendered images) is in front of
+the camera and inside the image (occlusion by the robot is not simulated).
+The configurations of board views come from inverse kinematics of chosen
+views on the true robot. :mod:`pincal.campaigns.image_campaign` renders them.
 """
 
 from __future__ import annotations
@@ -97,10 +98,12 @@ def board_truth(truth: Truth, rng: np.random.Generator, height: float = 0.0) -> 
 
 
 def simulate_wrist_camera(truth: Truth, layout: np.ndarray, camera: CameraModel, n_rows: int, noise: float,
-                          rng: np.random.Generator, session: str = "", tries: int = 40, collision=None) -> ImagePoints:
+                          rng: np.random.Generator, session: str = "", tries: int = 40, collision=None,
+                          outline: np.ndarray | None = None) -> ImagePoints:
     """``n_rows`` images of the board from views 0.3-0.55 m away, up to 35 degrees off its normal."""
     board = truth.base.inverse()
     model = truth.chain_model()
+    outline = layout if outline is None else outline
     rows, pixels = [], []
     for _ in range(tries * n_rows):
         direction = pin.exp3(rng.normal(size=3) * np.array([1.0, 1.0, 0.0]) * np.radians(20)) @ [0.0, 0.0, 1.0]
@@ -112,13 +115,106 @@ def simulate_wrist_camera(truth: Truth, layout: np.ndarray, camera: CameraModel,
             continue
         positions, rotations = truth.measure_poses(q[None])
         points = np.einsum("nba,njb->nja", rotations, layout[None] - positions[:, None])
-        if _visible(camera, points)[0]:
+        seen = np.einsum("nba,njb->nja", rotations, outline[None] - positions[:, None])
+        if _visible(camera, seen)[0]:
             rows.append(q)
             pixels.append(camera.project(points[0]))
         if len(rows) == n_rows:
             measured = np.array(pixels) + rng.normal(0.0, noise, (n_rows, len(layout), 2))
             return ImagePoints(np.array(rows), measured, layout, camera, "wrist", max(noise, 1e-9), session)
     raise RuntimeError(f"found {len(rows)} of {n_rows} configurations from which the wrist camera sees the board")
+
+
+def board_on_tool_truth(truth: Truth, rng: np.random.Generator, distance: float = 1.3) -> Truth:
+    """The truth with a board on the tool (its face along the tool's ``z``, 6 cm out) and a camera watching.
+
+    The camera stands ``distance`` from the middle of the workspace, looking
+    at it from a random side and a little above; the base is the URDF root
+    in the camera frame, the tool placement the board in the tool frame.
+    """
+    board = se3(pin.exp3(rng.normal(0.0, 0.05, 3)), np.array([0.0, 0.0, 0.06]) + rng.normal(0.0, 0.005, 3))
+    centre = _workspace_centre(truth, rng)
+    azimuth = rng.uniform(0.0, 2.0 * np.pi)
+    eye = centre + distance * np.array([np.cos(azimuth), np.sin(azimuth), 0.5]) / np.linalg.norm([1.0, 0.5])
+    camera = looking_at(eye, centre, rng.uniform(-0.3, 0.3))
+    return replace(truth, base=camera.inverse(), tool_placement=board)
+
+
+def simulate_tool_board(truth: Truth, layout: np.ndarray, camera: CameraModel, n_rows: int, noise: float,
+                        rng: np.random.Generator, session: str = "", tries: int = 60, collision=None,
+                        outline: np.ndarray | None = None) -> ImagePoints:
+    """``n_rows`` images of the board on the tool, spread over the image, facing the camera within 35 degrees.
+
+    ``truth`` is a :func:`board_on_tool_truth` (base: the root in the camera frame). The board's
+    centre is within 0.2 m of the workspace's middle in depth, and anywhere over 60 % of the view across.
+    """
+    in_root = truth.base.inverse()  # the camera in the root frame
+    reach = np.linalg.norm(_workspace_centre(truth, rng) - in_root.translation)
+    view = np.array([(camera.width or 2 * camera.cx) / (2 * camera.fx), (camera.height or 2 * camera.cy) / (2 * camera.fy)])
+    model = truth.chain_model()
+    outline = layout if outline is None else outline
+    rows, pixels = [], []
+    for _ in range(tries * n_rows):
+        depth = reach + rng.uniform(-0.2, 0.2)
+        centre = in_root.act(np.append(rng.uniform(-0.6, 0.6, 2) * view * depth, depth))
+        toward = in_root.translation - centre
+        facing = pin.exp3(rng.normal(size=3) * np.radians(20)) @ (toward / np.linalg.norm(toward))
+        board = looking_at(centre, centre + facing, rng.uniform(-np.pi, np.pi))  # its z toward the camera
+        q = reach_pose(truth, model, board * truth.tool_placement.inverse(), rng)
+        if q is None or (collision is not None and not collision.is_free(q[None])[0]):
+            continue
+        positions, rotations = truth.measure_poses(q[None])
+        points = np.einsum("nab,jb->nja", rotations, layout) + positions[:, None]
+        seen = np.einsum("nab,jb->nja", rotations, outline) + positions[:, None]
+        if _visible(camera, seen)[0] and _facing(rotations[0], positions[0]):
+            rows.append(q)
+            pixels.append(camera.project(points[0]))
+        if len(rows) == n_rows:
+            measured = np.array(pixels) + rng.normal(0.0, noise, (n_rows, len(layout), 2))
+            return ImagePoints(np.array(rows), measured, layout, camera, "fixed", max(noise, 1e-9), session)
+    raise RuntimeError(f"found {len(rows)} of {n_rows} configurations that show the board on the tool to the camera")
+
+
+def _facing(rotation: np.ndarray, position: np.ndarray, most: float = np.radians(60)) -> bool:
+    """Whether a board (in the camera frame) shows its printed face to the camera, within ``most`` of head-on."""
+    toward = -position / np.linalg.norm(position)
+    return float(rotation[:, 2] @ toward) > np.cos(most)
+
+
+def board_campaign(truth: Truth, instrument: str, n_rows: int, noise: float, rng: np.random.Generator,
+                   sessions: int = 1, board=None, collision=None) -> list[tuple[ImagePoints, Truth]]:
+    """A wrist camera over a board (``wrist-camera``) or fixed cameras watching one on the tool (``tool-board``).
+
+    Each model with the truth it was measured on (its base: the session's
+    board or camera placement). ``board`` (a :class:`~pincal.io.boards.Board`)
+    keeps its outer squares in view, as rendered images need; by default the
+    wrist camera's views keep a 9x6x0.03 checkerboard's corners in view and
+    the tool carries an 8x5x0.03 one. ``tool-board``: ``sessions`` cameras
+    (sessions ``cam1``, ...), each placed anew, all watching the same board.
+    """
+    from pincal.io.boards import parse_board
+
+    chosen = board or parse_board("9x6x0.03" if instrument == "wrist-camera" else "8x5x0.03")
+    outline = None if board is None else board_outline(board)
+    if instrument == "wrist-camera":
+        placed = board_truth(truth, rng)
+        return [(simulate_wrist_camera(placed, chosen.layout(), WRIST_CAMERA, n_rows, noise, rng, collision=collision,
+                                       outline=outline), placed)]
+    names = [f"cam{k + 1}" for k in range(sessions)] if sessions > 1 else [""]
+    out, mounted = [], board_on_tool_truth(truth, rng)
+    for name in names:
+        placed = replace(board_on_tool_truth(truth, rng), tool_placement=mounted.tool_placement) if out else mounted
+        out.append((simulate_tool_board(placed, chosen.layout(), CELL_CAMERA, n_rows, noise, rng, name,
+                                        collision=collision, outline=outline), placed))
+    return out
+
+
+def board_outline(board) -> np.ndarray:
+    """(4, 3) the corners of a board's squares in its frame [m]: what must be in the image to detect it."""
+    across, down = board.squares
+    half = np.array([across, down]) * board.square / 2
+    return np.array([[-half[0], -half[1], 0.0], [half[0], -half[1], 0.0], [half[0], half[1], 0.0],
+                     [-half[0], half[1], 0.0]])
 
 
 def reach_pose(truth: Truth, model: pin.Model, target: pin.SE3, rng: np.random.Generator,

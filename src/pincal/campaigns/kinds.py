@@ -220,13 +220,16 @@ def _tool_points(truth: Truth, q: np.ndarray) -> np.ndarray:
 def simulated_campaign(
     truth: Truth, instrument: str, n_rows: int, noise: float, rng: np.random.Generator, sessions: int = 1,
     remounted: bool = False, frames: int = 1, rotation_noise: float = 1e-3, spacing: float = 0.05,
-    length: float = 0.3, collision=None,
+    length: float = 0.3, collision=None, board=None,
 ) -> list:
     """The measurement models of a simulated campaign with ``instrument`` (see :data:`pincal.campaigns.simulate.INSTRUMENTS`).
 
     ``n_rows`` is per session (tracker, mocap, camera, theodolite station, fixture: half per
     socket), per pivot (ball bar, with 8 more rows seating the tool ball in
-    each pivot's socket) or the number of pairs (gauge).
+    each pivot's socket) or the number of pairs (gauge). ``board``: the
+    :class:`~pincal.io.boards.Board` of the wrist camera and tool-board
+    campaigns (default 9x6x0.03 and 8x5x0.03), whose views then keep its
+    outer squares in the image (as rendering for detection needs).
     """
     names = [f"s{k + 1}" for k in range(sessions)] if sessions > 1 else [""]
     if instrument in ("tracker", "mocap"):
@@ -257,12 +260,11 @@ def simulated_campaign(
         names = [f"cam{k + 1}" for k in range(sessions)] if sessions > 1 else [""]
         return simulate_fixed_cameras(fixed_camera_truths(truth, sessions, rng, layout), layout, CELL_CAMERA, n_rows,
                                       noise, rng, names, collision)
-    if instrument == "wrist-camera":  # noise [px]; a camera on the tool over a 9 x 6 checkerboard, 30 mm squares
-        from pincal.campaigns.cameras import WRIST_CAMERA, board_truth, simulate_wrist_camera
-        from pincal.measurements.image import checkerboard
+    if instrument in ("wrist-camera", "tool-board"):  # noise [px]; a camera and a board, one on the tool
+        from pincal.campaigns.cameras import board_campaign
 
-        return [simulate_wrist_camera(board_truth(truth, rng), checkerboard(9, 6, 0.03), WRIST_CAMERA, n_rows, noise,
-                                      rng, collision=collision)]
+        return [model for model, _ in board_campaign(truth, instrument, n_rows, noise, rng, sessions, board,
+                                                     collision)]
     if instrument == "theodolite":  # noise [rad]; the tool carries a scale bar of ``length`` (markers 2 and 3)
         from pincal.campaigns.theodolites import scale_bar_truth, simulate_bearings, station_truths
 

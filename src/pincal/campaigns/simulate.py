@@ -213,6 +213,7 @@ INSTRUMENTS = {
     "theodolite": Instrument("theodolite stations", 5 * 4.84813681109536e-06, unit="rad"),  # 5 arc seconds
     "cameras": Instrument("fixed cameras watching a marker body on the tool", 0.3, unit="px"),
     "wrist-camera": Instrument("wrist camera over a checkerboard", 0.3, unit="px"),
+    "tool-board": Instrument("fixed cameras watching a checkerboard on the tool", 0.3, unit="px"),
 }
 
 

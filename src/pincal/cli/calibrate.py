@@ -17,9 +17,16 @@ _EPILOG_CALIBRATE = """examples:
   pincal calibrate ur10 --data day1.csv --data day2.csv:noise=2e-5 --remounted --out cal.urdf --report r.json
   pincal calibrate panda --data fixture.csv --point-distance A,B,0.05 --out cal.urdf --report r.json
 
+  pincal calibrate panda --data wrist.csv:board=9x6x0.03,mount=wrist --camera-out wrist.yaml --out cal.urdf \
+      --report r.json
+
 --data FILE[:KEY=VALUE,...], keys noise=SIGMA, lever=L, session=NAME, units=m|mm,
 angles=rad|deg, pose-direction=frame-in-instrument|instrument-in-frame: each file is a session
-(named after the file, or session=NAME; a 'session' column splits a file).
+(named after the file, or session=NAME; a 'session' column splits a file). Image rows (u, v
+columns, or an image column naming image files): board=COLUMNSxROWSxSQUARE or
+board=charuco:COLUMNSxROWSxSQUARExMARKER:DICT (or target=POINTS.csv), mount=fixed|wrist, px=S,
+camera=CAMERA.yaml, intrinsics=fixed|prior|free, size=WIDTHxHEIGHT, distortion=plumb_bob|rational,
+prior-px=S.
 """
 
 
@@ -93,6 +100,9 @@ def add_parser(commands) -> None:
     from pincal.cli.models import add_calibrate_arguments
 
     add_calibrate_arguments(cal)
+    cal.add_argument("--camera-out", action="append", default=[], metavar="[SESSION=]CAMERA.yaml",
+                     help="image rows: write the calibrated camera as ROS camera_info YAML (with several cameras, "
+                     "SESSION=CAMERA.yaml for each); repeatable")
     cal.add_argument("--html", metavar="REPORT.html", help="also write a self-contained HTML report with figures")
     cal.add_argument("--figures", metavar="DIR", help="also save the report's figures as PNG files in DIR")
     cal.add_argument(
@@ -145,6 +155,7 @@ def _run_calibrate(args) -> int:
                                ("--joint-corrections", args.joint_corrections))
             if path
         }
+        cameras_out = {session: outputs.file(path, "--camera-out") for session, path in _camera_outs(args.camera_out)}
         figures = outputs.folder(args.figures, [f"{n}.png" for n in figure_names()], "--figures") if args.figures else None
         if args.ur_yaml:
             check_ur_layout(robot)
@@ -159,6 +170,10 @@ def _run_calibrate(args) -> int:
         for warning in campaign.warnings:
             print(f"warning: {warning}", file=sys.stderr)
         models = campaign.models
+        if cameras_out:
+            from pincal.cli.images import camera_sessions
+
+            cameras_out = camera_sessions(models, cameras_out)
         size = campaign_parametrisation(robot, models, args.remounted).size
         for table in campaign.tables:
             check_fit_size(table, size)
@@ -190,6 +205,8 @@ def _run_calibrate(args) -> int:
         for reason in reasons:
             print(f"warning: {reason} (written because of --force)", file=sys.stderr)
         report["warnings"] = list(campaign.warnings) + reasons + report["warnings"]
+        if campaign.images:
+            report["images"] = [found.as_dict() for found in campaign.images]
         origins = result.joint_origins(fold_offsets=args.offsets == "folded")
         outputs.write(out, robot.urdf.patched(origins, cli_models.urdf_note(result)))
         outputs.write(report_path, strict_json(report).encode())
@@ -207,6 +224,11 @@ def _run_calibrate(args) -> int:
         if figures is not None:
             for figure in render_figures(result, report, validation):
                 outputs.write(figures / f"{figure.name}.png", figure.png)
+        if cameras_out:
+            from pincal.cli.images import calibrated_camera_files
+
+            for path, data in calibrated_camera_files(result, cameras_out):
+                outputs.write(path, data)
         outputs.commit()
     if not args.quiet:
         from pincal.report.summary import summary_text
@@ -239,6 +261,20 @@ def _validation(robot, measurements, args, options, fit=None):
     rng = np.random.default_rng(0)
     rows = [np.sort(rng.choice(m.n_rows, max(1, int(round(args.holdout * m.n_rows))), replace=False)) for m in models]
     return held_out(robot, measurements, rows if isinstance(measurements, list) else rows[0], fit=fit, **options)
+
+
+def _camera_outs(texts: list[str]) -> list[tuple[str | None, str]]:
+    """``--camera-out [SESSION=]PATH``: (session or None, path) of each."""
+    from pincal.errors import PincalError
+
+    out = []
+    for text in texts:
+        session, equals, path = text.partition("=")
+        out.append((session, path) if equals else (None, text))
+    sessions = [s for s, _ in out]
+    if len(out) > 1 and None in sessions or len(set(sessions)) != len(sessions):
+        raise PincalError("--camera-out: with several cameras give each as SESSION=CAMERA.yaml, each session once")
+    return out
 
 
 def _point_distance(text: str):

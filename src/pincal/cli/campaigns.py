@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from pincal.cli.arguments import EXIT_OK, collision_arguments, robot_arguments
 
@@ -28,7 +29,9 @@ def _simulate_parser(commands) -> None:
         "  pincal simulate tiago --n 30 --instrument ballbar --out ballbar.csv\n"
         "  pincal simulate panda --n 60 --instrument camera --frames 2 --pose-direction instrument-in-frame "
         "--out two_cameras.csv\n"
-        "  pincal simulate ur10 --n 60 --instrument theodolite --length 1 --out stations.csv\n",
+        "  pincal simulate ur10 --n 60 --instrument theodolite --length 1 --out stations.csv\n"
+        "  pincal simulate panda --n 40 --instrument wrist-camera --images wrist_images --out wrist.csv\n"
+        "  pincal simulate ur10 --n 40 --instrument tool-board --sessions 2 --images cell_images --out cell.csv\n",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     robot_arguments(sim)
@@ -36,14 +39,27 @@ def _simulate_parser(commands) -> None:
                      help="rows per session (tracker, mocap, camera, fixture), per pivot (ballbar), or pairs (gauge)")
     sim.add_argument("--out", required=True, help="measurements CSV to write")
     sim.add_argument("--instrument", choices=("tracker", "mocap", "camera", "fixture", "ballbar", "gauge",
-                                              "theodolite", "cameras", "wrist-camera"),
+                                              "theodolite", "cameras", "wrist-camera", "tool-board"),
                      default="tracker",
                      help="tracker (10 um), mocap (0.1 mm), camera (poses: 0.3 mm, 1 mrad), fixture (two sockets "
                      "--spacing apart, moved to --sessions placements; 10 um seating), ballbar (three pivots, "
                      "1 um), gauge (distances between pairs of rows, 5 um), theodolite (--sessions stations, default "
                      "2, sighting the markers and a --length scale bar as markers 2 and 3; 5 arc seconds), cameras "
                      "(--sessions fixed cameras, default 2, watching an 8-point marker body on the tool; 0.3 px), "
-                     "wrist-camera (a camera on the tool over a 9x6 checkerboard; 0.3 px); default tracker")
+                     "wrist-camera (a camera on the tool over a 9x6 checkerboard; 0.3 px), tool-board (--sessions "
+                     "fixed cameras, default 1, watching an 8x5 checkerboard on the tool; 0.3 px); default tracker")
+    sim.add_argument("--images", metavar="DIR",
+                     help="wrist-camera, tool-board: render each row's image into DIR (PNG; the true camera's "
+                     "intrinsics and distortion, blur and noise) and write DATA.csv with an image column "
+                     "instead of pixels")
+    sim.add_argument("--board", metavar="SPEC", help="wrist-camera, tool-board: the board, COLUMNSxROWSxSQUARE or "
+                     "charuco:COLUMNSxROWSxSQUARExMARKER:DICT (default 9x6x0.03, tool-board 8x5x0.03)")
+    sim.add_argument("--occluded", type=int, default=0, metavar="K",
+                     help="--images: hide half the board in K of the images (they are named and skipped on reading)")
+    sim.add_argument("--image-noise", type=float, default=2.0, metavar="GREY",
+                     help="--images: sensor noise, grey levels of 255 (default 2)")
+    sim.add_argument("--blur", type=float, default=0.7, metavar="PX",
+                     help="--images: the lens's Gaussian blur [px] (default 0.7)")
     sim.add_argument("--noise", type=float, help="noise per position coordinate [m], per angle [rad] for the "
                      "theodolite, per pixel coordinate [px] for cameras (default: the instrument's)")
     sim.add_argument("--rotation-noise", type=float, help="camera: noise per orientation axis [rad]")
@@ -112,6 +128,7 @@ def _run_simulate(args) -> int:
     robot = load_robot(args.robot, args.tool)
     check_sizes("simulate", args, robot)
     default_sessions = {"fixture": 6, "theodolite": 2, "cameras": 2}.get(args.instrument, 1)
+    board = _simulated_board(args)
     perturbation, payload = simulated_perturbation(robot, args)
     sessions = args.sessions if args.sessions is not None else default_sessions
     with Outputs(inputs=[robot.urdf_path, args.srdf]) as outputs:
@@ -124,14 +141,19 @@ def _run_simulate(args) -> int:
         collision = None if args.no_collision_check else self_collision(robot, args.srdf, args.package_dir)
         rng = np.random.default_rng(args.seed)
         truth = perturbed_truth(robot, rng, perturbation, n_markers=args.markers, payload=payload)
-        models = simulated_campaign(truth, args.instrument, args.n, noise, rng, sessions, args.remounted, args.frames,
-                                    rotation_noise, args.spacing, args.length, collision)
+        if args.images:
+            from pincal.cli.images import write_rendered_campaign
+
+            models = write_rendered_campaign(outputs, out, args, robot, truth, board, sessions, rng, collision)
+        else:
+            models = simulated_campaign(truth, args.instrument, args.n, noise, rng, sessions, args.remounted,
+                                        args.frames, rotation_noise, args.spacing, args.length, collision, board)
+            outputs.write(out, campaign_bytes(robot.joint_names, models, args.pose_direction))
         if truth_path is not None:
             outputs.write(truth_path, robot.urdf.patched(truth.joint_origins()))
         if errors_path is not None:
             outputs.write(errors_path, truth_joint_errors_bytes(truth, args.truth_joint_errors))
-        outputs.write(out, campaign_bytes(robot.joint_names, models, args.pose_direction))
-        camera_files = _camera_files(outputs, args, models)
+        camera_files = _camera_files(outputs, args, models, board)
         outputs.commit()
     checked = "no collision check" if collision is None else "collision-free"
     rows = sum(2 * m.n_rows if hasattr(m, "joint_positions_b") else m.n_rows for m in models)
@@ -139,7 +161,11 @@ def _run_simulate(args) -> int:
           + (f" and the true robot to {args.truth}" if args.truth else ""))
     if args.instrument == "fixture":
         print(f"calibrate with --point-distance A,B,{args.spacing:g} (the sockets' distance fixes the scale)")
-    if camera_files:
+    if camera_files and args.images:
+        print(f"wrote {len(models[0].pixels) * len(models)} images to {args.images} (the true camera: "
+              f"{Path(args.out).with_suffix('')}.camera.yaml)")
+        print(f"calibrate with --data {args.out}:{camera_files} (the camera's intrinsics estimated from the images)")
+    elif camera_files:
         print(f"calibrate with --data {args.out}:{camera_files},px={noise:g}")
     if args.instrument == "theodolite":
         print(f"calibrate with --data {args.out}:arcsec={noise / 4.84813681109536e-06:g} --scale-bar 2,3,{args.length:g} "
@@ -147,19 +173,43 @@ def _run_simulate(args) -> int:
     return EXIT_OK
 
 
-def _camera_files(outputs, args, models) -> str:
-    """Simulated image rows: write their camera (and marker body) beside --out; the --data options naming them."""
-    from pathlib import Path
+def _simulated_board(args):
+    """The --board of a board campaign (None: the instrument's default), refused where it has no meaning."""
+    from pincal.errors import PincalError
+    from pincal.io.boards import parse_board
 
+    boards = ("wrist-camera", "tool-board")
+    for flag, given in (("--board", args.board), ("--images", args.images), ("--occluded", args.occluded)):
+        if given and args.instrument not in boards:
+            raise PincalError(f"{flag} goes with --instrument wrist-camera or tool-board, not {args.instrument}")
+    if args.occluded and not args.images:
+        raise PincalError("--occluded hides part of the board in rendered images: give --images DIR")
+    if args.occluded < 0 or args.occluded > args.n:
+        raise PincalError(f"--occluded must be between 0 and --n ({args.n}), not {args.occluded}")
+    board = parse_board(args.board) if args.board else None
+    if args.images and board is None:
+        board = parse_board("9x6x0.03" if args.instrument == "wrist-camera" else "8x5x0.03")
+    if board is not None and board.symmetric:
+        raise PincalError(f"--board {args.board}: a checkerboard with both corner counts odd or both even looks the "
+                          "same turned by half a turn; detection refuses it (one odd, one even, or a ChArUco board)")
+    return board
+
+
+def _camera_files(outputs, args, models, board=None) -> str:
+    """Simulated image rows: write their camera (and marker body) beside --out; the --data options naming them."""
     from pincal.measurements.camera_file import camera_info_bytes, target_bytes
 
-    if args.instrument not in ("cameras", "wrist-camera"):
+    if args.instrument not in ("cameras", "wrist-camera", "tool-board"):
         return ""
     stem = Path(args.out).with_suffix("")
     camera = outputs.file(f"{stem}.camera.yaml", "--out (its camera file)")
     outputs.write(camera, camera_info_bytes(models[0].camera))
-    if args.instrument == "wrist-camera":
-        return f"camera={stem}.camera.yaml,board=9x6x0.03,mount=wrist"
+    mount = "wrist" if args.instrument == "wrist-camera" else "fixed"
+    if args.images:
+        return f"board={board.text},mount={mount}"
+    if args.instrument in ("wrist-camera", "tool-board"):
+        named = board.text if board else "9x6x0.03" if mount == "wrist" else "8x5x0.03"
+        return f"camera={stem}.camera.yaml,board={named},mount={mount}"
     target = outputs.file(f"{stem}.target.csv", "--out (its target file)")
     outputs.write(target, target_bytes(models[0].layout))
     return f"camera={stem}.camera.yaml,target={stem}.target.csv,mount=fixed"

@@ -82,6 +82,9 @@ def _parser() -> argparse.ArgumentParser:
     imp.set_defaults(run=_run_import_ur)
 
     _import_bag_parser(commands)
+    from pincal.cli import images
+
+    images.add_parser(commands)
 
     ide = commands.add_parser(
         "identify", help="list the parameters that measurements can identify",
@@ -125,15 +128,20 @@ def _import_bag_parser(commands) -> None:
         "import-bag", help="turn a ROS bag of a measurement run into a measurements CSV (still phases averaged)",
         epilog="examples:\n  pincal import-bag run.bag --joints /joint_states --measure /tracker/point --out data.csv\n"
         "  pincal import-bag run_ros2/ --measure /camera/board_pose --out poses.csv\n"
-        "  pincal import-bag run_ros2/ --measure tf:mocap->tool_body --out poses.csv\n",
+        "  pincal import-bag run_ros2/ --measure tf:mocap->tool_body --out poses.csv\n"
+        "  pincal import-bag run_ros2/ --images /camera/image_raw --board 9x6x0.03 --out wrist.csv\n",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     bag.add_argument("bag", metavar="BAG", help="ROS 1 .bag file, or ROS 2 bag folder (sqlite3 or MCAP)")
     bag.add_argument("--joints", default="/joint_states", metavar="TOPIC",
                      help="sensor_msgs/JointState topic (default /joint_states)")
-    bag.add_argument("--measure", action="append", required=True, metavar="TOPIC|tf:PARENT->CHILD",
+    bag.add_argument("--measure", action="append", metavar="TOPIC|tf:PARENT->CHILD",
                      help="PointStamped topic (repeat for markers 1..K), or one PoseStamped / TransformStamped "
                      "topic or tf edge")
+    bag.add_argument("--images", metavar="TOPIC", help="instead of --measure: a sensor_msgs/Image or CompressedImage "
+                     "topic; the board (--board) is detected in the image of each still phase")
+    bag.add_argument("--board", metavar="SPEC", help="with --images: COLUMNSxROWSxSQUARE or "
+                     "charuco:COLUMNSxROWSxSQUARExMARKER:DICT")
     bag.add_argument("--out", required=True, help="measurements CSV to write")
     bag.add_argument("--still-speed", type=float, default=0.005, metavar="V",
                      help="a joint is still below V rad/s (m/s) (default 0.005)")
@@ -177,6 +185,14 @@ def _run_import_bag(args) -> int:
 
     settings = StillSettings(speed=args.still_speed, min_duration=args.min_still, settle=args.settle,
                              tolerance=args.tolerance, max_spread=args.max_spread)
+    if args.images or args.board:
+        from pincal.cli.images import import_bag_images
+
+        return import_bag_images(args, settings)
+    if not args.measure:
+        from pincal.errors import PincalError
+
+        raise PincalError("import-bag: give --measure TOPIC (points, poses) or --images TOPIC with --board")
     with Outputs(inputs=[args.bag]) as outputs:
         out = outputs.file(args.out, "--out")
         result, table = bag_table(args.bag, args.joints, args.measure, settings)

@@ -112,6 +112,8 @@ RANGES: dict[str, tuple[Range, ...]] = {
         _SEED,
         Range("--harmonic", 0.0, 0.1, "rad"),
         Range("--compliance", 0.0, 0.1, "rad/(N m)"),
+        Range("--image-noise", 0.0, 100.0, "grey levels"),
+        Range("--blur", 0.0, 20.0, "px"),
     ),
     "plan": (
         Range("--n", 1),
@@ -124,6 +126,7 @@ RANGES: dict[str, tuple[Range, ...]] = {
     ),
     "demo": (_SEED,),
     "import-ur": (),
+    "import-images": (),
     "compensate": (),
     "dh": (),
     "validate": (Range("--same-target", 0.0, 1.0, "rad or m"),),

@@ -24,6 +24,7 @@ from pincal.fit.solver import SolverOptions, solve
 from pincal.fit.start import initial_campaign
 from pincal.fit.weak_directions import NoiseLevelTest
 from pincal.measurements import MeasurementModel, PointDistance
+from pincal.measurements.intrinsics import intrinsics_priors
 from pincal.model.joint_errors import JointErrorModel
 from pincal.model.parametrisation import Parametrisation
 from pincal.model.robot import Robot
@@ -54,13 +55,15 @@ class Stage:
         )
 
 
-BASE_AND_TOOL = Stage("base and tool", frozenset({"base", "tool", "plane", "point"}))
-OFFSETS = Stage("encoder offsets", frozenset({"base", "tool", "plane", "point", "joint"}), frozenset({"offset"}))
-FULL = Stage("full geometry", frozenset({"base", "tool", "plane", "point", "joint"}))
+# A camera's intrinsics, when estimated, are free with the base and tool: the instrument's own parameters.
+BASE_AND_TOOL = Stage("base and tool", frozenset({"base", "tool", "plane", "point", "camera"}))
+OFFSETS = Stage("encoder offsets", frozenset({"base", "tool", "plane", "point", "camera", "joint"}),
+                frozenset({"offset"}))
+FULL = Stage("full geometry", frozenset({"base", "tool", "plane", "point", "camera", "joint"}))
 #: Calibrate the worst-known quantities first, then everything.
 DEFAULT_STAGES = (BASE_AND_TOOL, OFFSETS, FULL)
 #: After the geometry: the joint error weights, with everything else.
-JOINT_ERRORS = Stage("joint errors", frozenset({"base", "tool", "plane", "joint", "error"}))
+JOINT_ERRORS = Stage("joint errors", frozenset({"base", "tool", "plane", "camera", "joint", "error"}))
 
 NOISE_ROUNDS = 4
 
@@ -231,7 +234,8 @@ def _run_stages(state: _FitState, stages: tuple[Stage, ...], settings: _Settings
             hold = prior is None and last and (round_ > 0 or noise == "known")
             if round_ > 0 and not changed and not (hold and not held and identifiability.weak):
                 break
-            problem = CalibrationProblem(param, bind(param, level.models), prior, settings.known_distances)
+            known = settings.known_distances + bind(param, intrinsics_priors(level.models))  # camera files as priors
+            problem = CalibrationProblem(param, bind(param, level.models), prior, known)
             residual, jacobian = problem.measurement_jacobian(phi)
             candidates = stage.candidates(param)
             gauge = _scale_gauge(param, residual, jacobian, candidates, phi, settings.rank_tolerance)

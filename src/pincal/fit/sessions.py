@@ -61,12 +61,12 @@ def campaign_parametrisation(robot: Robot, models: Sequence, remounted: bool = F
         return _parametrise(robot, needs[names[0]])
     planes = sorted({p for n in needs.values() for p in n.planes})
     points = sorted({p for n in needs.values() for p in n.points})
+    first = needs[names[0]]
     if remounted:
-        first = needs[names[0]]
-        head = parametrise(robot, first.markers, "points", planes, first.frames, points)
+        head = parametrise(robot, first.markers, "points", planes, first.frames, points, intrinsics=first.intrinsics)
     else:
         markers, frames = max(n.markers for n in needs.values()), max(n.frames for n in needs.values())
-        head = parametrise(robot, markers, "points", planes, frames, points)
+        head = parametrise(robot, markers, "points", planes, frames, points, intrinsics=first.intrinsics)
     owned = _owned(remounted)
     own = {name: _parametrise(robot, needs[name]) for name in names}
     parameters = [_owned_by(p, names[0]) if owned(p) else p for p in head.parameters]
@@ -79,6 +79,7 @@ def campaign_parametrisation(robot: Robot, models: Sequence, remounted: bool = F
     views = []
     for name, view in own.items():
         indices = np.array([index[_owned_by(p, name).name if owned(p) else p.name] for p in view.parameters])
+        nominal[indices] = view.nominal  # shared blocks are the same in every view; owned ones (a camera) its own
         views.append(SessionView(name, view, indices))
     return replace(head, parameters=tuple(parameters), nominal=nominal, _index=index, sessions=tuple(views))
 
@@ -180,6 +181,7 @@ class _Needs:
     frames: int
     planes: tuple[str, ...]
     points: tuple[str, ...]
+    intrinsics: tuple[tuple[str, float], ...] = ()
 
 
 def _needs(models: Sequence) -> _Needs:
@@ -188,16 +190,30 @@ def _needs(models: Sequence) -> _Needs:
         frames=max([m.n_frames for m in models], default=0),
         planes=tuple(sorted({p for m in models for p in m.plane_names})),
         points=tuple(sorted({p for m in models for p in m.point_names})),
+        intrinsics=_intrinsics(models),
     )
 
 
+def _intrinsics(models: Sequence) -> tuple[tuple[str, float], ...]:
+    """The estimated intrinsics of a session's camera with their start values (one camera per session)."""
+    cameras = {m.camera: m for m in models if getattr(m, "intrinsic_names", ())}
+    if len(cameras) > 1:
+        raise DataError(f"session '{models[0].session or DEFAULT_SESSION}' holds image rows of {len(cameras)} "
+                        "cameras whose intrinsics are estimated: give each camera its own session")
+    if not cameras:
+        return ()
+    model = next(iter(cameras.values()))
+    return tuple(zip(model.intrinsic_names, (float(v) for v in model.camera.intrinsics)))
+
+
 def _parametrise(robot: Robot, needs: _Needs) -> Parametrisation:
-    return parametrise(robot, needs.markers, "points", needs.planes, needs.frames, needs.points)
+    return parametrise(robot, needs.markers, "points", needs.planes, needs.frames, needs.points,
+                       intrinsics=needs.intrinsics)
 
 
 def _owned(remounted: bool):
-    """Which parameters a session owns: its base, and its tool blocks when re-mounted."""
-    blocks = ("base", "tool") if remounted else ("base",)
+    """Which parameters a session owns: its base and camera, and its tool blocks when re-mounted."""
+    blocks = ("base", "camera", "tool") if remounted else ("base", "camera")
     return lambda p: p.block in blocks
 
 

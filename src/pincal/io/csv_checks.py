@@ -27,8 +27,8 @@ AXES = {
 _KIND_OF_AXIS = {axis: kind for kind, axes in AXES.items() for axis in axes}
 GROUP_COLUMN = re.compile(r"(phi[xyz]|q[xyzw]|[xyz]|hz|zenith|u|v)(\d*)")
 #: Columns holding a name per row: the plane touched, the fixed point visited, the pair of rows a
-#: distance joins, the session (instrument or fixture placement) of the row.
-NAME_COLUMNS = ("plane", "point", "pair", "session")
+#: distance joins, the session (instrument or fixture placement) of the row, the image file taken there.
+NAME_COLUMNS = ("plane", "point", "pair", "session", "image")
 #: Columns holding a length per row [m]: a ball bar's or a gauge's distance.
 LENGTH_COLUMNS = ("distance",)
 _MAX_MARKER = 999_999
@@ -100,10 +100,10 @@ def layout(header: list[str], at: str, joint_names: tuple[str, ...]) -> Layout:
             ignored.append(name)
 
     positions = groups["position"]
-    if not positions and not (names.keys() & {"plane", "point"} or distance is not None or groups["bearing"]
-                              or groups["pixel"]):
+    if not positions and not (names.keys() & {"plane", "point", "image"} or distance is not None
+                              or groups["bearing"] or groups["pixel"]):
         raise DataError(f"{at}: no marker columns ('x', 'y', 'z' or 'x1', 'y1', 'z1', ...), no 'hz', 'zenith' or "
-                        "'u', 'v' columns and no 'plane', 'point' or 'distance' column: nothing is measured")
+                        "'u', 'v' columns and no 'plane', 'point', 'distance' or 'image' column: nothing is measured")
     markers = _numbered(groups, "position", header, at)
     numbers = _complete_groups(positions, "position", header, at)
 
@@ -118,9 +118,9 @@ def layout(header: list[str], at: str, joint_names: tuple[str, ...]) -> Layout:
                 raise DataError(f"{at}, column {column!r}: marker has both quaternion and phi columns")
             orientations[k] = (k, kind, tuple(groups[kind][n][a] for a in AXES[kind]))
     bearings, pixels = _numbered(groups, "bearing", header, at), _numbered(groups, "pixel", header, at)
-    if sum(bool(g) for g in (markers, bearings, pixels)) > 1:
-        raise DataError(f"{at}: a file holds one of marker coordinates, bearings ('hz', 'zenith') or image points "
-                        "('u', 'v'); give each in its own file")
+    if sum(bool(g) for g in (markers, bearings, pixels or "image" in names)) > 1:
+        raise DataError(f"{at}: a file holds one of marker coordinates, bearings ('hz', 'zenith'), image points "
+                        "('u', 'v') or images ('image'); give each in its own file")
     return Layout(
         joints=tuple(header.index(j) for j in joint_names),
         markers=markers,

@@ -20,7 +20,8 @@ File contract
   Both are returned as unit quaternions (x, y, z, w).
 * Optional name columns, one name per row ('' where empty): ``plane`` (the
   plane touched), ``point`` (the fixed point visited), ``pair`` (the two
-  rows a distance joins), ``session`` (the instrument or fixture placement).
+  rows a distance joins), ``session`` (the instrument or fixture placement),
+  ``image`` (the image file a camera took at the row, relative to the CSV's folder).
 * An optional ``distance`` column: a length per row in metres (empty where none).
 * Without marker columns, a ``plane``, ``point`` or ``distance`` column
   must say what the rows measure.
@@ -67,9 +68,9 @@ class MeasurementTable:
     NaN where the marker was not seen (K = 0 without marker columns).
     ``orientations`` is (N, K, 4) unit quaternions (x, y, z, w) of the markers
     in the measurement frame, NaN where absent, or None without orientation
-    columns. ``planes``, ``fixed_points``, ``pairs`` and ``sessions`` hold one
-    name per row ('' where empty) from the ``plane``, ``point``, ``pair`` and
-    ``session`` columns, or are None without that column; ``distances`` (N,)
+    columns. ``planes``, ``fixed_points``, ``pairs``, ``sessions`` and ``images`` hold one
+    name per row ('' where empty) from the ``plane``, ``point``, ``pair``, ``session`` and
+    ``image`` columns, or are None without that column; ``distances`` (N,)
     the ``distance`` column [m] (NaN where empty) or None. ``lines`` is the
     1-based file line of each row, for later messages. ``payload`` is (N,)
     payload masses [kg], or None without a ``payload`` column.
@@ -90,6 +91,7 @@ class MeasurementTable:
     angles: np.ndarray | None = None
     pixels: np.ndarray | None = None
     payload: np.ndarray | None = None
+    images: tuple[str, ...] | None = None
 
     @property
     def n_rows(self) -> int:
@@ -236,6 +238,7 @@ def _parse(
         angles=None if observed["bearing"] is None else _read_only(observed["bearing"]),
         pixels=None if observed["image point"] is None else _read_only(observed["image point"]),
         payload=None if columns.payload is None else _read_only(payload),
+        images=named.get("image"),
     )
 
 

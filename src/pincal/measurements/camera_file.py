@@ -4,12 +4,13 @@ ROS ``camera_info`` (what ``camera_calibration`` writes): ``image_width``,
 ``image_height``, ``camera_name``, ``camera_matrix: {rows: 3, cols: 3, data:
 [fx, 0, cx, 0, fy, cy, 0, 0, 1]}``, ``distortion_model: plumb_bob`` and
 ``distortion_coefficients: {rows: 1, cols: 5, data: [k1, k2, p1, p2, k3]}``
-(the rectification and projection matrices are not used: image points are
+(or ``rational_polynomial`` with eight: ``k1, k2, p1, p2, k3, k4, k5, k6``;
+the rectification and projection matrices are not used: image points are
 of the raw, distorted image).
 
 Simple file: ``fx, fy, cx, cy`` [px], optional ``distortion: [k1, k2, p1,
-p2, k3]``, ``width``, ``height`` [px] and ``name``. JSON is YAML, so a JSON
-file of the same keys reads too.
+p2, k3]`` (eight for the rational model), ``width``, ``height`` [px] and
+``name``. JSON is YAML, so a JSON file of the same keys reads too.
 """
 
 from __future__ import annotations
@@ -21,6 +22,9 @@ from pathlib import Path
 from pincal.errors import DataError
 from pincal.io.safe_yaml import load_yaml, shown
 from pincal.measurements.camera import CameraModel
+
+#: ROS's names of the distortion models read: 5 coefficients, and OpenCV's rational model of 8.
+DISTORTION_MODELS = ("plumb_bob", "rational_polynomial")
 
 
 def read_camera(path: str | os.PathLike) -> CameraModel:
@@ -49,10 +53,17 @@ def _camera_info(path, data: dict) -> CameraModel:
         raise DataError(f"{path}, key 'camera_matrix.data': not a camera matrix [fx, 0, cx, 0, fy, cy, 0, 0, 1] "
                         "(skew is not supported)")
     model = data.get("distortion_model", "plumb_bob")
-    if model != "plumb_bob":
-        raise DataError(f"{path}, key 'distortion_model': '{shown(model)}' is not supported (plumb_bob is)")
+    if model not in DISTORTION_MODELS:
+        raise DataError(f"{path}, key 'distortion_model': '{shown(model)}' is not supported (plumb_bob and "
+                        "rational_polynomial are)")
     distortion = _numbers(path, "distortion_coefficients.data", _matrix_data(path, data, "distortion_coefficients")
                           if "distortion_coefficients" in data else [])
+    if model == "rational_polynomial" and len(distortion) != 8:
+        raise DataError(f"{path}, key 'distortion_coefficients.data': {len(distortion)} numbers, the "
+                        "rational_polynomial model has 8 (k1, k2, p1, p2, k3, k4, k5, k6)")
+    if model == "plumb_bob" and len(distortion) > 5:
+        raise DataError(f"{path}, key 'distortion_coefficients.data': {len(distortion)} numbers, the plumb_bob "
+                        "model has 5 (k1, k2, p1, p2, k3)")
     return _camera(path, [fx, fy, cx, cy], distortion, data.get("image_width", 0), data.get("image_height", 0),
                    str(data.get("camera_name", Path(path).stem)))
 
@@ -92,9 +103,15 @@ def camera_info_bytes(camera: CameraModel) -> bytes:
     lines = [
         f"image_width: {camera.width}", f"image_height: {camera.height}", f"camera_name: {camera.name or 'camera'}",
         "camera_matrix:", "  rows: 3", "  cols: 3", f"  data: [{', '.join(repr(float(v)) for v in matrix)}]",
-        "distortion_model: plumb_bob", "distortion_coefficients:", "  rows: 1", "  cols: 5",
+        f"distortion_model: {DISTORTION_MODELS[camera.rational]}", "distortion_coefficients:", "  rows: 1",
+        f"  cols: {len(camera.distortion)}",
         f"  data: [{', '.join(repr(float(v)) for v in camera.distortion)}]",
     ]
+    if camera.width and camera.height:  # what image_proc's rectification reads: the raw camera, unrectified
+        lines += ["rectification_matrix:", "  rows: 3", "  cols: 3", "  data: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]",
+                  "projection_matrix:", "  rows: 3", "  cols: 4",
+                  f"  data: [{camera.fx!r}, 0.0, {camera.cx!r}, 0.0, 0.0, {camera.fy!r}, {camera.cy!r}, 0.0, 0.0, 0.0, "
+                  "1.0, 0.0]"]
     return ("\n".join(lines) + "\n").encode()
 
 

@@ -9,12 +9,17 @@
 - ``pose-direction=frame-in-instrument|instrument-in-frame`` (default ``--pose-direction``);
 - ``units=m|mm``, ``angles=rad|deg``: how its lengths and angles are written (default ``--units``, ``--angles``);
 - ``arcsec=S``: the noise of one bearing angle (``hz``, ``zenith`` columns) in arc seconds (default 5);
-- image rows (``u``, ``v`` columns): ``camera=FILE`` (ROS camera_info YAML or a simple file, see
-  :mod:`pincal.measurements.camera_file`), the target ``board=COLUMNSxROWSxSQUARE`` or ``target=FILE.csv`` (see
-  :mod:`pincal.measurements.target_file`), ``mount=fixed|wrist`` (default fixed) and ``px=S``, the noise of one pixel
-  coordinate (default 0.5).
+- image rows (``u``, ``v`` columns, or an ``image`` column naming image files): ``camera=FILE`` (ROS
+  camera_info YAML or a simple file, see :mod:`pincal.measurements.camera_file`), the target
+  ``board=COLUMNSxROWSxSQUARE`` or ``board=charuco:COLUMNSxROWSxSQUARExMARKER:DICT`` (:mod:`pincal.io.boards`) or
+  ``target=FILE.csv`` (see :mod:`pincal.measurements.target_file`), ``mount=fixed|wrist`` (default fixed),
+  ``px=S``, the noise of one pixel coordinate (default 0.5), ``intrinsics=fixed|prior|free`` (default: ``prior``
+  with a camera file, ``free`` without, started by OpenCV's calibration), ``size=WIDTHxHEIGHT`` (the images'
+  size [px], for u, v columns without a camera file), ``distortion=plumb_bob|rational`` and ``prior-px=S``
+  (:mod:`pincal.measurements.intrinsics`).
 
-The options start after the last ``:`` when what follows holds an ``=``.
+The options start after the first ``:`` that is followed by a key and ``=``
+(a ChArUco board's name holds colons of its own).
 """
 
 from __future__ import annotations
@@ -29,7 +34,7 @@ from pincal.measurements.bearing import ARCSEC
 from pincal.measurements.from_table import POSE_DIRECTIONS, ReadOptions
 
 _KEYS = ("noise", "lever", "session", "pose-direction", "units", "angles", "arcsec", "px", "camera", "board",
-         "target", "mount")
+         "target", "mount", "intrinsics", "size", "distortion", "prior-px")
 
 
 @dataclass(frozen=True)
@@ -54,8 +59,8 @@ class DataFile:
 def parse_data_argument(text: str, noise: float, lever: float, pose_direction: str, units: Units = Units()) -> DataFile:
     """A ``--data`` argument, with the global flags' values as defaults (one ``error:`` line if malformed)."""
     path, options = text, {}
-    head, colon, tail = text.rpartition(":")
-    if colon and "=" in tail:
+    head, tail = _split_options(text)
+    if tail is not None:
         path = head
         for item in tail.split(","):
             key, equals, value = item.partition("=")
@@ -93,6 +98,15 @@ def parse_data_argument(text: str, noise: float, lever: float, pose_direction: s
                     tuple(options[k] for k in ("camera", "target") if k in options))
 
 
+def _split_options(text: str) -> tuple[str, str | None]:
+    """The file name and the options after the first ``:`` followed by ``KEY=`` (None: no options)."""
+    for at in (i for i, c in enumerate(text) if c == ":"):
+        key = text[at + 1 :].partition("=")[0].strip()
+        if "=" in text[at + 1 :] and (key in _KEYS or ("," not in key and ":" not in key and at == text.rfind(":"))):
+            return text[:at], text[at + 1 :]
+    return text, None
+
+
 def check_sessions(files: list[DataFile]) -> None:
     """Refuse two files whose sessions both come from the same file name (they were meant apart, or named)."""
     seen: dict[str, str] = {}
@@ -107,8 +121,9 @@ def check_sessions(files: list[DataFile]) -> None:
 
 def _image_options(options: dict[str, str], argument: str) -> dict:
     """The camera, target, mount and pixel noise of image rows, read from their files."""
+    from pincal.io.boards import parse_board
     from pincal.measurements.camera_file import read_camera
-    from pincal.measurements.target_file import board_layout, read_target
+    from pincal.measurements.target_file import read_target
 
     out: dict = {}
     if "board" in options and "target" in options:
@@ -117,16 +132,37 @@ def _image_options(options: dict[str, str], argument: str) -> dict:
         if "camera" in options:
             out["camera"] = read_camera(options["camera"])
         if "board" in options:
-            out["target"] = board_layout(options["board"])
+            out["board"] = parse_board(options["board"])
+            out["target"] = out["board"].layout()
         if "target" in options:
             out["target"] = read_target(options["target"])
     except DataError as exc:
         raise PincalError(f"--data {argument}: {exc}") from None
-    if "mount" in options:
-        out["mount"] = options["mount"]
+    for key, name in (("mount", "mount"), ("intrinsics", "intrinsics")):
+        if key in options:
+            out[name] = options[key]
     if "px" in options:
         out["pixel_sigma"] = _positive(options["px"], "px", "pixels", argument)
+    if "prior-px" in options:
+        out["prior_px"] = _positive(options["prior-px"], "prior-px", "pixels", argument)
+    if "size" in options:
+        out["image_size"] = _image_size(options["size"], argument)
+    if options.get("distortion", "plumb_bob") not in ("plumb_bob", "rational"):
+        raise PincalError(f"--data {argument}: distortion must be plumb_bob or rational, not '{options['distortion']}'")
+    out["rational"] = options.get("distortion") == "rational"
+    camera = out.get("camera")
+    if camera is not None and out.get("image_size") and camera.width and (camera.width, camera.height) != \
+            out["image_size"]:
+        raise PincalError(f"--data {argument}: the camera file {options['camera']} is of {camera.width}x"
+                          f"{camera.height} images, not {'x'.join(map(str, out['image_size']))} (size=)")
     return out
+
+
+def _image_size(text: str, argument: str) -> tuple[int, int]:
+    width, _, height = text.partition("x")
+    if not (width.isdigit() and height.isdigit() and int(width) > 0 and int(height) > 0):
+        raise PincalError(f"--data {argument}: size takes WIDTHxHEIGHT in pixels (e.g. 1280x1024), not '{text}'")
+    return int(width), int(height)
 
 
 def _length(text: str | None, default: float, what: str, argument: str) -> float:
@@ -150,14 +186,17 @@ class Campaign:
     Attributes:
         tables: One table per file, in order.
         parts: The measurement models, each with its file and the lines of its rows.
-        notes: Columns ignored, per file (for stderr).
-        warnings: What looks suspicious in the data (for stderr and the report).
+        notes: Columns ignored, per file, and images where a board is seen in part (for stderr).
+        warnings: What looks suspicious in the data, and the images skipped (for stderr and the report).
+        images: What detecting the board found, per file that names images
+            (:class:`~pincal.measurements.image_files.ImageDetections`).
     """
 
     tables: tuple
     parts: tuple
     notes: tuple[str, ...]
     warnings: tuple[str, ...]
+    images: tuple = ()
 
     @property
     def models(self) -> list:
@@ -176,11 +215,20 @@ def load_campaign(robot, files: list[DataFile], known_lengths: dict[str, float] 
     from pincal.io.measurements_csv import read_measurements
     from pincal.io.units import unit_problems
     from pincal.measurements.from_table import parts_from_table
+    from pincal.measurements.image_files import detect_in_table
 
     check_sessions(files)
-    tables, parts, notes, warnings = [], [], [], []
+    tables, parts, notes, warnings, images = [], [], [], [], []
     for f in files:
         table = f.units.to_si(robot, read_measurements(f.path, robot.joint_names, rpy_unit=f.units.angle_scale))
+        options = f.options
+        if table.images is not None:  # the board detected in each row's image: the pixels of image rows
+            table, detections = detect_in_table(table, options.board)
+            options = _sized(f, options, detections.size)
+            skipped, partial = detections.messages()
+            warnings += skipped
+            notes += partial
+            images.append(detections)
         ignored = table.ignored_columns + (("payload",) if table.payload is not None and not f.options.payload else ())
         if ignored:
             notes.append(f"ignoring columns {', '.join(ignored)} of {f.path}")
@@ -189,8 +237,21 @@ def load_campaign(robot, files: list[DataFile], known_lengths: dict[str, float] 
             raise PincalError(f"{wrong[0]}, or --force to read the file as it is")
         warnings += wrong + data_warnings(robot, table)
         tables.append(table)
-        parts += parts_from_table(table, f.options)
+        parts += parts_from_table(table, options)
     if not force:
         check_units(robot, tables, known_lengths)
     check_parts(parts)
-    return Campaign(tuple(tables), tuple(parts), tuple(notes), tuple(warnings))
+    return Campaign(tuple(tables), tuple(parts), tuple(notes), tuple(warnings), tuple(images))
+
+
+def _sized(f: DataFile, options: ReadOptions, size: tuple[int, int]) -> ReadOptions:
+    """The options with the images' size, which the camera file and ``size=`` must agree with."""
+    from dataclasses import replace
+
+    for what, given in (("the camera file's images are", options.camera and (options.camera.width,
+                                                                                options.camera.height)),
+                        ("size= says", options.image_size)):
+        if given and given[0] and tuple(given) != size:
+            raise PincalError(f"--data {f.path}: {what} {given[0]}x{given[1]} pixels, but its images are "
+                              f"{size[0]}x{size[1]}")
+    return replace(options, image_size=size)

@@ -33,7 +33,7 @@ from pincal.measurements.ball_bar import BallBar
 from pincal.measurements.bearing import ARCSEC, Bearings
 from pincal.measurements.distance import DistanceMeasurements
 from pincal.measurements.fixed_point import FixedPoints
-from pincal.measurements.image import MOUNTS, ImagePoints
+from pincal.measurements.image import INTRINSICS, MOUNTS, ImagePoints
 from pincal.measurements.plane import PlaneContacts
 from pincal.measurements.pose import PoseMeasurements
 from pincal.measurements.position import PositionMeasurements
@@ -59,6 +59,12 @@ class ReadOptions:
         mount: How the camera of image rows is mounted (``fixed`` or ``wrist``).
         payload: Read each row's payload mass [kg] from the table's ``payload``
             column (for the compliance joint error model; marker and pose rows).
+        intrinsics: How image rows' camera intrinsics are taken (``fixed``, ``prior``, ``free``; None: ``prior``
+            with a camera, ``free`` without, started by OpenCV's calibration).
+        image_size: (width, height) of the images [px], for the start without a camera, or None.
+        rational: Estimate the rational distortion model (k4, k5, k6).
+        prior_px: The camera file's uncertainty at the image's edge [px] (``intrinsics=prior``).
+        board: The :class:`~pincal.io.boards.Board` the target is (to detect it in images), or None.
     """
 
     sigma: float
@@ -71,6 +77,11 @@ class ReadOptions:
     target: np.ndarray | None = field(default=None, compare=False)
     mount: str = "fixed"
     payload: bool = False
+    intrinsics: str | None = None
+    image_size: tuple[int, int] | None = None
+    rational: bool = False
+    prior_px: float = 1.0
+    board: object = None
 
     def __post_init__(self) -> None:
         if not (self.sigma > 0 and np.isfinite(self.sigma)):
@@ -85,6 +96,12 @@ class ReadOptions:
             raise DataError(f"the angle noise must be a positive number, not {self.angle_sigma}")
         if self.pose_direction not in POSE_DIRECTIONS:
             raise DataError(f"pose direction must be {' or '.join(POSE_DIRECTIONS)}, not '{self.pose_direction}'")
+        if self.intrinsics not in (None, *INTRINSICS):
+            raise DataError(f"intrinsics must be {', '.join(INTRINSICS)}, not '{self.intrinsics}'")
+        if self.intrinsics in ("fixed", "prior") and self.camera is None:
+            raise DataError(f"intrinsics={self.intrinsics} needs the camera file (camera=FILE) that holds them")
+        if not (self.prior_px > 0 and np.isfinite(self.prior_px)):
+            raise DataError(f"the camera's prior uncertainty must be a positive number of pixels, not {self.prior_px}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -285,14 +302,28 @@ def _bearings(table, rows, options: ReadOptions, session: str) -> list[TablePart
 
 
 def _images(table, rows, options: ReadOptions, session: str) -> list[TablePart]:
-    if options.camera is None or options.target is None:
-        raise DataError(f"{table.source}: image rows (u, v columns) need the camera and its target: "
-                        "--data FILE:camera=CAMERA.yaml,board=9x6x0.03 (or target=POINTS.csv)")
+    if options.target is None or (options.camera is None and options.image_size is None):
+        raise DataError(f"{table.source}: image rows (u, v columns) need their target and the camera, or the image "
+                        "size to estimate the camera: --data FILE:board=9x6x0.03,camera=CAMERA.yaml (or "
+                        "target=POINTS.csv; size=WIDTHxHEIGHT instead of the camera)")
     if table.pixels.shape[1] != len(options.target):
         raise DataError(f"{table.source}: {table.pixels.shape[1]} image points per row (u, v columns) but the target "
                         f"has {len(options.target)} points")
-    model = ImagePoints(table.joint_positions[rows], np.array(table.pixels[rows]), options.target, options.camera,
-                        options.mount, options.pixel_sigma, session=session)
+    pixels = np.array(table.pixels[rows])
+    intrinsics = options.intrinsics or ("free" if options.camera is None else "prior")
+    if options.camera is None:
+        from pincal.measurements.intrinsics import calibrate_camera
+
+        start = calibrate_camera(options.target, pixels, *options.image_size, options.rational, session or "camera",
+                                 table.source)
+    else:
+        from pincal.measurements.intrinsics import CameraStart
+
+        camera = options.camera.as_rational() if options.rational and intrinsics != "fixed" else options.camera
+        start = CameraStart(camera, f"camera file ({options.camera.name})")
+    model = ImagePoints(table.joint_positions[rows], pixels, options.target, start.camera, options.mount,
+                        options.pixel_sigma, session=session, intrinsics=intrinsics, prior_px=options.prior_px,
+                        start=start)
     return [_part(model, table, rows)]
 
 

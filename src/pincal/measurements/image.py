@@ -1,4 +1,4 @@
-r"""Image points of a target of known layout (a checkerboard, a marker body) in a calibrated camera.
+r"""Image points of a target of known layout (a checkerboard, a marker body) in a camera.
 
 Two mounts, both through the pose of a frame on the tool (a measured frame,
 ``X``, estimated) in the session's measurement frame,
@@ -16,6 +16,11 @@ Two mounts, both through the pose of a frame on the tool (a measured frame,
 Each point is projected by the camera's model
 (:class:`~pincal.measurements.camera.CameraModel`, OpenCV's convention);
 residuals are measured minus projected pixels divided by ``sigma`` [px].
+The camera's intrinsics are given (``fixed``) or parameters of the session
+(``free``, or ``prior``: held to the camera given by
+:class:`~pincal.measurements.intrinsics.IntrinsicsPrior`), the camera given
+then being where they start; the Jacobian then also holds the projection's
+derivatives with respect to them.
 The target's known layout fixes the scale. The start is PnP per image
 (OpenCV's ``solvePnP``) turned into measured poses of ``X``, registered
 like pose rows: the hand-eye start (:mod:`pincal.fit.start_directions`).
@@ -27,12 +32,15 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from pincal.measurements.camera import CameraModel, target_in_camera
+from pincal.io.boards import grid_corners
+from pincal.measurements.camera import CameraModel, intrinsics_jacobian, project, target_in_camera
 from pincal.measurements.pose import PoseMeasurements
 from pincal.model.parametrisation import Parametrisation
 
 #: How the camera is mounted: standing still and watching the tool, or on the tool watching a fixed target.
 MOUNTS = ("fixed", "wrist")
+#: How the camera's intrinsics are taken: as given, estimated near the given ones, or estimated freely.
+INTRINSICS = ("fixed", "prior", "free")
 
 
 @dataclass(frozen=True)
@@ -43,11 +51,15 @@ class ImagePoints:
         joint_positions: (N, n) joint readings in chain order [rad] / [m].
         pixels: (N, J, 2) measured ``u, v`` of each target point [px]; NaN where not detected.
         layout: (J, 3) the target points in the target's frame [m] (known).
-        camera: The camera's intrinsics and distortion.
+        camera: The camera's intrinsics and distortion (with ``intrinsics`` not fixed: where they start).
         mount: ``"fixed"`` or ``"wrist"`` (see :data:`MOUNTS`).
         sigma: Standard deviation of one pixel coordinate [px].
         session: The camera placement (fixed) or board placement (wrist) the rows belong to.
         frame: Which measured frame on the tool is the target (fixed) or the camera (wrist); 0 is the first.
+        intrinsics: ``"fixed"``, ``"prior"`` or ``"free"`` (see :data:`INTRINSICS`).
+        prior_px: With ``intrinsics="prior"``: how far [px] the given camera may be off at the image's
+            edge (:class:`~pincal.measurements.intrinsics.IntrinsicsPrior`).
+        start: Where ``camera`` came from (a :class:`~pincal.measurements.intrinsics.CameraStart`), or None.
     """
 
     joint_positions: np.ndarray
@@ -58,6 +70,9 @@ class ImagePoints:
     sigma: float = 0.5
     session: str = ""
     frame: int = 0
+    intrinsics: str = "fixed"
+    prior_px: float = 1.0
+    start: object = field(default=None, compare=False)
     _probe: PoseMeasurements = field(init=False, repr=False, compare=False)
 
     #: Not "pose": no orientation is measured (the tool block is the measured frames all the same, ``n_frames``).
@@ -71,6 +86,8 @@ class ImagePoints:
     def __post_init__(self) -> None:
         if self.mount not in MOUNTS:
             raise ValueError(f"mount must be one of {MOUNTS}, not {self.mount!r}")
+        if self.intrinsics not in INTRINSICS:
+            raise ValueError(f"intrinsics must be one of {INTRINSICS}, not {self.intrinsics!r}")
         n, k = self.pixels.shape[0], self.frame + 1
         rotations = np.tile(np.eye(3), (n, k, 1, 1))
         object.__setattr__(self, "_probe", PoseMeasurements(self.joint_positions, np.zeros((n, k, 3)), rotations,
@@ -83,6 +100,15 @@ class ImagePoints:
     @property
     def n_rows(self) -> int:
         return self.pixels.shape[0]
+
+    @property
+    def intrinsic_names(self) -> tuple[str, ...]:
+        """The camera's intrinsics the session estimates (none when they are fixed)."""
+        return () if self.intrinsics == "fixed" else self.camera.names
+
+    def camera_intrinsics(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:
+        """The intrinsics vector at ``phi`` (the session's camera block), or the camera's own when fixed."""
+        return self.camera.intrinsics if self.intrinsics == "fixed" else param.intrinsics(phi)
 
     @property
     def seen(self) -> np.ndarray:
@@ -106,7 +132,7 @@ class ImagePoints:
 
     def predict(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:
         """(N, J, 2) projected target points [px]."""
-        return self.camera.project(self.in_camera(param, phi))
+        return project(self.camera_intrinsics(param, phi), self.in_camera(param, phi))[0]
 
     def pixel_errors(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:
         """(R, 2) measured minus projected pixels of every detected point [px]."""
@@ -117,8 +143,8 @@ class ImagePoints:
         points = self.in_camera(param, phi)[self.seen]
         errors = self.pixel_errors(param, phi)
         depth = points[:, 2]
-        return np.column_stack([errors[:, 0] * depth / self.camera.fx, errors[:, 1] * depth / self.camera.fy,
-                                np.zeros(len(depth))])
+        fx, fy = self.camera_intrinsics(param, phi)[:2]
+        return np.column_stack([errors[:, 0] * depth / fx, errors[:, 1] * depth / fy, np.zeros(len(depth))])
 
     def compute_error(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:
         return self.pixel_errors(param, phi).reshape(-1) / self.sigma
@@ -143,16 +169,19 @@ class ImagePoints:
         else:
             motion = np.einsum("njac,ncp->njap", _cross_matrices(points), turns)[...] \
                 - np.einsum("nba,nbp->nap", r, moves)[:, None]
-        seen = self.seen
-        pixels, projection = self.camera.project_with_jacobian(points[seen])
-        jacobian = np.einsum("rij,rjp->rip", projection, motion[seen]).reshape(-1, param.size)
-        return (self.pixels[seen] - pixels).reshape(-1) / self.sigma, jacobian / self.sigma
+        seen, intrinsics = self.seen, self.camera_intrinsics(param, phi)
+        pixels, projection = project(intrinsics, points[seen])
+        jacobian = np.einsum("rij,rjp->rip", projection, motion[seen])
+        if self.intrinsics != "fixed":
+            jacobian[:, :, param.camera_slice] += intrinsics_jacobian(intrinsics, points[seen])
+        return (self.pixels[seen] - pixels).reshape(-1) / self.sigma, jacobian.reshape(-1, param.size) / self.sigma
 
     def start_poses(self) -> PoseMeasurements:
         """The measured frame's poses in the measurement frame from PnP per image, for the start.
 
         Images with fewer than 4 (planar target) or 6 detected points, or
-        where PnP fails, are left unseen (NaN).
+        where PnP fails, are left unseen (NaN). The camera is :attr:`camera`
+        (where estimated intrinsics start).
         """
         n, k = self.n_rows, self.n_frames
         positions, rotations = np.full((n, k, 3), np.nan), np.full((n, k, 3, 3), np.nan)
@@ -173,10 +202,8 @@ class ImagePoints:
 
 def checkerboard(columns: int = 9, rows: int = 6, square: float = 0.03) -> np.ndarray:
     """(columns x rows, 3) inner corners of a checkerboard in its frame [m]: z = 0, centred, row by row
-    (OpenCV's ``findChessboardCorners`` order for a ``(columns, rows)`` pattern, up to where the origin is)."""
-    i, j = np.meshgrid(np.arange(columns), np.arange(rows))
-    corners = np.column_stack([i.ravel(), j.ravel(), np.zeros(i.size)]) * square
-    return corners - np.array([(columns - 1) * square / 2, (rows - 1) * square / 2, 0.0])
+    from the corner at (-x, -y) (the numbering of :mod:`pincal.io.boards`, which detection follows)."""
+    return grid_corners(columns, rows, square)
 
 
 def _cross_matrices(vectors: np.ndarray) -> np.ndarray:

@@ -2,14 +2,16 @@
 
 Joint blocks in chain order (each link's kinds, :mod:`pincal.model.joint_links`),
 the base (6), the marker points (3 each), the measured frames (6 each), the
-planes (3 each) and the fixed points (3 each); joint error weights, when
+planes (3 each), the fixed points (3 each) and a camera's intrinsics when
+they are estimated (``camera.fx`` ... ``camera.k3``: 9, or 12 for the
+rational model; :mod:`pincal.measurements.camera`); joint error weights, when
 given, are appended by :meth:`pincal.model.parametrisation.Parametrisation.with_joint_errors`.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from pincal.model.joint_links import JointLink
 
@@ -22,8 +24,10 @@ class Parameter:
 
     Attributes:
         name: Exact, stable name (``"elbow_joint.a"``, ``"base.rz"``, ``"marker1.x"``).
-        unit: ``"m"`` or ``"rad"`` (joint errors: the weight's unit, e.g. ``"rad/(N m)"``).
-        block: ``"joint"``, ``"base"``, ``"tool"``, ``"plane"``, ``"point"`` or ``"error"`` (joint errors).
+        unit: ``"m"`` or ``"rad"`` (joint errors: the weight's unit, e.g. ``"rad/(N m)"``; intrinsics:
+            ``"px"`` for focal lengths and principal point, ``"1"`` for distortion coefficients).
+        block: ``"joint"``, ``"base"``, ``"tool"``, ``"plane"``, ``"point"``, ``"camera"`` (intrinsics)
+            or ``"error"`` (joint errors).
         kind: ``offset``, ``theta``, ``d``, ``a``, ``alpha``, ``beta``, ``x``..``rz``,
             or a joint error's kind (``harmonic.sin1``, ``compliance``).
         joint: The chain joint's name for joint and joint error parameters, else None.
@@ -49,10 +53,12 @@ class BlockLayout:
     frame_slice: slice
     plane_slice: slice
     point_slice: slice
+    camera_slice: slice = field(default_factory=lambda: slice(0, 0))
 
 
 def block_layout(
-    links: Sequence[JointLink], n_markers: int, n_frames: int, planes: Sequence[str], points: Sequence[str]
+    links: Sequence[JointLink], n_markers: int, n_frames: int, planes: Sequence[str], points: Sequence[str],
+    intrinsics: Sequence[str] = (),
 ) -> BlockLayout:
     """Every parameter's name, unit and block, in vector order (see the module docstring)."""
     parameters: list[Parameter] = []
@@ -72,7 +78,8 @@ def block_layout(
                    "tool")
     plane = block([(f"plane.{p}.{k}", "m" if k == "c" else "rad", k) for p in planes for k in "abc"], "plane")
     point = block([(f"point.{p}.{k}", "m", k) for p in points for k in "xyz"], "point")
-    return BlockLayout(tuple(parameters), tuple(joint_slices), base, tool, frames, plane, point)
+    camera = block([(f"camera.{k}", "px" if k in ("fx", "fy", "cx", "cy") else "1", k) for k in intrinsics], "camera")
+    return BlockLayout(tuple(parameters), tuple(joint_slices), base, tool, frames, plane, point, camera)
 
 
 def _unit(kind: str) -> str:

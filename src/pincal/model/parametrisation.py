@@ -34,6 +34,9 @@ Blocks:
         ``plane.NAME.c`` [m];
     points (sockets, cones, holes): each named fixed point in the
         measurement frame, ``point.NAME.x/y/z`` [m];
+    camera (image rows whose camera is calibrated too): its intrinsics,
+        ``camera.fx/fy/cx/cy`` [px] and distortion ``camera.k1`` ... (see
+        :mod:`pincal.measurements.camera`), started where ``nominal`` holds them;
     joint errors (last, only when models are given, :mod:`pincal.model.joint_errors`):
         weights of configuration-dependent corrections of the readings,
         ``NAME.harmonic.sin1`` [rad], ``NAME.compliance`` [rad/(N m)], ...;
@@ -59,7 +62,6 @@ from pincal.model.joint_links import PARALLEL_AXES_THRESHOLD, JointLink, joint_l
 from pincal.model.parameters import Parameter, block_layout
 from pincal.model.robot import Robot
 from pincal.transforms import se3
-
 
 
 @dataclass(frozen=True, eq=False, repr=False)
@@ -115,6 +117,7 @@ class Parametrisation:
     error_models: tuple = ()
     error_terms: tuple[ErrorTerm, ...] = ()
     error_slice: slice = field(default_factory=lambda: slice(0, 0))
+    camera_slice: slice = field(default_factory=lambda: slice(0, 0))
 
     @property
     def has_joint_errors(self) -> bool:
@@ -245,6 +248,10 @@ class Parametrisation:
         """(3,) fixed point ``k`` in the measurement frame [m]."""
         return phi[self.point_slice][3 * k : 3 * k + 3]
 
+    def intrinsics(self, phi: np.ndarray) -> np.ndarray:
+        """The camera's intrinsics vector (fx, fy, cx, cy [px], distortion), when they are parameters."""
+        return phi[self.camera_slice]
+
     def plane(self, phi: np.ndarray, k: int) -> tuple[np.ndarray, float]:
         """Unit normal and offset [m] of plane ``k`` in the measurement frame (``n . m = c``)."""
         a, b, c = phi[self.plane_slice][3 * k : 3 * k + 3]
@@ -313,7 +320,6 @@ class Parametrisation:
             out = self.with_frame(out, self.tool_placement(phi, k) * pin.exp6(pin.Motion(step)), k)
         return out
 
-
     def over_sessions(self, phi: np.ndarray, function) -> np.ndarray:
         """The whole vector made of ``function(session, local phi)`` of every session.
 
@@ -346,6 +352,7 @@ def parametrise(
     frame: bool | int = False,
     points: Sequence[str] = (),
     joint_errors: Sequence = (),
+    intrinsics: Sequence[tuple[str, float]] = (),
 ) -> Parametrisation:
     """The DH-plus-offset parametrisation of ``robot``, exact at nominal.
 
@@ -359,6 +366,7 @@ def parametrise(
             count, or True for one.
         points: Names of the fixed points (sockets) the tool point visits, if any.
         joint_errors: Joint error models (:mod:`pincal.model.joint_errors`), whose weights come last.
+        intrinsics: (name, start value) of each camera intrinsic estimated (image rows), if any.
     """
     if tool not in ("points", "pose"):
         raise ValueError(f"tool must be 'points' or 'pose', not {tool!r}")
@@ -366,10 +374,11 @@ def parametrise(
     if tool == "pose":
         n_markers, n_frames = 0, max(n_frames, 1)
     links = joint_links(robot)
-    layout = block_layout(links, n_markers, n_frames, planes, points)
+    layout = block_layout(links, n_markers, n_frames, planes, points, [name for name, _ in intrinsics])
     parameters = layout.parameters
     nominal = np.concatenate([np.concatenate([link.nominal_values for link in links]),
                               np.zeros(len(parameters) - sum(len(link.kinds) for link in links))])
+    nominal[layout.camera_slice] = [value for _, value in intrinsics]
     index = {p.name: i for i, p in enumerate(parameters)}
     if len(index) != len(parameters):
         raise ValueError("duplicate parameter names: joint, plane and point names must be unique")
@@ -377,7 +386,7 @@ def parametrise(
         robot, tuple(links), n_markers, n_frames, parameters, nominal, layout.joint_slices, layout.base_slice,
         layout.tool_slice, index, planes=tuple(planes), plane_frames=tuple(np.eye(3) for _ in planes),
         plane_slice=layout.plane_slice, frame_slice=layout.frame_slice, first_axis_frame=_first_axis_frame(robot, links[0]),
-        points=tuple(points), point_slice=layout.point_slice,
+        points=tuple(points), point_slice=layout.point_slice, camera_slice=layout.camera_slice,
     )
     return param.with_joint_errors(joint_errors) if joint_errors else param
 

@@ -95,9 +95,14 @@ def report_dict(
     report["warnings"] = warnings_for(result)
     from pincal.report.observations import observations_section
 
+    from pincal.report.cameras import cameras_section
+
     observations = observations_section(result)
     if observations:
         report["observations"] = observations
+    cameras = cameras_section(result)
+    if cameras:
+        report["cameras"] = cameras
     report["scale_identifiable"] = result.scale_observable
     if not result.scale_observable:
         report["scale_note"] = (

@@ -52,14 +52,16 @@ def observations_section(result) -> list[dict]:
 
 
 def observation_lines(report: dict) -> list[str]:
-    """Summary lines: RMS per coordinate before and after, per bearing or image session."""
+    """Summary lines: RMS per coordinate before and after, per bearing or image session; estimated cameras."""
+    from pincal.report.cameras import camera_lines
+
     lines = []
     for item in report.get("observations", []):
         what = "sightings" if item["kind"] == "bearings" else "image points"
         name = f" {item['session']}" if item["session"] else ""
         lines.append(f"  {item['kind']}{name}: {item['count']} {what}, RMS per coordinate {item['rms_before']:.3g} -> "
                      f"{item['rms_after']:.3g} {item['unit']} (noise estimated {item['estimated_noise']:.3g})")
-    return lines
+    return lines + camera_lines(report)
 
 
 def noise_unit(model) -> tuple[str, float]:

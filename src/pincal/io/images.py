@@ -1,0 +1,69 @@
+"""Image files in: grey images as OpenCV reads them (PNG, JPEG, TIFF, BMP, PGM, ...), and image folders.
+
+Colour images are turned grey (OpenCV's weights); 16-bit images are scaled
+to 8 bits over their own range, since corner detection works on 8-bit grey.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from pincal.errors import DataError
+
+#: File name endings taken as images when a folder is listed.
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp", ".pgm", ".ppm", ".webp")
+
+
+def read_grey(path: str | os.PathLike) -> np.ndarray:
+    """(height, width) uint8 grey image of the file ``path`` (a :class:`DataError` naming it if unreadable)."""
+    try:
+        data = np.fromfile(path, dtype=np.uint8)
+    except OSError as exc:
+        raise DataError(f"{path}: cannot read the image ({exc.strerror or exc})") from None
+    return decode_grey(data.tobytes(), str(path))
+
+
+def decode_grey(data: bytes, source: str) -> np.ndarray:
+    """(height, width) uint8 grey image of an encoded image (PNG, JPEG, ...) held in ``data``."""
+    import cv2
+
+    image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED) if data else None
+    if image is None or image.size == 0:
+        raise DataError(f"{source}: not an image OpenCV can read (PNG, JPEG, TIFF, BMP, PGM, ...)")
+    return as_grey(image, source)
+
+
+def as_grey(image: np.ndarray, source: str) -> np.ndarray:
+    """A decoded image (grey, BGR or BGRA; 8 or 16 bits) as 8-bit grey."""
+    import cv2
+
+    if image.ndim == 3 and image.shape[2] == 1:
+        image = image[..., 0]
+    if image.ndim == 3:
+        code = {3: cv2.COLOR_BGR2GRAY, 4: cv2.COLOR_BGRA2GRAY}.get(image.shape[2])
+        if code is None:
+            raise DataError(f"{source}: an image of {image.shape[2]} channels (grey, colour or colour with alpha "
+                            "are read)")
+        image = cv2.cvtColor(image, code)
+    if image.ndim != 2:
+        raise DataError(f"{source}: not a two-dimensional image")
+    if image.dtype != np.uint8:
+        values = image.astype(np.float64)
+        low, high = float(values.min()), float(values.max())
+        image = np.zeros(image.shape, np.uint8) if high <= low else \
+            np.round((values - low) * (255.0 / (high - low))).astype(np.uint8)
+    return np.ascontiguousarray(image)
+
+
+def image_files(folder: str | os.PathLike) -> list[Path]:
+    """The image files of ``folder`` (by their endings), sorted by name."""
+    path = Path(folder)
+    if not path.is_dir():
+        raise DataError(f"{folder}: no such folder of images")
+    files = sorted(p for p in path.iterdir() if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES)
+    if not files:
+        raise DataError(f"{folder}: no image files in it ({', '.join(IMAGE_SUFFIXES)})")
+    return files
