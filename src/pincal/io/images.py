@@ -26,10 +26,17 @@ def read_grey(path: str | os.PathLike) -> np.ndarray:
     return decode_grey(data.tobytes(), str(path))
 
 
-def decode_grey(data: bytes, source: str) -> np.ndarray:
-    """(height, width) uint8 grey image of an encoded image (PNG, JPEG, ...) held in ``data``."""
+def opencv():
+    """OpenCV, its own log lines silenced (a broken file's decoder writes to stderr; pincal says what is wrong)."""
     import cv2
 
+    cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)
+    return cv2
+
+
+def decode_grey(data: bytes, source: str) -> np.ndarray:
+    """(height, width) uint8 grey image of an encoded image (PNG, JPEG, ...) held in ``data``."""
+    cv2 = opencv()
     image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED) if data else None
     if image is None or image.size == 0:
         raise DataError(f"{source}: not an image OpenCV can read (PNG, JPEG, TIFF, BMP, PGM, ...)")

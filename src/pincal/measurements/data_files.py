@@ -215,6 +215,8 @@ def load_campaign(robot, files: list[DataFile], known_lengths: dict[str, float] 
     from pincal.io.measurements_csv import read_measurements
     from pincal.io.units import unit_problems
     from pincal.measurements.from_table import parts_from_table
+    from dataclasses import replace
+
     from pincal.measurements.image_files import detect_in_table
 
     check_sessions(files)
@@ -223,8 +225,8 @@ def load_campaign(robot, files: list[DataFile], known_lengths: dict[str, float] 
         table = f.units.to_si(robot, read_measurements(f.path, robot.joint_names, rpy_unit=f.units.angle_scale))
         options = f.options
         if table.images is not None:  # the board detected in each row's image: the pixels of image rows
-            table, detections = detect_in_table(table, options.board)
-            options = _sized(f, options, detections.size)
+            table, detections = detect_in_table(table, options.board, *_size_told(options))
+            options = replace(options, image_size=detections.size)
             skipped, partial = detections.messages()
             warnings += skipped
             notes += partial
@@ -244,14 +246,9 @@ def load_campaign(robot, files: list[DataFile], known_lengths: dict[str, float] 
     return Campaign(tuple(tables), tuple(parts), tuple(notes), tuple(warnings), tuple(images))
 
 
-def _sized(f: DataFile, options: ReadOptions, size: tuple[int, int]) -> ReadOptions:
-    """The options with the images' size, which the camera file and ``size=`` must agree with."""
-    from dataclasses import replace
-
-    for what, given in (("the camera file's images are", options.camera and (options.camera.width,
-                                                                                options.camera.height)),
-                        ("size= says", options.image_size)):
-        if given and given[0] and tuple(given) != size:
-            raise PincalError(f"--data {f.path}: {what} {given[0]}x{given[1]} pixels, but its images are "
-                              f"{size[0]}x{size[1]}")
-    return replace(options, image_size=size)
+def _size_told(options: ReadOptions) -> tuple[tuple[int, int] | None, str]:
+    """The size the file's images must have, and who says so (its camera file, its size= option), if known."""
+    camera = options.camera  # (a camera file and size= that disagree are refused with the options)
+    if camera is not None and camera.width:
+        return (camera.width, camera.height), "the camera file's images are"
+    return options.image_size, "size= says"

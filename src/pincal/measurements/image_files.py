@@ -80,8 +80,10 @@ class ImageDetections:
         }
 
 
-def detect_in_table(table, board: Board | None):
+def detect_in_table(table, board: Board | None, size: tuple[int, int] | None = None, told: str = ""):
     """The table with the pixels of ``board`` detected in each row's image, and what was found.
+
+    ``size``: the (width, height) the images must have (what ``told`` says: a camera file, ``size=``), if known.
 
     Raises:
         DataError: No board given; an image missing, unreadable or of another size; the board in none of them.
@@ -95,7 +97,7 @@ def detect_in_table(table, board: Board | None):
                         "one count odd and the other even, or a ChArUco board")
     folder = Path(table.source).parent
     pixels = np.full((table.n_rows, board.n_points, 2), np.nan)
-    rows, size = [], None
+    rows = []
     for r, name in enumerate(table.images):
         at = f"{table.source}, line {int(table.lines[r])}, column 'image'"
         if not name:
@@ -108,9 +110,9 @@ def detect_in_table(table, board: Board | None):
         except DataError as exc:
             raise DataError(f"{at}: {exc}") from None
         if size is None:
-            size = (image.shape[1], image.shape[0])
+            size, told = (image.shape[1], image.shape[0]), "the images before it"
         elif (image.shape[1], image.shape[0]) != size:
-            raise DataError(f"{at}: {name} is {image.shape[1]}x{image.shape[0]} pixels, the images before it "
+            raise DataError(f"{at}: {name} is {image.shape[1]}x{image.shape[0]} pixels, but {told} "
                             f"{size[0]}x{size[1]}: one camera takes images of one size")
         found = detect_board(board, image)
         if found.usable:
