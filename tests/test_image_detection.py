@@ -95,7 +95,8 @@ def test_board_names():
     for text, fragment in (("9x6", "COLUMNSxROWSxSQUARE"), ("1x6x0.03", "COLUMNSxROWSxSQUARE"),
                            ("9x6x0.03x0.02", "COLUMNSxROWSxSQUARE"), ("9x6xnan", "COLUMNSxROWSxSQUARE"),
                            ("charuco:8x6x0.04:4X4_50", "charuco:COLUMNS"), ("charuco:8x6x0.04x0.05:4X4_50", "smaller"),
-                           ("charuco:8x6x0.04x0.03:6X6_7", "dictionary"), ("charuco:40x40x0.01x0.008:4X4_50", "holds 50")):
+                           ("charuco:8x6x0.04x0.03:6X6_7", "dictionary"),
+                           ("charuco:40x40x0.01x0.008:4X4_50", "holds 50")):
         with pytest.raises(DataError, match=fragment):
             parse_board(text)
 
@@ -112,7 +113,8 @@ def test_image_files(tmp_path):
     assert deep.dtype == np.uint8 and deep.max() == 255 and deep.min() == 0
     assert [p.name for p in image_files(tmp_path)] == ["a.png", "b.png", "c.png"]
     (tmp_path / "d.png").write_bytes(b"\x89PNG\r\n\x1a\n broken")
-    for path, fragment in ((tmp_path / "d.png", "not an image OpenCV can read"), (tmp_path / "none.png", "cannot read")):
+    for path, fragment in ((tmp_path / "d.png", "not an image OpenCV can read"),
+                           (tmp_path / "none.png", "cannot read")):
         with pytest.raises(DataError, match=fragment):
             read_grey(path)
     with pytest.raises(DataError, match="not an image"):

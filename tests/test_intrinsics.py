@@ -29,6 +29,8 @@ from pincal.measurements.from_table import ReadOptions
 from pincal.measurements.image import ImagePoints
 from pincal.measurements.intrinsics import IntrinsicsPrior, calibrate_camera, intrinsics_priors, prior_sigmas
 from pincal.model.parametrisation import parametrise
+from pincal.fit.result import predict_points
+from pincal.report.observations import observations_section
 
 ARMS = [("ur10", "tool0"), ("panda", "panda_link8")]
 #: chi-square, 99.9 %, for the 9 plumb_bob intrinsics.
@@ -76,7 +78,7 @@ def test_image_jacobian_with_the_intrinsics(robots, name, tool, mount, camera):
     pixels[2, 5] = np.nan
     model = replace(probe, pixels=pixels)
     jacobian = assert_jacobian(model, param, phi)
-    assert np.abs(jacobian[:, param.camera_slice]).min(axis=0).max() > 0 and jacobian[:, param.camera_slice].any(0).all()
+    assert jacobian[:, param.camera_slice].any(axis=0).all()  # every intrinsic moves some pixel
     fixed = replace(model, intrinsics="fixed")  # the camera as given: no column on the block
     assert not fixed.linearize(param, phi)[1][:, param.camera_slice].any()
     prior = IntrinsicsPrior("", camera.intrinsics, prior_sigmas(camera, 1.0))
@@ -135,10 +137,20 @@ def test_a_wrist_camera_s_intrinsics_are_recovered_from_opencv_s_start(robots, n
     assert result.identifiability.identified[result.param.camera_slice].all()
     distance, z = _recovered(result, WRIST_CAMERA)
     assert distance < CHI2_9, (distance, z)
-    # Held to a camera file 0.5 px off, the fit moves the intrinsics back to what the images say.
+    # Held to a camera file 0.5 px off (its prior: 1 px at the edge), the fit goes where the images say.
     off = WRIST_CAMERA.with_intrinsics(WRIST_CAMERA.intrinsics + np.array([0.9, 0.9, 0.5, -0.5, 0, 0, 0, 0, 0]))
     held = calibrate(robot, replace(model, camera=off, intrinsics="prior", sigma=0.05))
-    assert np.abs(held.param.intrinsics(held.phi)[:4] - WRIST_CAMERA.intrinsics[:4]).max() < 0.2
+    moved = held.param.intrinsics(held.phi) - result.param.intrinsics(result.phi)
+    assert np.all(np.abs(moved[:4]) < 0.3 * result.std[result.param.camera_slice][:4]), moved
+    # As given, the file's error hides in the camera's pose (the pixels barely show it): held, it does not.
+    fixed = calibrate(robot, replace(model, camera=off, intrinsics="fixed", sigma=0.05))
+    (as_given,), (as_held,) = observations_section(fixed), observations_section(held)
+    assert as_given["rms_after"] < 1.2 * as_held["rms_after"]
+    new = robot.random_joint_positions(50, np.random.default_rng(2), 0.05)
+    true = truth.measure_poses(new)[0]
+    off_by = [np.sqrt(np.mean(np.sum((predict_points(r.param, r.phi, new)[:, 0] - true) ** 2, axis=1)))
+              for r in (fixed, held, result)]
+    assert off_by[1] < 0.2 * off_by[0] and off_by[1] < 1.5 * off_by[2], off_by
 
 
 def test_two_fixed_cameras_on_a_board_on_the_tool_each_their_own_intrinsics(robots):

@@ -100,7 +100,8 @@ def board_truth(truth: Truth, rng: np.random.Generator, height: float = 0.0) -> 
 def simulate_wrist_camera(truth: Truth, layout: np.ndarray, camera: CameraModel, n_rows: int, noise: float,
                           rng: np.random.Generator, session: str = "", tries: int = 40, collision=None,
                           outline: np.ndarray | None = None) -> ImagePoints:
-    """``n_rows`` images of the board from views 0.3-0.55 m away, up to 35 degrees off its normal."""
+    """``n_rows`` images of the board from views 0.3-0.55 m away, mostly within 35 degrees of its normal
+    (a draw beyond 60 degrees, or from behind the board, is left out)."""
     board = truth.base.inverse()
     model = truth.chain_model()
     outline = layout if outline is None else outline
@@ -116,7 +117,7 @@ def simulate_wrist_camera(truth: Truth, layout: np.ndarray, camera: CameraModel,
         positions, rotations = truth.measure_poses(q[None])
         points = np.einsum("nba,njb->nja", rotations, layout[None] - positions[:, None])
         seen = np.einsum("nba,njb->nja", rotations, outline[None] - positions[:, None])
-        if _visible(camera, seen)[0]:
+        if _visible(camera, seen)[0] and _facing(rotations[0].T, -rotations[0].T @ positions[0]):
             rows.append(q)
             pixels.append(camera.project(points[0]))
         if len(rows) == n_rows:
@@ -150,7 +151,8 @@ def simulate_tool_board(truth: Truth, layout: np.ndarray, camera: CameraModel, n
     """
     in_root = truth.base.inverse()  # the camera in the root frame
     reach = np.linalg.norm(_workspace_centre(truth, rng) - in_root.translation)
-    view = np.array([(camera.width or 2 * camera.cx) / (2 * camera.fx), (camera.height or 2 * camera.cy) / (2 * camera.fy)])
+    view = np.array([(camera.width or 2 * camera.cx) / (2 * camera.fx),
+                     (camera.height or 2 * camera.cy) / (2 * camera.fy)])  # half the field of view, x/z and y/z
     model = truth.chain_model()
     outline = layout if outline is None else outline
     rows, pixels = [], []

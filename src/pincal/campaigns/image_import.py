@@ -165,7 +165,8 @@ def import_bag_images(bag, joints_topic: str, image_topic: str, board: Board, se
     rows = still_rows(found.recording, settings)
     if rows.n_rows == 0:
         reasons = sorted({d.reason for d in rows.dropped})
-        raise DataError(f"{bag}: no still phase gave a row ({'; '.join(reasons[:3]) or 'the joints never stood still'})")
+        why = "; ".join(reasons[:3]) or "the joints never stood still"
+        raise DataError(f"{bag}: no still phase gave a row ({why})")
     chosen = []
     for phase in rows.phases:
         inside = np.flatnonzero((found.times >= phase.start + settings.tolerance)

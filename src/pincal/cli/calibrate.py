@@ -164,6 +164,10 @@ def _run_calibrate(args) -> int:
         lengths = {f"--point-distance {k.a},{k.b}": k.length for k in known}
         lengths.update({f"--scale-bar {k.a + 1},{k.b + 1}": k.length for k in bars})
         campaign = load_campaign(robot, files, lengths, args.force)
+        if campaign.images:
+            from pincal.cli.images import check_not_images
+
+            check_not_images(campaign.images, [out, report_path, *optional.values(), *cameras_out.values(), figures])
         known += bars
         for note in campaign.notes:
             print(f"note: {note}", file=sys.stderr)

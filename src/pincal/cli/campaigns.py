@@ -157,7 +157,9 @@ def _run_simulate(args) -> int:
         outputs.commit()
     checked = "no collision check" if collision is None else "collision-free"
     rows = sum(2 * m.n_rows if hasattr(m, "joint_positions_b") else m.n_rows for m in models)
-    print(f"wrote {rows} rows ({instrument.name}, noise {noise:g} {instrument.unit}, {checked}) to {args.out}"
+    told = f"image noise {args.image_noise:g} grey levels, blur {args.blur:g} px" if args.images else \
+        f"noise {noise:g} {instrument.unit}"
+    print(f"wrote {rows} rows ({instrument.name}, {told}, {checked}) to {args.out}"
           + (f" and the true robot to {args.truth}" if args.truth else ""))
     if args.instrument == "fixture":
         print(f"calibrate with --point-distance A,B,{args.spacing:g} (the sockets' distance fixes the scale)")

@@ -78,6 +78,16 @@ def write_rendered_campaign(outputs, out: Path, args, robot, truth, board, sessi
     return models
 
 
+def check_not_images(detections, outputs) -> None:
+    """Refuse an output that is one of the images read (inputs are never overwritten)."""
+    from pincal.errors import PincalError
+
+    read = {Path(f).resolve(): found.source for found in detections for f in found.files}
+    for path in outputs:
+        if path is not None and Path(path).resolve() in read:
+            raise PincalError(f"{path}: an image {read[Path(path).resolve()]} names (an input): never overwritten")
+
+
 def camera_sessions(models, paths: dict) -> dict:
     """``calibrate --camera-out``, checked before the fit: each path's camera session (a session name).
 

@@ -2,7 +2,8 @@
 
 - ``urdf_text``, ``urdf_document``, ``urdf_export``: a URDF read once, checked, and edited losslessly.
 - ``measurements_csv``, ``csv_checks``, ``csv_write``: measurement tables; ``units``: mm and degrees.
-- ``bags``, ``bag_writer``, ``recordings``: ROS bags as time series.
+- ``bags``, ``bag_writer``, ``recordings``: ROS bags as time series; ``bag_images``: camera images in bags.
+- ``boards``, ``board_detection``, ``images``: calibration boards, OpenCV's detection of them, image files.
 - ``safe_yaml``, ``strict_json``: YAML and JSON without surprises.
 - ``files``, ``outputs``: outputs written whole or not at all, as one transaction.
 """

@@ -138,7 +138,8 @@ def _charuco(board: Board, image: np.ndarray) -> Detection:
     if ids is not None and len(ids):
         opencv_ids = ids.reshape(-1).astype(int)
         column, row_from_top = opencv_ids % columns, opencv_ids // columns
-        pixels[(rows - 1 - row_from_top) * columns + column] = corners.reshape(-1, 2)  # OpenCV's rows run down the print
+        # OpenCV's rows run down the print, the board's up it.
+        pixels[(rows - 1 - row_from_top) * columns + column] = corners.reshape(-1, 2)
     found = int(np.isfinite(pixels[:, 0]).sum())
     if found:  # the window stays in the white margin around the markers, which would pull the corner
         seen = np.isfinite(pixels[:, 0])

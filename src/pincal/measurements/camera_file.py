@@ -108,7 +108,8 @@ def camera_info_bytes(camera: CameraModel) -> bytes:
         f"  data: [{', '.join(repr(float(v)) for v in camera.distortion)}]",
     ]
     if camera.width and camera.height:  # what image_proc's rectification reads: the raw camera, unrectified
-        lines += ["rectification_matrix:", "  rows: 3", "  cols: 3", "  data: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]",
+        lines += ["rectification_matrix:", "  rows: 3", "  cols: 3",
+                  "  data: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]",
                   "projection_matrix:", "  rows: 3", "  cols: 4",
                   f"  data: [{camera.fx!r}, 0.0, {camera.cx!r}, 0.0, 0.0, {camera.fy!r}, {camera.cy!r}, 0.0, 0.0, 0.0, "
                   "1.0, 0.0]"]

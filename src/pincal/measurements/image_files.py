@@ -49,6 +49,7 @@ class ImageDetections:
         size: (width, height) of the images [px].
         images: How many images the file names.
         rows: The images that gave no view or a partial one.
+        files: Every image file read (inputs, which no output may overwrite).
     """
 
     source: str
@@ -56,6 +57,7 @@ class ImageDetections:
     size: tuple[int, int]
     images: int
     rows: tuple[ImageRow, ...]
+    files: tuple[Path, ...] = ()
 
     @property
     def skipped(self) -> tuple[ImageRow, ...]:
@@ -97,7 +99,7 @@ def detect_in_table(table, board: Board | None, size: tuple[int, int] | None = N
                         "one count odd and the other even, or a ChArUco board")
     folder = Path(table.source).parent
     pixels = np.full((table.n_rows, board.n_points, 2), np.nan)
-    rows = []
+    rows, files = [], []
     for r, name in enumerate(table.images):
         at = f"{table.source}, line {int(table.lines[r])}, column 'image'"
         if not name:
@@ -105,6 +107,7 @@ def detect_in_table(table, board: Board | None, size: tuple[int, int] | None = N
         path = Path(name) if Path(name).is_absolute() else folder / name
         if not path.is_file():
             raise DataError(f"{at}: no image file {path}")
+        files.append(path)
         try:
             image = read_grey(path)
         except DataError as exc:
@@ -119,7 +122,7 @@ def detect_in_table(table, board: Board | None, size: tuple[int, int] | None = N
             pixels[r] = found.pixels
         if found.reason:
             rows.append(ImageRow(int(table.lines[r]), name, found.reason, not found.usable))
-    detections = ImageDetections(table.source, board, size, table.n_rows, tuple(rows))
+    detections = ImageDetections(table.source, board, size, table.n_rows, tuple(rows), tuple(files))
     if detections.used == 0:
         first = detections.skipped[0]
         raise DataError(f"{table.source}: board {board.text} is found in none of its {table.n_rows} images (line "
