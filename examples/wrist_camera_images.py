@@ -29,10 +29,10 @@ from pincal.report.observations import observations_section
 
 
 def take_pictures(robot, folder: Path) -> tuple:
-    """The simulated shots: 24 images in folder/shots, their joints in folder/shots.csv; the truth's camera."""
+    """The simulated shots: 16 images in folder/shots, their joints in folder/shots.csv; the truth's camera."""
     rng = np.random.default_rng(4)
     truth = pincal.perturbed_truth(robot, rng)
-    ((model, campaign),) = rendered_campaign(truth, "wrist-camera", 24, rng, 1, parse_board("9x6x0.03"), occluded=2)
+    ((model, campaign),) = rendered_campaign(truth, "wrist-camera", 16, rng, 1, parse_board("9x6x0.03"), occluded=2)
     (folder / "shots").mkdir()
     names = image_names(model.n_rows)
     for name, image in zip(names, campaign.images):

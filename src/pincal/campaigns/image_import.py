@@ -16,7 +16,6 @@ from __future__ import annotations
 import csv
 import io
 import os
-from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -25,7 +24,7 @@ import numpy as np
 from pincal.errors import DataError
 from pincal.io.board_detection import detect_board
 from pincal.io.boards import Board
-from pincal.io.images import read_grey
+from pincal.io.images import image_files, read_grey
 
 #: The column of the written table naming each row's image (not read by ``calibrate``).
 SOURCE_COLUMN = "source_image"
@@ -42,6 +41,7 @@ class ImageImport:
         rows: Rows written.
         skipped: (image, reason) of the images that gave no view.
         partial: (image, reason) of the images where part of a ChArUco board was seen.
+        files: The image files read (inputs, which no output may overwrite).
     """
 
     table: bytes
@@ -50,6 +50,7 @@ class ImageImport:
     rows: int
     skipped: tuple[tuple[str, str], ...]
     partial: tuple[tuple[str, str], ...]
+    files: tuple[Path, ...] = ()
 
     def summary(self, out: str) -> list[str]:
         """Lines for the terminal: what was written, what skipped and why, and how to calibrate with it."""
@@ -62,9 +63,8 @@ class ImageImport:
         return lines
 
 
-def import_images(files: Sequence[Path], joints: str | os.PathLike, board: Board, folder: str | os.PathLike
-                  ) -> ImageImport:
-    """Detect ``board`` in the images ``files`` of ``folder``, paired with the rows of ``joints``.
+def import_images(folder: str | os.PathLike, joints: str | os.PathLike, board: Board) -> ImageImport:
+    """Detect ``board`` in the images of ``folder``, paired with the rows of ``joints``.
 
     Raises:
         DataError: The joints table is malformed or does not pair with the images, an image cannot be
@@ -75,7 +75,7 @@ def import_images(files: Sequence[Path], joints: str | os.PathLike, board: Board
                         "same turned by half a turn, so the corners' order cannot be told; use one with one count "
                         "odd and the other even, or a ChArUco board")
     header, rows = _joints_table(joints)
-    pairs = _paired(header, rows, files, folder, joints)
+    pairs = _paired(header, rows, folder, joints)
     kept, skipped, partial, size = [], [], [], None
     for row, path in pairs:
         image = read_grey(path)
@@ -84,19 +84,19 @@ def import_images(files: Sequence[Path], joints: str | os.PathLike, board: Board
         elif (image.shape[1], image.shape[0]) != size:
             raise DataError(f"{path}: {image.shape[1]}x{image.shape[0]} pixels, the images before it {size[0]}x"
                             f"{size[1]}: one camera takes images of one size")
-        found = detect_board(board, image)
+        found, name = detect_board(board, image), os.path.relpath(path, folder)
         if not found.usable:
-            skipped.append((path.name, found.reason))
+            skipped.append((name, found.reason))
             continue
         if found.reason:
-            partial.append((path.name, found.reason))
-        kept.append((row, path.name, found.pixels))
+            partial.append((name, found.reason))
+        kept.append((row, name, found.pixels))
     if not kept:
         raise DataError(f"{folder}: board {board.text} is found in none of the {len(pairs)} images "
                         f"({skipped[0][0]}: {skipped[0][1]}); is it the board in the images?")
     columns = [c for c in header if c != "image"]
     table = _table_bytes(header, columns, kept, board.n_points)
-    return ImageImport(table, board, size, len(kept), tuple(skipped), tuple(partial))
+    return ImageImport(table, board, size, len(kept), tuple(skipped), tuple(partial), tuple(p for _, p in pairs))
 
 
 def _joints_table(path) -> tuple[list[str], list[dict[str, str]]]:
@@ -121,9 +121,12 @@ def _joints_table(path) -> tuple[list[str], list[dict[str, str]]]:
     return header, rows
 
 
-def _paired(header, rows, files: Sequence[Path], folder, joints) -> list[tuple[dict[str, str], Path]]:
+def _paired(header, rows, folder, joints) -> list[tuple[dict[str, str], Path]]:
     """Each joints row with its image: by the ``image`` column, else by the order of the folder's image names."""
+    if not Path(folder).is_dir():
+        raise DataError(f"{folder}: no such folder of images")
     if "image" not in header:
+        files = image_files(folder)
         if len(rows) != len(files):
             raise DataError(f"{joints}: {len(rows)} rows but {len(files)} images in {folder}; without an 'image' "
                             "column, each row goes with one image, in the order of their names")

@@ -33,15 +33,16 @@ def add_parser(commands) -> None:
 
 def _run_import_images(args) -> int:
     from pincal.campaigns.image_import import import_images
+    from pincal.errors import PincalError
     from pincal.io.boards import parse_board
-    from pincal.io.images import image_files
     from pincal.io.outputs import Outputs
 
     board = parse_board(args.board)
-    files = image_files(args.images)
-    with Outputs(inputs=[args.joints, *files]) as outputs:
+    with Outputs(inputs=[args.joints]) as outputs:
         out = outputs.file(args.out, "--out")
-        result = import_images(files, args.joints, board, args.images)
+        result = import_images(args.images, args.joints, board)
+        if Path(out).resolve() in {p.resolve() for p in result.files}:
+            raise PincalError(f"--out {args.out}: one of the images read (an input): never overwritten")
         outputs.write(out, result.table)
         outputs.commit()
     for line in result.summary(args.out):

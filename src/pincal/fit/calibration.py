@@ -37,7 +37,7 @@ class Stage:
 
     Attributes:
         name: Shown in reports.
-        blocks: Parameter blocks freed (``"base"``, ``"tool"``, ``"plane"``, ``"point"``, ``"joint"``).
+        blocks: Parameter blocks freed (``"base"``, ``"tool"``, ``"plane"``, ``"point"``, ``"camera"``, ``"joint"``).
         joint_kinds: If given, only these joint parameter kinds are freed.
     """
 
