@@ -269,7 +269,7 @@ def test_a_plumb_bob_camera_with_three_coefficients_is_refused(work):
     before, inputs = listing(work), digests([work / "cam.yaml", work / "img.csv"])
     run = pincal("calibrate", "ur10", "--data", "img.csv:camera=cam.yaml,board=9x6x0.03,mount=wrist", "--out",
                  "o.urdf", "--report", "r.json", cwd=work)
-    assert_refused(run, work, before, inputs, "cam.yaml", "plumb_bob has 5 coefficients", "not 3")
+    assert_refused(run, work, before, inputs, "cam.yaml", "3 numbers, the plumb_bob model has 5")
 
 
 def test_no_numpy_warning_reaches_stderr_on_an_absurd_but_finite_campaign(work):

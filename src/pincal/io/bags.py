@@ -72,7 +72,7 @@ class MeasureSource:
 
 
 @dataclass
-class _Series:
+class Series:
     """Samples of one series while reading: header stamps and receive times [ns], values."""
 
     header: list[int] = field(default_factory=list)
@@ -169,19 +169,19 @@ def bag_path(path: Path) -> Path:
 
 def _read(reader, source: str, joints_topic: str, sources: list[MeasureSource]) -> Recording:
     topics = {c.topic: c.msgtype for c in reader.connections}
-    _check_topic(topics, joints_topic, (JOINT_STATE,), source, "--joints")
+    check_topic(topics, joints_topic, (JOINT_STATE,), source, "--joints")
     for s in sources:
-        _check_topic(topics, s.topic, (TF,) if s.is_tf else MEASUREMENT_TYPES, source, f"--measure {s.text}")
+        check_topic(topics, s.topic, (TF,) if s.is_tf else MEASUREMENT_TYPES, source, f"--measure {s.text}")
     wanted = {joints_topic, *(s.topic for s in sources)}
     connections = [c for c in reader.connections if c.topic in wanted]
-    joints: dict[str, _Series] = {}
-    measured = {s.text: _Series() for s in sources}
+    joints: dict[str, Series] = {}
+    measured = {s.text: Series() for s in sources}
     edges: set[tuple[str, str]] = set()
     skipped = 0
     for connection, received, raw in reader.messages(connections=connections):
         message = reader.deserialize(raw, connection.msgtype)
         if connection.topic == joints_topic:
-            skipped += _add_joint_state(joints, message, received, source, joints_topic)
+            skipped += add_joint_state(joints, message, received, source, joints_topic)
         for s in sources:
             if s.topic != connection.topic:
                 continue
@@ -204,13 +204,13 @@ def _read(reader, source: str, joints_topic: str, sources: list[MeasureSource]) 
     start = min(int(series.times()[0].min()) for series in (*joints.values(), *measured.values()))
     joint_samples = []
     for name, series in joints.items():
-        times, values, note = _sorted_seconds(series, start, f"{joints_topic} ({name})")
+        times, values, note = sorted_seconds(series, start, f"{joints_topic} ({name})")
         joint_samples.append(JointSamples(name, times, np.asarray(values, float)))
         notes += [note] if note else []
     measured_samples = []
     for s in sources:
         series = measured[s.text]
-        times, values, note = _sorted_seconds(series, start, s.text)
+        times, values, note = sorted_seconds(series, start, s.text)
         notes += [note] if note else []
         frame = _one_frame(series, s.text, source)
         positions = np.array([v[0] for v in values], float).reshape(-1, 3)
@@ -219,7 +219,7 @@ def _read(reader, source: str, joints_topic: str, sources: list[MeasureSource]) 
     return Recording(source, tuple(joint_samples), tuple(measured_samples), _merged(notes))
 
 
-def _check_topic(topics: dict[str, str], topic: str, types: tuple[str, ...], source: str, flag: str) -> None:
+def check_topic(topics: dict[str, str], topic: str, types: tuple[str, ...], source: str, flag: str) -> None:
     if topic not in topics:
         listing = ", ".join(f"{t} ({_short(m)})" for t, m in sorted(topics.items())) or "none"
         raise DataError(f"{source}: {flag}: no topic {topic} in the bag (topics: {listing})")
@@ -238,7 +238,7 @@ def _frame(name: str) -> str:
     return name.strip().lstrip("/")
 
 
-def _add_joint_state(joints: dict[str, _Series], message, received: int, source: str, topic: str) -> int:
+def add_joint_state(joints: dict[str, Series], message, received: int, source: str, topic: str) -> int:
     """Add one JointState's readings; return 1 if it had no positions (skipped)."""
     names, positions = list(message.name), np.asarray(message.position, float)
     if positions.size == 0:
@@ -246,11 +246,11 @@ def _add_joint_state(joints: dict[str, _Series], message, received: int, source:
     if positions.size != len(names):
         raise DataError(f"{source}: a {topic} message has {len(names)} names and {positions.size} positions")
     for name, value in zip(names, positions):
-        joints.setdefault(name, _Series()).add(message.header.stamp, received, float(value))
+        joints.setdefault(name, Series()).add(message.header.stamp, received, float(value))
     return 0
 
 
-def _add_measurement(series: _Series, message, received: int, msgtype: str) -> None:
+def _add_measurement(series: Series, message, received: int, msgtype: str) -> None:
     frame = _frame(message.header.frame_id)
     if msgtype == POINT:
         p = message.point
@@ -263,7 +263,7 @@ def _add_measurement(series: _Series, message, received: int, msgtype: str) -> N
     series.add(message.header.stamp, received, ((p.x, p.y, p.z), (q.x, q.y, q.z, q.w)), frame)
 
 
-def _add_tf(series: _Series, s: MeasureSource, message, received: int, edges: set) -> None:
+def _add_tf(series: Series, s: MeasureSource, message, received: int, edges: set) -> None:
     for transform in message.transforms:
         parent, child = _frame(transform.header.frame_id), _frame(transform.child_frame_id)
         edges.add((parent, child))
@@ -294,7 +294,7 @@ def _edges_hint(s: MeasureSource, edges: set[tuple[str, str]]) -> str:
     return f": /tf has no {s.parent}->{s.child} edge, only direct edges are read (it has {shown})"
 
 
-def _sorted_seconds(series: _Series, start: int, label: str) -> tuple[np.ndarray, list, str | None]:
+def sorted_seconds(series: Series, start: int, label: str) -> tuple[np.ndarray, list, str | None]:
     """Times [s from start] sorted, duplicates dropped (the first kept), values in that order, and a note."""
     times, header = series.times()
     order = np.argsort(times, kind="stable")
@@ -305,7 +305,7 @@ def _sorted_seconds(series: _Series, start: int, label: str) -> tuple[np.ndarray
     return (times[keep] - start) * 1e-9, values, note
 
 
-def _one_frame(series: _Series, label: str, source: str) -> str:
+def _one_frame(series: Series, label: str, source: str) -> str:
     frames = sorted(series.frames)
     if len(frames) > 1:
         raise DataError(f"{source}: {label} is given in several frames ({', '.join(frames)}), not one measurement frame")
