@@ -71,6 +71,15 @@ class MeasureSource:
         return self.parent is not None
 
 
+
+def _finite(value) -> bool:
+    """True unless a sample's numbers (a reading, or a position and a quaternion) hold a NaN or an infinity."""
+    if isinstance(value, (int, float)):
+        return bool(np.isfinite(value))
+    if isinstance(value, tuple):
+        return all(part is None or isinstance(part, (str, bytes)) or _finite(part) for part in value)
+    return True
+
 @dataclass
 class Series:
     """Samples of one series while reading: header stamps and receive times [ns], values."""
@@ -82,8 +91,7 @@ class Series:
     not_finite: int = 0
 
     def add(self, stamp, received: int, value, frame: str = "") -> None:
-        numbers = value if isinstance(value, float) else [v for part in value if part is not None for v in part]
-        if not np.all(np.isfinite(numbers)):  # a lost target or a driver's NaN: not a sample
+        if not _finite(value):  # a lost target or a driver's NaN: not a sample
             self.not_finite += 1
             return
         self.header.append(int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec))

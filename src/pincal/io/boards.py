@@ -35,6 +35,9 @@ from pincal.errors import DataError
 _SIZES = re.compile(r"(\d+)x(\d+)x([0-9.eE+-]+)(?:x([0-9.eE+-]+))?")
 
 
+#: Most corners (or squares) of a board: printed boards have tens to hundreds.
+MAX_CORNERS = 10_000
+
 @dataclass(frozen=True)
 class Board:
     """A calibration board (see the module docstring).
@@ -145,6 +148,9 @@ def _checked(board: Board, text: str) -> Board | None:
     least = 2 if board.kind == "checkerboard" else 3
     if board.columns < least or board.rows < least or not 0 < board.square < 10:
         return None
+    if board.columns * board.rows > MAX_CORNERS:  # before any layout: 10^6 x 10^6 corners would be terabytes
+        raise DataError(f"board '{text}': {board.columns} x {board.rows} corners; a calibration board has at most "
+                        f"{MAX_CORNERS:,}")
     if board.kind == "charuco":
         if not 0 < board.marker < board.square:
             return None

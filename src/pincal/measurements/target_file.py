@@ -16,10 +16,6 @@ import os
 import numpy as np
 
 from pincal.errors import DataError
-from pincal.measurements.image import checkerboard
-
-#: Most inner corners of a checkerboard (printed boards have tens to hundreds).
-MAX_CORNERS = 10_000
 
 
 def read_target(path: str | os.PathLike) -> np.ndarray:
@@ -52,16 +48,7 @@ def read_target(path: str | os.PathLike) -> np.ndarray:
 
 
 def board_layout(text: str) -> np.ndarray:
-    """The inner corners of the checkerboard ``COLUMNSxROWSxSQUARE``."""
-    parts = text.split("x")
-    try:
-        columns, rows, square = int(parts[0]), int(parts[1]), float(parts[2])
-        valid = len(parts) == 3 and columns >= 2 and rows >= 2 and math.isfinite(square) and 0 < square < 10
-    except (ValueError, IndexError):
-        valid = False
-    if not valid:
-        raise DataError(f"board '{text}': give COLUMNSxROWSxSQUARE (inner corners, square side in metres), "
-                        "e.g. 9x6x0.03")
-    if columns * rows > MAX_CORNERS:  # before the corners are laid out: 10^6 x 10^6 would be terabytes
-        raise DataError(f"board '{text}': {columns} x {rows} corners; a calibration board has at most {MAX_CORNERS:,}")
-    return checkerboard(columns, rows, square)
+    """The corners of the board ``text`` (see :func:`pincal.io.boards.parse_board`), in its frame [m]."""
+    from pincal.io.boards import parse_board
+
+    return parse_board(text).layout()
