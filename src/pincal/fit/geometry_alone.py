@@ -64,7 +64,8 @@ def held_out_alone(robot: Robot, measurements, folds: int = 5, seed: int = 0, fi
         robot: The nominal robot.
         measurements: One measurement model or several (split into the folds of
             :func:`pincal.fit.validation.cross_validate` with the same ``seed``).
-        folds, seed: As for :func:`pincal.fit.validation.cross_validate`.
+        folds: Number of folds, as for :func:`pincal.fit.validation.cross_validate`.
+        seed: The folds' random split, as for :func:`pincal.fit.validation.cross_validate`.
         fit: ``fit(robot, measurements, **calibrate_options)``, the calibration
             procedure (default :func:`pincal.calibrate`).
         load: ``load(result) -> Robot``: the exported geometry read back

@@ -56,7 +56,8 @@ def calibrate_camera(layout: np.ndarray, pixels: np.ndarray, width: int, height:
     Args:
         layout: (J, 3) the target's points in its frame [m] (z = 0: planar).
         pixels: (N, J, 2) their pixels per view [px], NaN where not seen.
-        width, height: The image size [px].
+        width: The image's width [px].
+        height: The image's height [px].
         rational: Estimate the rational distortion model (k4, k5, k6 too).
         name: The camera's name.
         where: The data's file, for messages.
