@@ -106,29 +106,21 @@ def add_parser(commands) -> None:
 def _run_calibrate(args) -> int:
     from dataclasses import replace
 
+    # What reads and fits is imported here; what reports and writes (JSON, YAML, UR files, HTML,
+    # matplotlib) only once the fit is done, and the optional outputs only when asked for.
     from pincal.cli import models as cli_models
     from pincal.errors import PincalError
     from pincal.measurements.data_files import load_campaign, parse_data_argument
     from pincal.io.units import Units
-    from pincal.fit.verdict import refusals
     from pincal.io.outputs import Outputs
-    from pincal.report.document import report_dict
-    from pincal.io.strict_json import strict_json
     from pincal.cli.options import check_fit_size
     from pincal.fit.sessions import campaign_parametrisation
     from pincal.model.robot import load_robot
     from pincal.fit.robust import RobustLoss
     from pincal.fit.solver import SolverOptions
 
-    # Optional outputs import their modules (YAML, UR, matplotlib) only when asked for.
-    if args.offsets_file or args.parameters or args.joint_corrections:
-        from pincal.report.parameters import document_bytes, offsets_document, parameters_document
     if args.ur_yaml:
-        from pincal.ur.calibration import check_ur_layout, ur_kinematics_of
-        from pincal.ur.files import ur_yaml_bytes
-    if args.html or args.figures:
-        from pincal.report.html_page import html_report
-        from pincal.report.figures import figure_names, render_figures
+        from pincal.ur.calibration import check_ur_layout
 
     robot = load_robot(args.robot, args.tool)
     noise = 1e-5 if args.noise is None else args.noise  # estimated: only the files' relative weights matter
@@ -145,7 +137,7 @@ def _run_calibrate(args) -> int:
                                ("--joint-corrections", args.joint_corrections))
             if path
         }
-        figures = outputs.folder(args.figures, [f"{n}.png" for n in figure_names()], "--figures") if args.figures else None
+        figures = outputs.folder(args.figures, [f"{n}.png" for n in _figure_names()], "--figures") if args.figures else None
         if args.ur_yaml:
             check_ur_layout(robot)
         known = [_point_distance(text) for text in args.point_distance]
@@ -178,6 +170,18 @@ def _run_calibrate(args) -> int:
         fitted = cli_models.fit(robot, measurements, args, options)
         result = fitted.result
         validation = _validation(robot, measurements, args, options, fitted.refit)
+        from pincal.fit.verdict import refusals
+        from pincal.io.strict_json import strict_json
+        from pincal.report.document import report_dict
+
+        if args.offsets_file or args.parameters or args.joint_corrections:
+            from pincal.report.parameters import document_bytes, offsets_document, parameters_document
+        if args.ur_yaml:
+            from pincal.ur.calibration import ur_kinematics_of
+            from pincal.ur.files import ur_yaml_bytes
+        if args.html or args.figures:
+            from pincal.report.figures import render_figures
+            from pincal.report.html_page import html_report
         data = [f.path for f in files]
         inputs = {"robot": args.robot, "data": data[0] if len(data) == 1 else data, "tool": args.tool,
                   "offsets": args.offsets, "model": args.model}
@@ -216,6 +220,13 @@ def _run_calibrate(args) -> int:
         print("error: the fit did not converge (outputs written; see the report's stages)", file=sys.stderr)
         return EXIT_NOT_CONVERGED
     return EXIT_OK
+
+
+def _figure_names() -> tuple[str, ...]:
+    """The names of the report's figures (the folder is checked before the fit; matplotlib is imported after it)."""
+    from pincal.report.figure_names import figure_names
+
+    return figure_names()
 
 
 def _validation(robot, measurements, args, options, fit=None):

@@ -166,7 +166,7 @@ def prior_values(text: str) -> tuple[float, float, float] | None:
 
 
 def _calibrate(args: argparse.Namespace) -> None:
-    from pincal.report.parameters import check_document_path
+    from pincal.io.documents import check_document_path
 
     if args.offsets == "separate" and not args.offsets_file:
         raise PincalError("--offsets separate needs --offsets-file, where the offsets go")
@@ -188,7 +188,7 @@ def _payload(args: argparse.Namespace) -> None:
 
 
 def _simulate(args: argparse.Namespace) -> None:
-    from pincal.report.parameters import check_document_path
+    from pincal.io.documents import check_document_path
 
     if args.truth_joint_errors:
         check_document_path(args.truth_joint_errors, "--truth-joint-errors")

@@ -49,10 +49,20 @@ import numpy as np
 
 from pincal.errors import DataError
 from pincal.io.csv_checks import MAX_MAGNITUDE, QUATERNION_NORM_TOLERANCE, Layout, Row, layout, listed
-from pincal.io.csv_write import measurements_bytes, write_measurements
 
 __all__ = ["MeasurementTable", "measurements_bytes", "read_measurements", "write_measurements",
            "QUATERNION_NORM_TOLERANCE"]
+
+
+
+def __getattr__(name: str):
+    """The writers (:mod:`pincal.io.csv_write`), imported when first asked for: reading needs none of them."""
+    if name in ("measurements_bytes", "write_measurements"):
+        from pincal.io import csv_write
+
+        return getattr(csv_write, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 #: Cells made of these only are numbers exactly when Python's float() reads them as one.
 _PLAIN_CELLS = re.compile(r"[0-9.eE+-]*")

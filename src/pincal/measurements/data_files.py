@@ -107,10 +107,12 @@ def check_sessions(files: list[DataFile]) -> None:
 
 def _image_options(options: dict[str, str], argument: str) -> dict:
     """The camera, target, mount and pixel noise of image rows, read from their files."""
+    out: dict = {}
+    if not {"camera", "board", "target", "mount", "px"} & options.keys():
+        return out  # no image rows: their file readers (YAML) are not imported
     from pincal.measurements.camera_file import read_camera
     from pincal.measurements.target_file import board_layout, read_target
 
-    out: dict = {}
     if "board" in options and "target" in options:
         raise PincalError(f"--data {argument}: give the target as board= or as target=, not both")
     try:

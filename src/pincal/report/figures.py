@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from pincal.report import figures_fit as fit
+from pincal.report.figure_names import figure_names
 from pincal.report import figures_residuals as residuals
 from pincal.report.figure_style import RC, png
 
@@ -34,11 +35,6 @@ class _Drawing:
     draw: Callable
 
 
-def figure_names() -> tuple[str, ...]:
-    """Every figure a report may hold, in page order: a run draws these or a part of them (known before the fit)."""
-    return ("01_residuals_per_row", "02_error_distribution", "03_axis_residuals", "04_parameter_changes",
-            "05_residuals_against_joints", "06_residuals_in_workspace", "07_orientation_residuals", "08_convergence",
-            "09_singular_values", "10_correlations", "11_joint_corrections", "12_observation_residuals")
 
 
 def _drawings(result, report: dict, validation) -> list[_Drawing]:

@@ -15,13 +15,14 @@ robot_state_publisher, MoveIt, ros2_control) adds it to joint readings.
 from __future__ import annotations
 
 import os
-from pathlib import Path
 
-from pincal.errors import OutputError
+from pincal.io.documents import check_document_path, document_bytes
 from pincal.io.files import write_atomically
-from pincal.io.strict_json import strict_json
-from pincal.io.urdf_export import rotation_to_rpy
+from pincal.io.urdf_text import rotation_to_rpy
 from pincal.fit.result import CalibrationResult
+
+__all__ = ["OFFSET_CONVENTION", "check_document_path", "document_bytes", "offsets_document", "parameters_document",
+           "write_document"]
 
 OFFSET_CONVENTION = "model angle = joint reading + offset [rad] ([m] for prismatic joints)"
 
@@ -71,26 +72,6 @@ def parameters_document(result: CalibrationResult) -> dict:
 def offsets_document(result: CalibrationResult) -> dict:
     """Joint name -> encoder offset, for a controller."""
     return {"convention": OFFSET_CONVENTION, "joint_offsets": {k: float(v) for k, v in result.offsets.items()}}
-
-
-def check_document_path(path: str | os.PathLike, flag: str = "") -> str:
-    """The format (``"json"`` or ``"yaml"``) that ``path``'s extension asks for."""
-    suffix = Path(path).suffix.lower()
-    if suffix == ".json":
-        return "json"
-    if suffix in (".yaml", ".yml"):
-        return "yaml"
-    where = f"{flag} {path}" if flag else str(path)
-    raise OutputError(f"{where}: unknown format '{suffix}': use .json, .yaml or .yml")
-
-
-def document_bytes(document: dict, path: str | os.PathLike) -> bytes:
-    """``document`` as YAML (``.yaml``/``.yml``) or strict JSON (``.json``, see :mod:`pincal.io.strict_json`)."""
-    if check_document_path(path) == "json":
-        return strict_json(document).encode("utf-8")
-    import yaml
-
-    return yaml.safe_dump(document, sort_keys=False, default_flow_style=None, width=100).encode("utf-8")
 
 
 def write_document(document: dict, path: str | os.PathLike) -> None:
