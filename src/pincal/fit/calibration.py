@@ -13,7 +13,10 @@ import numpy as np
 
 from pincal.errors import DataError, IdentifiabilityError, PincalError
 from pincal.fit.gauge import ScaleGauge, first_axis_turn
-from pincal.fit.identifiability import RANK_TOLERANCE, Identifiability, identify, scale_is_observable
+from pincal.fit.identifiability import (RANK_TOLERANCE, Identifiability, identify, scale_is_observable,
+                                       scale_is_observable_image)
+from pincal.fit.local_blocks import ArrowNormal, NotLocal, local_family
+from pincal.fit.local_identifiability import identify_split
 from pincal.fit.noise_level import NoiseLevel
 from pincal.fit.prior import DEFAULT_PRIOR, Prior
 from pincal.fit.problem import CalibrationProblem
@@ -216,6 +219,7 @@ def _run_stages(state: _FitState, stages: tuple[Stage, ...], settings: _Settings
     tolerances = (prior or DEFAULT_PRIOR).sigmas(param)
     readings = np.concatenate([m.joint_positions for m in level.models])
     results, identifiability, target = list(state.stages), state.identifiability, state.target
+    family = local_family(param)  # many markers (planes, points): eliminated from the normal equations
     scale_seen, n_free, held = state.scale_seen, state.n_free, state.held
     for k, stage in enumerate(stages):
         opening = first and k == 0
@@ -231,16 +235,12 @@ def _run_stages(state: _FitState, stages: tuple[Stage, ...], settings: _Settings
             hold = prior is None and last and (round_ > 0 or noise == "known")
             if round_ > 0 and not changed and not (hold and not held and identifiability.weak):
                 break
-            problem = CalibrationProblem(param, bind(param, level.models), prior, settings.known_distances)
-            residual, jacobian = problem.measurement_jacobian(phi)
+            problem = CalibrationProblem(param, bind(param, level.models), prior, settings.known_distances, family)
             candidates = stage.candidates(param)
-            gauge = _scale_gauge(param, residual, jacobian, candidates, phi, settings.rank_tolerance)
             test = None if opening else NoiseLevelTest(tolerances, readings, level.ratio, hold)
             turn = first_axis_turn(param, candidates)
-            identifiability = identify(
-                jacobian, param, candidates, settings.rank_tolerance, gauge.direction(phi) if gauge else None, test,
-                () if turn is None else (turn,),
-            )
+            problem, identifiability, gauge = _identify(problem, phi, candidates, settings.rank_tolerance, test,
+                                                        () if turn is None else (turn,))
             _check_redundancy(problem, identifiability, stage)
             if hold:
                 phi = _weak_at_nominal(param, phi, identifiability)
@@ -291,6 +291,43 @@ def _weak_at_nominal(param: Parametrisation, phi: np.ndarray, identifiability: I
     phi = phi.copy()
     phi[weak] = param.nominal[weak]
     return phi
+
+
+def _identify(problem: CalibrationProblem, phi, candidates, tolerance, test, symmetries):
+    """The problem as it will be solved, its identifiability, and the scale gauge it needs (or None).
+
+    With a local family (many markers) on the split Jacobians; where that
+    cannot be (a residual on two blocks, a symmetry that turns residuals, an
+    unseen scale: plane contacts alone), on the dense Jacobian, and the
+    problem is solved dense.
+    """
+    param = problem.param
+    if problem.local is not None:
+        try:
+            splits = problem.measurement_split(phi)
+            if _scale_seen(param, splits, problem.local, candidates, phi, tolerance):
+                identified = identify_split(splits, problem.local, param, candidates, tolerance, test, symmetries)
+                return problem, identified, None
+        except NotLocal:
+            pass
+        problem = replace(problem, local=None)
+    residual, jacobian = problem.measurement_jacobian(phi)
+    gauge = _scale_gauge(param, residual, jacobian, candidates, phi, tolerance)
+    identified = identify(jacobian, param, candidates, tolerance, gauge.direction(phi) if gauge else None, test,
+                          symmetries)
+    return problem, identified, gauge
+
+
+def _scale_seen(param: Parametrisation, splits, family, candidates, phi, tolerance) -> bool:
+    """:func:`~pincal.fit.identifiability.scale_is_observable` of split Jacobians (True: no gauge needed)."""
+    lengths = param.length_mask() & candidates
+    if not lengths.any():
+        return True
+    direction = scale_direction(param, phi) * candidates
+    residual = np.concatenate([s.residual for s in splits])
+    image = np.concatenate([s.apply(family, direction) for s in splits])
+    norms = np.sqrt(np.maximum(ArrowNormal.of(splits, family).diagonal(family), 0.0))
+    return scale_is_observable_image(image, residual, direction * norms, tolerance)
 
 
 def _scale_gauge(param: Parametrisation, residual, jacobian, candidates, phi, tolerance):

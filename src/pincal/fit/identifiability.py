@@ -131,11 +131,16 @@ def scale_is_observable(
     residual, is below ``tolerance`` of the direction's length.
     """
     norms = np.linalg.norm(jacobian, axis=0)
-    scaled_direction = direction * norms
+    return scale_is_observable_image(jacobian @ direction, residual, direction * norms, tolerance)
+
+
+def scale_is_observable_image(
+    image: np.ndarray, residual: np.ndarray, scaled_direction: np.ndarray, tolerance: float = RANK_TOLERANCE
+) -> bool:
+    """:func:`scale_is_observable` from the Jacobian's image of the direction and the direction times the column norms."""
     if not np.any(scaled_direction):
         return True
-    unit_columns = jacobian / np.where(norms > 0, norms, 1.0)
-    image = unit_columns @ scaled_direction / np.linalg.norm(scaled_direction)
+    image = image / np.linalg.norm(scaled_direction)
     if np.linalg.norm(residual) > 0:
         along = residual / np.linalg.norm(residual)
         image = image - (image @ along) * along

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pincal.model.parametrisation import Parametrisation
+from pincal.fit.local_blocks import LocalFamily, SplitJacobian
 from pincal.fit.prior import Prior
 from pincal.fit.solver import stack_blocks
 
@@ -20,12 +21,15 @@ class CalibrationProblem:
         measurements: The measurement models, each weighted by its own noise.
         prior: Optional prior on the joint parameters (an extra residual block).
         known: Known facts that are not rows (distances between fixed points).
+        local: Blocks eliminated from the normal equations (many markers, planes or points), or None:
+            the solver, identifiability and covariance then work on :meth:`linearize_split`.
     """
 
     param: Parametrisation
     measurements: tuple
     prior: Prior | None = None
     known: tuple = ()
+    local: LocalFamily | None = None
 
     @property
     def blocks(self) -> tuple:
@@ -52,6 +56,28 @@ class CalibrationProblem:
         """Residuals and Jacobian of the measurements and known facts, without the prior (for identifiability)."""
         return stack_blocks([m.linearize(self.param, phi) for m in self.measurements + self.known])
 
+    def linearize_split(self, phi: np.ndarray) -> list[SplitJacobian]:
+        """Each residual block's Jacobian with the local family's columns kept apart (prior included)."""
+        return [split_of(b, self.param, phi, self.local) for b in self.blocks]
+
+    def measurement_split(self, phi: np.ndarray) -> list[SplitJacobian]:
+        """The same without the prior (for identifiability)."""
+        return [split_of(b, self.param, phi, self.local) for b in self.measurements + self.known]
+
     def retract(self, phi: np.ndarray, delta: np.ndarray) -> np.ndarray:
         return self.param.retract(phi, delta)
+
+
+def split_of(block, param: Parametrisation, phi: np.ndarray, family: LocalFamily) -> SplitJacobian:
+    """A residual block's split Jacobian: its own (markers of measured positions) or cut from its dense one.
+
+    Raises:
+        NotLocal: A residual touches two of the family's blocks.
+    """
+    own = getattr(block, "linearize_split", None) if family.kind == "tool" else None
+    raw = own(param, phi) if own is not None else None
+    if raw is not None:
+        return SplitJacobian.from_raw(raw, family)
+    residual, jacobian = block.linearize(param, phi)
+    return SplitJacobian.from_dense(residual, jacobian, family)
 

@@ -53,6 +53,14 @@ def register_base_and_tool(
         raise IdentifiabilityError(
             "the measured tool positions lie on a line: move more than one joint between rows"
         )
+    if measured.shape[1] > _FEW_MARKERS:
+        # Many markers: the starts are tried on a few, spread over the cloud, and all of them then follow
+        # from that base (each marker's point given the base is closed form), alternated to the end.
+        few = np.unique(np.linspace(0, measured.shape[1] - 1, _FEW_MARKERS).round().astype(int))
+        base, _ = register_base_and_tool(tool_rotations, tool_translations, measured[:, few], iterations, tolerance)
+        start = _points_given_base(tool_rotations, tool_translations, measured, seen, base)
+        base, points, _ = _alternate(tool_rotations, tool_translations, measured, seen, start, iterations, tolerance)
+        return base, points
     # Alternating the two exact steps can stall where the marker's guess sits on a joint axis (the arm's
     # motion then looks like fewer joints'): a few starts off the tool origin, the best kept.
     best = None
@@ -66,24 +74,37 @@ def register_base_and_tool(
     return base, points
 
 
+#: Above this many markers the starts are tried on this many of them.
+_FEW_MARKERS = 32
+
+
 #: Marker points [m, tool frame] the registration starts from: the tool origin first, then 0.1 m off it.
 _STARTS = (np.zeros(3),) + tuple(sign * 0.1 * axis for axis in np.eye(3) for sign in (1.0, -1.0))
 
 
 def _alternate(rotations, translations, measured, seen, start, iterations, tolerance):
-    """(base, points, cost) of alternating Kabsch and least-squares points from markers at ``start``."""
-    points = np.tile(start, (measured.shape[1], 1))
+    """(base, points, cost) of alternating Kabsch and least-squares points from markers at ``start`` ((3,) for
+    all, or (K, 3))."""
+    points = np.broadcast_to(start, (measured.shape[1], 3)).copy()
     base, previous, cost = pin.SE3.Identity(), np.inf, np.inf
+    everywhere = bool(seen.all())  # all seen: no gathering of the seen points
+    located = measured.reshape(-1, 3) if everywhere else measured[seen]
+    in_root = _in_root(rotations, translations, points, seen, everywhere)
     for _ in range(iterations):
-        in_root = np.einsum("nij,kj->nki", rotations, points) + translations[:, None, :]
-        base = kabsch(in_root[seen], measured[seen])
+        base = kabsch(in_root, located)
         points = _points_given_base(rotations, translations, measured, seen, base)
-        in_root = np.einsum("nij,kj->nki", rotations, points) + translations[:, None, :]
-        cost = float(np.sum((in_root[seen] @ base.rotation.T + base.translation - measured[seen]) ** 2))
+        in_root = _in_root(rotations, translations, points, seen, everywhere)
+        cost = float(np.sum((in_root @ base.rotation.T + base.translation - located) ** 2))
         if previous - cost <= tolerance * max(cost, 1e-30):
             break
         previous = cost
     return base, points, cost
+
+
+def _in_root(rotations, translations, points, seen, everywhere: bool) -> np.ndarray:
+    """(S, 3) the seen marker points in the root frame: ``R_i p_k + t_i``."""
+    in_root = np.matmul(points[None], rotations.transpose(0, 2, 1)) + translations[:, None, :]  # (N, K, 3)
+    return in_root.reshape(-1, 3) if everywhere else in_root[seen]
 
 
 def initial_parameters(param: Parametrisation, models: Sequence) -> tuple[Parametrisation, np.ndarray]:
@@ -180,14 +201,14 @@ def _mean_rotation(rotations: np.ndarray) -> np.ndarray:
 
 
 def _points_given_base(rotations, translations, measured, seen, base: pin.SE3) -> np.ndarray:
-    """Least-squares marker points in the tool frame for a fixed base."""
+    """Least-squares marker points in the tool frame for a fixed base.
+
+    Marker ``k``'s rows ask ``R_i p = m_ik - t_i`` (root frame); the normal
+    matrix ``sum R_i^T R_i`` is the row count times the identity, so the
+    least-squares point is the mean of ``R_i^T (m_ik - t_i)``: every marker at once.
+    """
     in_root = (measured - base.translation) @ base.rotation  # measured points in the root frame
-    points = np.zeros((measured.shape[1], 3))
-    for k in range(measured.shape[1]):
-        rows = seen[:, k]
-        if not rows.any():
-            continue
-        a = rotations[rows].reshape(-1, 3)
-        b = (in_root[rows, k] - translations[rows]).reshape(-1)
-        points[k] = np.linalg.lstsq(a, b, rcond=None)[0]
-    return points
+    in_tool = np.einsum("nji,nkj->nki", rotations, in_root - translations[:, None, :])  # (N, K, 3)
+    counts = seen.sum(axis=0)
+    total = np.where(seen[:, :, None], in_tool, 0.0).sum(axis=0)
+    return total / np.maximum(counts, 1)[:, None]

@@ -10,6 +10,7 @@ import pinocchio as pin
 
 from pincal.fit.gauge import step_basis
 from pincal.fit.identifiability import Identifiability, right_singular
+from pincal.fit.local_blocks import ArrowNormal, covariance as local_covariance
 from pincal.fit.problem import CalibrationProblem
 from pincal.fit.sessions import base_blocks
 from pincal.fit.solver import SolverResult
@@ -81,14 +82,18 @@ class CalibrationResult:
         """
         robust = getattr(target, "loss", None) is not None
         problem = target.problem if robust else target
-        residual, jacobian = target.linearize(phi)
+        gauge = _gauge_directions(problem.param, phi, scale_observable)
+        if problem.local is not None:  # many markers: the covariance by the Schur complement of their blocks
+            splits = target.linearize_split(phi)
+            residual = np.concatenate([s.residual for s in splits[: len(problem.measurements)]])
+            jacobian = (ArrowNormal.of(splits, problem.local), problem.local)
+        else:
+            residual, jacobian = target.linearize(phi)
+            residual = residual[: problem.n_residuals]  # the prior's rows are not measurements
         if robust:  # the noise from the inliers' plain residuals: outliers, even bent by the loss, inflate it
             from pincal.fit.robust import inlier_residuals
 
             residual = inlier_residuals(target, phi)
-        else:
-            residual = residual[: problem.n_residuals]  # the prior's rows are not measurements
-        gauge = _gauge_directions(problem.param, phi, scale_observable)
         covariance, noise = _covariance(residual, jacobian, identifiability.identified, noise_known, gauge)
         std = np.sqrt(np.diag(covariance))
         for name, block in base_blocks(problem.param):  # base translations: std in the measurement frame
@@ -327,21 +332,27 @@ def _gauge_directions(param: Parametrisation, phi: np.ndarray, scale_observable:
 
 def _covariance(
     residual: np.ndarray,
-    jacobian: np.ndarray,
+    jacobian,
     free: np.ndarray,
     noise_known: bool = False,
     gauge: tuple[np.ndarray, ...] = (),
 ) -> tuple[np.ndarray, float]:
     """Parameter covariance from the weighted Jacobian (prior rows included), noise from the measurement residuals.
 
+    ``jacobian`` is the stacked one, or ``(ArrowNormal, LocalFamily)`` of the
+    split ones (many markers: :mod:`pincal.fit.local_blocks`).
+
     Gauge directions are taken out exactly (the covariance of the estimate
     whose steps have no part along them, as the solver's): inverted, their
     singular values are round-off and would differ from one machine to the next.
     """
-    size = jacobian.shape[1]
-    covariance = np.zeros((size, size))
     dof = residual.size - int(free.sum()) + len(gauge)
     noise = float(np.sqrt(residual @ residual / dof)) if dof > 0 else float("nan")
+    if isinstance(jacobian, tuple):  # (ArrowNormal, LocalFamily): no gauge on this path
+        normal, family = jacobian
+        return (1.0 if noise_known else noise**2) * local_covariance(normal, family, free), noise
+    size = jacobian.shape[1]
+    covariance = np.zeros((size, size))
     basis = step_basis(gauge, free)
     j = jacobian[:, free] @ basis
     norms = np.linalg.norm(j, axis=0)

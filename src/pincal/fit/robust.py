@@ -114,8 +114,27 @@ class RobustProblem:
             blocks.append(self.prior.linearize(self.param, phi))
         return blocks
 
+    def linearize_split(self, phi: np.ndarray) -> list:
+        """Reweighted split Jacobians (:mod:`pincal.fit.local_blocks`) of each residual block (IRLS)."""
+        from pincal.fit.problem import split_of
+
+        problem, blocks = self.problem, []
+        for m in self.measurements:
+            split = split_of(m, self.param, phi, problem.local)
+            w = np.sqrt(self.loss.weight(_norms(m, split.residual) ** 2 / self.threshold**2))
+            blocks.append(split.scaled(np.repeat(w, m.group_size)))
+        blocks += [split_of(b, self.param, phi, problem.local) for b in problem.blocks[len(self.measurements):]]
+        return blocks
+
+    @property
+    def local(self):
+        return self.problem.local
+
     def measurement_jacobian(self, phi: np.ndarray):
         return self.problem.measurement_jacobian(phi)
+
+    def measurement_split(self, phi: np.ndarray):
+        return self.problem.measurement_split(phi)
 
     def retract(self, phi: np.ndarray, delta: np.ndarray) -> np.ndarray:
         return self.problem.retract(phi, delta)

@@ -162,6 +162,13 @@ class SessionModel:
         transposed[self.view.indices] = jacobian.T
         return residual, transposed.T
 
+    def linearize_split(self, param: Parametrisation, phi: np.ndarray):
+        """The model's split Jacobian (:mod:`pincal.model.split_jacobian`) in the whole vector, or None if it has none."""
+        split = getattr(self.model, "linearize_split", None)
+        if split is None:
+            return None
+        return split(self.view.param, self.view.local(phi)).mapped(self.view.indices)
+
     def predict(self, param: Parametrisation, phi: np.ndarray):
         return self.model.predict(self.view.param, self.view.local(phi))
 

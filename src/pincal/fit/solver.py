@@ -13,9 +13,12 @@ Gauss-Newton iteration near the solution.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Protocol
 
 import numpy as np
+
+from pincal.fit.local_blocks import ArrowNormal, LocalFamily, Restricted
 
 
 class Gauge(Protocol):
@@ -101,8 +104,7 @@ def solve(
     cost = _cost(problem.compute_error(phi))
     costs, damping, small_steps = [cost], _Damping(options.damping), 0
     for iteration in range(1, options.max_iterations + 1):
-        blocks = problem.linearize_blocks(phi)
-        system = _ScaledSystem.of(blocks, free, None if gauge is None else gauge.direction(phi))
+        system = _system(problem, phi, free, gauge)
         negligible = options.cost_tolerance * system.residual_variance(cost)
         if system.largest_decrease() <= negligible:
             return SolverResult(phi, cost, tuple(costs), iteration, True, "the linear model predicts no material decrease")
@@ -157,6 +159,14 @@ def _cost(residual: np.ndarray) -> float:
     return 0.5 * float(residual @ residual)
 
 
+def _system(problem, phi: np.ndarray, free: np.ndarray, gauge: Gauge | None):
+    """The linearised problem at ``phi``: reduced by its local blocks (many markers) when it has them, else dense."""
+    family = getattr(problem, "local", None)
+    if family is not None and gauge is None:
+        return _ReducedSystem.of(problem.linearize_split(phi), family, free)
+    return _ScaledSystem.of(problem.linearize_blocks(phi), free, None if gauge is None else gauge.direction(phi))
+
+
 @dataclass(frozen=True, eq=False, repr=False)  # arrays: neither compared nor printed
 class _ScaledSystem:
     """The linearised problem on the free, unit-norm columns, by its decomposition.
@@ -171,6 +181,25 @@ class _ScaledSystem:
     projected: np.ndarray
     scale: np.ndarray
     n_residuals: int
+    free: np.ndarray
+
+    @property
+    def largest_singular_value(self) -> float:
+        return float(self.s[0]) if self.s.size else 1.0
+
+    def step(self, damping: float) -> np.ndarray:
+        """The scaled step on the free parameters (Gauss-Newton at zero damping)."""
+        return _damped_step(self.s, self.vt, self.projected, damping)
+
+    def delta(self, step: np.ndarray, size: int) -> np.ndarray:
+        """(size,) the step in parameter units."""
+        delta = np.zeros(size)
+        delta[self.free] = self.scale * step
+        return delta
+
+    def predicted_decrease(self, step: np.ndarray) -> float:
+        """The cost decrease of ``step`` in the linear model."""
+        return _cost(self.projected) - _cost(self.projected - self.s * (self.vt @ step))
 
     def largest_decrease(self) -> float:
         """The cost decrease of the full Gauss-Newton step in the linear model."""
@@ -201,7 +230,7 @@ class _ScaledSystem:
             if values[-1] > 1e-10 * values[0]:
                 s = np.sqrt(values)
                 gradient = sum(r @ residual for r, (residual, _) in zip(rows, blocks))
-                return cls(s, vectors.T, (vectors.T @ (scale * gradient)) / s, scale, n_residuals)
+                return cls(s, vectors.T, (vectors.T @ (scale * gradient)) / s, scale, n_residuals, free)
         residual, jacobian = stack_blocks(blocks)
         scaled = jacobian[:, free] * scale
         if blind is not None:
@@ -209,26 +238,79 @@ class _ScaledSystem:
             d = d / np.linalg.norm(d)
             scaled = scaled - np.outer(scaled @ d, d)
         u, s, vt = np.linalg.svd(scaled, full_matrices=False)
-        return cls(s, vt, u.T @ residual, scale, residual.size)
+        return cls(s, vt, u.T @ residual, scale, residual.size, free)
 
 
-def _accepted_step(problem, phi, free, system: _ScaledSystem, cost, damping: _Damping, gauge=None):
+def _accepted_step(problem, phi, free, system, cost, damping: _Damping, gauge=None):
     """A cost-lowering step: Gauss-Newton while it works, damped when it does not."""
-    s, vt, projected = system.s, system.vt, system.projected
     for _ in range(60):
-        step = _damped_step(s, vt, projected, damping.value)
-        delta = np.zeros(phi.size)
-        delta[free] = system.scale * step
-        new_phi = problem.retract(phi, delta)
+        step = system.step(damping.value)
+        new_phi = problem.retract(phi, system.delta(step, phi.size))
         if gauge is not None:
             new_phi = gauge.fix(new_phi)
         new_cost = _cost(problem.compute_error(new_phi))
-        predicted = _cost(projected) - _cost(projected - s * (vt @ step))
+        predicted = system.predicted_decrease(step)
         if np.isfinite(new_cost) and new_cost <= cost:
             damping.accept((cost - new_cost) / predicted if predicted > 0 else 1.0)
             return step, new_phi, new_cost
-        damping.reject(s[0] if s.size else 1.0)
+        damping.reject(system.largest_singular_value)
     return None, phi, cost
+
+
+@dataclass(frozen=True, eq=False, repr=False)
+class _ReducedSystem:
+    """The linearised problem with its local blocks eliminated (:mod:`pincal.fit.local_blocks`).
+
+    The same steps as :class:`_ScaledSystem` on the same unit-norm columns:
+    ``(H_s + lambda I) x = g_s`` solved by the Schur complement of the local
+    blocks instead of a decomposition of the whole matrix. A singular
+    reduced matrix is pseudo-inverted (the dense path's fall-back is the
+    decomposition of the stacked Jacobian; the identifiable set is full rank).
+    """
+
+    system: Restricted
+    family: LocalFamily
+    n_residuals: int
+
+    @classmethod
+    def of(cls, splits, family: LocalFamily, free: np.ndarray) -> "_ReducedSystem":
+        normal = ArrowNormal.of(splits, family)
+        return cls(normal.restricted(family, free), family, sum(s.n_residuals for s in splits))
+
+    @cached_property
+    def _gauss_newton(self) -> np.ndarray:
+        x_global, x_local = self.system.solve(0.0)
+        return np.concatenate([x_global, x_local.reshape(-1)])
+
+    @cached_property
+    def largest_singular_value(self) -> float:
+        return float(np.sqrt(max(self.system.largest_eigenvalue(), 0.0))) or 1.0
+
+    def _gradient(self) -> np.ndarray:
+        return np.concatenate([self.system.g_global, self.system.g_local.reshape(-1)])
+
+    def largest_decrease(self) -> float:
+        return 0.5 * float(self._gradient() @ self._gauss_newton)
+
+    def residual_variance(self, cost: float) -> float:
+        return 2.0 * cost / max(self.n_residuals - self.system.n_free, 1)
+
+    def step(self, damping: float) -> np.ndarray:
+        if damping == 0.0:
+            return self._gauss_newton
+        x_global, x_local = self.system.solve(damping)
+        return np.concatenate([x_global, x_local.reshape(-1)])
+
+    def delta(self, step: np.ndarray, size: int) -> np.ndarray:
+        system, n = self.system, self.system.index.size
+        x_global = np.zeros(self.family.global_index.size)
+        x_global[system.index] = step[:n] * system.scale_global
+        return self.family.join(x_global, step[n:].reshape(-1, 3) * system.scale_local)
+
+    def predicted_decrease(self, step: np.ndarray) -> float:
+        n = self.system.index.size
+        x_global, x_local = step[:n], step[n:].reshape(-1, 3)
+        return float(self._gradient() @ step) - 0.5 * self.system.quadratic(x_global, x_local)
 
 
 def _damped_step(s: np.ndarray, vt: np.ndarray, projected: np.ndarray, damping: float) -> np.ndarray:

@@ -71,7 +71,16 @@ class NoiseLevelTest:
         self, small: np.ndarray, norms: np.ndarray, free: np.ndarray, param: Parametrisation
     ) -> tuple[np.ndarray, tuple[WeakParameter, ...]]:
         """The free set (without the weak parameters if held) and the weak parameters with their reasons."""
-        held = weak_parameters(small, norms, free, self.tolerances, self.noise_ratio)
+        return self._applied(weak_parameters(small, norms, free, self.tolerances, self.noise_ratio), free, param)
+
+    def apply_covariance(
+        self, covariance: np.ndarray, columns: np.ndarray, free: np.ndarray, param: Parametrisation
+    ) -> tuple[np.ndarray, tuple[WeakParameter, ...]]:
+        """:meth:`apply` from the unit-noise covariance of the free parameters ``columns`` (a marginal one will do:
+        the parameters left out must have no tolerance, as marker points have none)."""
+        return self._applied(weak_of_covariance(covariance, columns, self.tolerances, self.noise_ratio), free, param)
+
+    def _applied(self, held, free, param):
         weak = tuple(
             WeakParameter(param.names[i], ratio, weakness_reason(param, i, ratio, self.joint_positions))
             for i, ratio in held
@@ -97,11 +106,19 @@ def weak_parameters(
     Returns:
         (index, ratio of data std to tolerance) of each weak parameter, worst first.
     """
-    reference = np.where(np.isfinite(tolerances), 1.0 / tolerances**2, 0.0)
     columns = np.flatnonzero(free)
     if not columns.size:
         return []
-    covariance = _unit_noise_covariance(small[:, columns], norms[columns])
+    return weak_of_covariance(_unit_noise_covariance(small[:, columns], norms[columns]), columns, tolerances, noise_ratio)
+
+
+def weak_of_covariance(
+    covariance: np.ndarray, columns: np.ndarray, tolerances: np.ndarray, noise_ratio: float = 1.0
+) -> list[tuple[int, float]]:
+    """:func:`weak_parameters` from the (F, F) unit-noise covariance of the parameters ``columns``."""
+    reference = np.where(np.isfinite(tolerances), 1.0 / tolerances**2, 0.0)
+    if not columns.size:
+        return []
     weak: list[tuple[int, float]] = []
     while True:
         root = np.sqrt(reference[columns])

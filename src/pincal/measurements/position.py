@@ -20,6 +20,7 @@ from pincal.model.kinematics import (add_joint_error_columns, joint_error_featur
                                tool_points_in_frame)
 from pincal.model.parametrisation import Parametrisation
 from pincal.model.twists import parameter_twists
+from pincal.model.split_jacobian import RawSplit
 
 
 @dataclass(frozen=True)
@@ -79,7 +80,11 @@ class PositionMeasurements:
 
     def predict(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:
         """(N, K, 3) predicted marker positions in the measurement frame [m]."""
-        return tool_points_in_frame(param, self._state(param, phi), param.tool_points(phi)).transpose(2, 0, 1)
+        return tool_points_in_frame(param, self._state(param, phi), self._tool_points(param, phi)).transpose(2, 0, 1)
+
+    def _tool_points(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:
+        """(K, 3) the points this model measures: the first K of the parametrisation's markers."""
+        return param.tool_points(phi)[: self.n_markers]
 
     def _state(self, param: Parametrisation, phi: np.ndarray):
         return measurement_frame_state(self._last, param, phi, self.joint_positions, self.payload)
@@ -112,7 +117,7 @@ class PositionMeasurements:
         """
         # The chain is evaluated in the measurement frame: every column comes out in it.
         state = self._state(param, phi)
-        predicted = tool_points_in_frame(param, state, param.tool_points(phi))  # (K, 3, N)
+        predicted = tool_points_in_frame(param, state, self._tool_points(param, phi))  # (K, 3, N)
         weight = 1.0 / self.sigma
         transposed = np.zeros((param.size, self.n_rows, self.n_markers, 3))  # (P, N, K, 3)
         twists = parameter_twists(param, phi, state, weight)
@@ -128,3 +133,35 @@ class PositionMeasurements:
         if not seen.all():
             transposed = transposed[:, seen]
         return residual, transposed.reshape(param.size, -1).T
+
+    def linearize_split(self, param: Parametrisation, phi: np.ndarray) -> RawSplit:
+        """:meth:`linearize` with the marker columns kept apart (:mod:`pincal.fit.local_blocks`).
+
+        Marker ``k``'s three columns are zero but on its own residuals, where
+        they are the tool frame's axes: each residual gets its three values,
+        and the dense part holds every other parameter. Nothing of size
+        rows x markers x markers is formed.
+        """
+        state = self._state(param, phi)
+        predicted = tool_points_in_frame(param, state, self._tool_points(param, phi))  # (K, 3, N)
+        weight = 1.0 / self.sigma
+        tool = param.tool_slice
+        columns = np.r_[0 : tool.start, tool.stop : param.size]
+        transposed = np.zeros((columns.size, self.n_rows, self.n_markers, 3))  # (C, N, K, 3)
+        twists = parameter_twists(param, phi, state, weight)
+        twists.point_velocities(predicted, out=transposed[: param.base_slice.stop])
+        if param.has_joint_errors:
+            features = joint_error_features(self._last, param, self.joint_positions, self.payload)
+            weights = np.arange(param.error_slice.start, param.error_slice.stop) - (tool.stop - tool.start)
+            transposed[weights] = transposed[param.error_offset_rows] * features[:, :, None, None]
+        tool_axes = state.rotate(len(param.links) - 1, weight * param.robot.tool_in_last_joint.rotation.T)
+        local = np.broadcast_to(tool_axes.transpose(2, 1, 0)[:, None], (self.n_rows, self.n_markers, 3, 3))
+        starts = np.broadcast_to((tool.start + 3 * np.arange(self.n_markers))[None, :, None],
+                                 (self.n_rows, self.n_markers, 3))
+        seen = self.seen
+        residual = (self.points - predicted.transpose(2, 0, 1))[seen].reshape(-1) * weight
+        if seen.all():  # no gathering: the (F-ordered) transpose of the rows as they are
+            return RawSplit(residual, transposed.reshape(columns.size, -1).T, columns, starts.reshape(-1),
+                            local.reshape(-1, 3), grid=(self.n_rows, self.n_markers))
+        dense = transposed[:, seen].reshape(columns.size, -1).T
+        return RawSplit(residual, dense, columns, starts[seen].reshape(-1), local[seen].reshape(-1, 3))
