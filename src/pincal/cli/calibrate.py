@@ -114,6 +114,7 @@ def _run_calibrate(args) -> int:
     from pincal.io.units import Units
     from pincal.io.outputs import Outputs
     from pincal.cli.options import check_fit_size
+    from pincal.fit.local_blocks import local_family
     from pincal.fit.sessions import campaign_parametrisation
     from pincal.model.robot import load_robot
     from pincal.fit.robust import RobustLoss
@@ -151,9 +152,10 @@ def _run_calibrate(args) -> int:
         for warning in campaign.warnings:
             print(f"warning: {warning}", file=sys.stderr)
         models = campaign.models
-        size = campaign_parametrisation(robot, models, args.remounted).size
+        param = campaign_parametrisation(robot, models, args.remounted)
+        family = local_family(param)
         for table in campaign.tables:
-            check_fit_size(table, size)
+            check_fit_size(table, param.size, 0 if family is None else family.blocks.size)
         measurements = models[0] if len(models) == 1 else models
         options = {
             "options": SolverOptions(max_iterations=args.max_iterations),

@@ -247,13 +247,16 @@ def check_sizes(command: str, args: argparse.Namespace, robot) -> None:
         check_memory(f"{flag} {count} with {size} parameters", design_bytes(count, per_configuration, size))
 
 
-def check_fit_size(table, n_parameters: int) -> None:
-    """Refuse a data set whose fit needs more memory than the machine has (before the fit)."""
+def check_fit_size(table, n_parameters: int, local_parameters: int = 0) -> None:
+    """Refuse a data set whose fit needs more memory than the machine has (before the fit).
+
+    ``local_parameters``: those the fit eliminates block by block (many markers), if any.
+    """
     from pincal.cli.resources import check_memory, fit_bytes
 
     residuals = 3 * table.n_rows * table.n_markers + (3 * table.n_rows if table.orientations is not None else 0)
     check_memory(
         f"{table.source}: {table.n_rows} rows of {table.n_markers} marker(s) ({residuals} residuals, "
         f"{n_parameters} parameters)",
-        fit_bytes(residuals, n_parameters),
+        fit_bytes(residuals, n_parameters, local_parameters),
     )

@@ -27,9 +27,23 @@ SIMULATED_CELL_BYTES = 200
 FIT_OVERHEAD_BYTES = 2 * 64 * 2**20
 
 
-def fit_bytes(residuals: int, parameters: int) -> int:
-    """Peak memory of a calibration with this many residuals and parameters [bytes]."""
-    return FIT_JACOBIAN_COPIES * _FLOAT * residuals * parameters + FIT_OVERHEAD_BYTES
+#: Copies of the split Jacobian (dense on the global parameters, 3 values per residual on its marker) that a
+#: fit with its local blocks eliminated holds at its peak (pincal.fit.local_blocks); measured 2.3-4.1.
+FIT_SPLIT_COPIES = 6
+#: Copies of the (P, P) covariance and its (L, 3, L, 3) local block held at once; measured 3.1-4.0.
+COVARIANCE_COPIES = 5
+
+
+def fit_bytes(residuals: int, parameters: int, local_parameters: int = 0) -> int:
+    """Peak memory of a calibration with this many residuals and parameters [bytes].
+
+    ``local_parameters``: those of the local blocks the fit eliminates (many markers,
+    :func:`pincal.fit.local_blocks.local_family`); the dense Jacobian is then never formed.
+    """
+    if not local_parameters:
+        return FIT_JACOBIAN_COPIES * _FLOAT * residuals * parameters + FIT_OVERHEAD_BYTES
+    split = FIT_SPLIT_COPIES * _FLOAT * residuals * (parameters - local_parameters + 3)
+    return split + COVARIANCE_COPIES * _FLOAT * parameters**2 + FIT_OVERHEAD_BYTES
 
 
 def design_bytes(configurations: int, residuals_per_configuration: int, parameters: int) -> int:

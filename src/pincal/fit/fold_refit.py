@@ -23,6 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from pincal.fit.gauge import step_basis
+from pincal.fit.local_blocks import ArrowNormal
 from pincal.fit.result import CalibrationResult
 from pincal.fit.robust import RobustLoss, RobustProblem
 from pincal.fit.validation import Validation, fold_parts
@@ -41,22 +42,12 @@ def one_step_cross_validation(
     param, phi = result.param, result.phi
     target = RobustProblem(result.problem, robust, result.robust_threshold) if robust else result.problem
     models = result.problem.measurements
-    blocks = target.linearize_blocks(phi)
     free = result.identifiability.free
     rows_of = [_residual_rows(m) for m in models]
-    jacobians = [j[:, free] for _, j in blocks]
-    normal = sum(j.T @ j for j in jacobians)
-    gradient = sum(j.T @ r for j, (r, _) in zip(jacobians, blocks))
-    projector = _gauge_basis(result, free)
+    steps = _reduced_steps if result.problem.local is not None else _dense_steps
     nominal, calibrated, held = [], [], []
-    for tests in fold_parts(models, folds, seed):
-        left_normal, left_gradient = normal.copy(), gradient.copy()
-        for j, (r, _), rows, test in zip(jacobians, blocks, rows_of, tests):
-            out = np.isin(rows, test)
-            left_normal -= j[out].T @ j[out]
-            left_gradient -= j[out].T @ r[out]
-        step = np.zeros(param.size)
-        step[free] = projector @ _solve(projector.T @ left_normal @ projector, projector.T @ left_gradient)
+    parts = list(fold_parts(models, folds, seed))
+    for tests, step in zip(parts, steps(result, target, free, rows_of, parts)):
         moved = target.retract(phi, step)
         for model, test in zip(models, tests):
             judged = model.subset(test)
@@ -64,6 +55,35 @@ def one_step_cross_validation(
             calibrated.append(judged.position_errors(param, moved))
         held.append(np.concatenate(tests))
     return Validation(folds, np.concatenate(nominal), np.concatenate(calibrated), np.concatenate(held))
+
+
+def _dense_steps(result: CalibrationResult, target, free: np.ndarray, rows_of, parts):
+    """Each fold's step: the normal equations of all rows less the fold's, on the free columns."""
+    blocks = target.linearize_blocks(result.phi)
+    jacobians = [j[:, free] for _, j in blocks]
+    normal = sum(j.T @ j for j in jacobians)
+    gradient = sum(j.T @ r for j, (r, _) in zip(jacobians, blocks))
+    projector = _gauge_basis(result, free)
+    for tests in parts:
+        left_normal, left_gradient = normal.copy(), gradient.copy()
+        for j, (r, _), rows, test in zip(jacobians, blocks, rows_of, tests):
+            out = np.isin(rows, test)
+            left_normal -= j[out].T @ j[out]
+            left_gradient -= j[out].T @ r[out]
+        step = np.zeros(result.param.size)
+        step[free] = projector @ _solve(projector.T @ left_normal @ projector, projector.T @ left_gradient)
+        yield step
+
+
+def _reduced_steps(result: CalibrationResult, target, free: np.ndarray, rows_of, parts):
+    """The same with the local blocks (many markers) eliminated: the arrowhead of all rows less the fold's."""
+    family = result.problem.local
+    splits = target.linearize_split(result.phi)
+    normal = ArrowNormal.of(splits, family)
+    for tests in parts:
+        fold = [s.rows(np.isin(rows, test)) for s, rows, test in zip(splits, rows_of, tests)]
+        system = normal.minus(ArrowNormal.of(fold, family)).restricted(family, free)
+        yield system.delta(family, *system.solve(0.0, rcond=1e-12))
 
 
 def _residual_rows(model) -> np.ndarray:

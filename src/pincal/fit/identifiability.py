@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from functools import cached_property
 
 import numpy as np
 
@@ -62,7 +63,7 @@ class Identifiability:
     weak: tuple[WeakParameter, ...] = ()
     at_bound: tuple[str, ...] = ()
 
-    @property
+    @cached_property
     def identified(self) -> np.ndarray:
         """(P,) True for each parameter the data identifies (free and not weak)."""
         weak = {w.name for w in self.weak}

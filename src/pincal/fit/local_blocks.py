@@ -90,8 +90,10 @@ class LocalFamily:
         return out
 
 
-def local_family(param: Parametrisation, minimum: int = LOCAL_MIN) -> LocalFamily | None:
-    """The largest family of local blocks (markers, planes or points) if it has ``minimum`` parameters or more."""
+def local_family(param: Parametrisation, minimum: int | None = None) -> LocalFamily | None:
+    """The largest family of local blocks (markers, planes or points) if it has ``minimum`` (default
+    :data:`LOCAL_MIN`) parameters or more."""
+    minimum = LOCAL_MIN if minimum is None else minimum
     views = [(s.param, s.indices) for s in param.sessions] or [(param, np.arange(param.size))]
     found = {}
     for kind, block in (("tool", "tool_slice"), ("plane", "plane_slice"), ("point", "point_slice")):
@@ -169,7 +171,12 @@ class SplitJacobian:
 
     def rows(self, keep: np.ndarray) -> "SplitJacobian":
         """The residuals ``keep`` (a mask or indices)."""
-        return SplitJacobian(self.residual[keep], self.dense[keep], self.block[keep], self.local[keep])  # no grid
+        grid = None
+        if self.grid is not None and np.asarray(keep).dtype == bool:
+            by_row = np.asarray(keep).reshape(self.grid[0], -1)
+            if np.all(by_row.all(axis=1) | ~by_row.any(axis=1)):  # whole rows of the grid: still a grid
+                grid = (int(by_row[:, 0].sum()), self.grid[1])
+        return SplitJacobian(self.residual[keep], self.dense[keep], self.block[keep], self.local[keep], grid)
 
     def apply(self, family: LocalFamily, x: np.ndarray) -> np.ndarray:
         """(M,) the Jacobian times a (P,) vector."""
@@ -247,6 +254,7 @@ class ArrowNormal:
         norms = np.sqrt(np.maximum(self.diagonal(family), 0.0))
         scale = 1.0 / np.where(norms > 0, norms, 1.0)
         sg, sl = family.split(scale)
+        free_local = free_local & (family.split(norms)[1] > 0)  # a column of zeros is held (a fold without its rows)
         sl = np.where(free_local, sl, 0.0)
         index = np.flatnonzero(free_global)
         sg = sg[index]
@@ -296,10 +304,16 @@ class Restricted:
     def n_free(self) -> int:
         return int(self.index.size + self.free_local.sum())
 
+    def delta(self, family: LocalFamily, x_global: np.ndarray, x_local: np.ndarray) -> np.ndarray:
+        """(P,) a scaled solution in parameter units (zero on the held parameters)."""
+        full_global = np.zeros(family.global_index.size)
+        full_global[self.index] = x_global * self.scale_global
+        return family.join(full_global, x_local * self.scale_local)
+
     def schur(self, damping: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``S = A + damping I - B (D + damping I)^{-1} B^T``, ``(D + damping I)^{-1}`` and ``B (D + damping I)^{-1}``."""
         inverse = np.linalg.inv(self.d + damping * np.eye(3))
-        coupled = np.einsum("gbi,bij->gbj", self.b, inverse)
+        coupled = np.matmul(self.b.transpose(1, 0, 2), inverse).transpose(1, 0, 2)  # B D^-1, (G, L, 3)
         flat, border = coupled.reshape(len(self.a), -1), self.b.reshape(len(self.a), -1)
         return self.a + damping * np.eye(len(self.a)) - flat @ border.T, inverse, coupled
 
@@ -407,12 +421,29 @@ def covariance(normal: ArrowNormal, family: LocalFamily, free: np.ndarray) -> np
     scaled_global, scaled_local = system.scale_global, system.scale_local
     local_index = family.blocks[system.free_local]
     out = np.zeros((family.size, family.size))
-    out[np.ix_(index, index)] = global_block * np.outer(scaled_global, scaled_global)
+    _place(out, index, index, global_block * np.outer(scaled_global, scaled_global))
     border = (border * scaled_global[:, None, None] * scaled_local[None])[:, system.free_local]
-    out[np.ix_(index, local_index)] = border
-    out[np.ix_(local_index, index)] = border.T
+    _place(out, index, local_index, border)
+    _place(out, local_index, index, border.T)
     free_local = system.free_local.reshape(-1)
-    flat_scale = scaled_local.reshape(-1)[free_local]
-    flat = local_block.reshape(free_local.size, free_local.size)[np.ix_(free_local, free_local)]
-    out[np.ix_(local_index, local_index)] = flat * flat_scale[:, None] * flat_scale[None, :]
+    flat = local_block.reshape(free_local.size, free_local.size)
+    flat *= scaled_local.reshape(-1)[:, None]
+    flat *= scaled_local.reshape(-1)[None, :]
+    if not free_local.all():
+        flat = flat[np.ix_(free_local, free_local)]
+    _place(out, local_index, local_index, flat)
     return out
+
+
+def _place(out: np.ndarray, rows: np.ndarray, columns: np.ndarray, values: np.ndarray) -> None:
+    """``out[rows, columns] = values``, by slices where the indices are ranges (markers: one block of phi)."""
+    def as_slice(index):
+        if index.size and np.array_equal(index, np.arange(index[0], index[0] + index.size)):
+            return slice(int(index[0]), int(index[0]) + index.size)
+        return None
+
+    r, c = as_slice(rows), as_slice(columns)
+    if r is not None and c is not None:
+        out[r, c] = values
+    elif rows.size and columns.size:
+        out[np.ix_(rows, columns)] = values

@@ -128,19 +128,19 @@ class _UnitGram:
             eliminated = _eliminated(border, self.d[part], wanted[start:])  # (n, k, k), each block's B D^-1 B^T
             before = base[None] - np.concatenate([np.zeros((1,) + base.shape), np.cumsum(eliminated, axis=0)[:-1]])
             inverse = np.linalg.pinv(before, hermitian=True) if kept_index.size else before
-            conditional = self.d[part] - np.einsum("kbi,bkl,lbj->bij", border, inverse, border) if kept_index.size \
-                else self.d[part].copy()
+            if kept_index.size:
+                across = border.transpose(1, 0, 2)  # (n, k, 3)
+                conditional = self.d[part] - np.matmul(np.matmul(across.transpose(0, 2, 1), inverse), across)
+            else:
+                conditional = self.d[part].copy()
             chosen = _greedy_blocks(conditional, wanted[start:], tolerance)
             differs = np.flatnonzero(np.any(chosen != wanted[start:], axis=1))
             stop = len(part) if not differs.size else int(differs[0]) + 1
             taken[start : start + stop] = chosen[:stop]
-            final = _eliminated(border[:, :stop], self.d[part[:stop]], chosen[:stop])
-            base = base - final.sum(axis=0)
+            base = base - _eliminated_sum(border[:, :stop], self.d[part[:stop]], chosen[:stop])
             start += stop
-        full = _eliminated(self.b[:, blocks], self.d[blocks], taken)
-        for k, b in enumerate(blocks):
-            free[family.blocks[b][taken[k]]] = True
-        return reduced - full.sum(axis=0)
+        free[family.blocks[blocks][taken]] = True
+        return reduced - _eliminated_sum(self.b[:, blocks], self.d[blocks], taken)
 
     def merge(self, i: int, free: np.ndarray, names: tuple[str, ...]) -> Unidentifiable:
         """What the dependent column ``i`` is a combination of (the least-squares coefficients on the free columns)."""
@@ -250,9 +250,16 @@ def _held_identity(d: np.ndarray, free_local: np.ndarray) -> np.ndarray:
 
 def _eliminated(border: np.ndarray, d: np.ndarray, kept: np.ndarray) -> np.ndarray:
     """(n, k, k) per block ``B_b D_b^{-1} B_b^T`` on its kept columns (border (k, n, 3), d (n, 3, 3))."""
-    masked = border * kept[None]
+    masked = (border * kept[None]).transpose(1, 0, 2)  # (n, k, 3)
     inverse = np.linalg.inv(_held_identity(d, kept))
-    return np.einsum("kbi,bij,lbj->bkl", masked, inverse, masked)
+    return np.matmul(np.matmul(masked, inverse), masked.transpose(0, 2, 1))
+
+
+def _eliminated_sum(border: np.ndarray, d: np.ndarray, kept: np.ndarray) -> np.ndarray:
+    """(k, k) the sum over blocks of ``B_b D_b^{-1} B_b^T`` on their kept columns (one matrix product)."""
+    masked = border * kept[None]
+    coupled = np.matmul(masked.transpose(1, 0, 2), np.linalg.inv(_held_identity(d, kept))).transpose(1, 0, 2)
+    return coupled.reshape(len(border), -1) @ masked.reshape(len(border), -1).T
 
 
 def _greedy_blocks(conditional: np.ndarray, wanted: np.ndarray, tolerance: float) -> np.ndarray:

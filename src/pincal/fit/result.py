@@ -285,7 +285,7 @@ class CalibrationResult:
 
     def parameter_table(self) -> list[dict]:
         """Every parameter: name, unit, value, std (None when not identifiable), nominal, identifiable."""
-        rows = []
+        rows, identified = [], self.identifiability.identified
         for i, p in enumerate(self.param.parameters):
             value = self.phi[i]
             rows.append(
@@ -293,9 +293,9 @@ class CalibrationResult:
                     "name": p.name,
                     "unit": p.unit,
                     "value": float(value),
-                    "std": float(self.std[i]) if self.identifiability.identified[i] else None,
+                    "std": float(self.std[i]) if identified[i] else None,
                     "nominal": float(self.param.nominal[i]) if p.block in ("joint", "error") else None,
-                    "identifiable": bool(self.identifiability.identified[i]),
+                    "identifiable": bool(identified[i]),
                 }
             )
         return rows

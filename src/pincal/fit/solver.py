@@ -302,10 +302,8 @@ class _ReducedSystem:
         return np.concatenate([x_global, x_local.reshape(-1)])
 
     def delta(self, step: np.ndarray, size: int) -> np.ndarray:
-        system, n = self.system, self.system.index.size
-        x_global = np.zeros(self.family.global_index.size)
-        x_global[system.index] = step[:n] * system.scale_global
-        return self.family.join(x_global, step[n:].reshape(-1, 3) * system.scale_local)
+        n = self.system.index.size
+        return self.system.delta(self.family, step[:n], step[n:].reshape(-1, 3))
 
     def predicted_decrease(self, step: np.ndarray) -> float:
         n = self.system.index.size

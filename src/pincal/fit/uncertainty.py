@@ -98,12 +98,9 @@ def uncertainty(result: CalibrationResult, n_configurations: int = 500, seed: in
     cov = result.covariance[np.ix_(free, free)]
     std = np.sqrt(np.diag(cov))
     corr = cov / np.outer(std, std)
-    pairs = [
-        (str(names[i]), str(names[j]), float(corr[i, j]))
-        for i in range(len(names))
-        for j in range(i + 1, len(names))
-        if abs(corr[i, j]) > CORRELATION_THRESHOLD
-    ]
+    with np.errstate(invalid="ignore"):
+        strong = np.triu(np.abs(corr) > CORRELATION_THRESHOLD, 1)  # row-major pairs i < j, as a double loop gives
+    pairs = [(str(names[i]), str(names[j]), float(corr[i, j])) for i, j in zip(*np.nonzero(strong))]
     indices = ObservabilityIndices.from_singular_values(result.identifiability.singular_values, result.n_rows)
     rng = np.random.default_rng(seed)
     per_config = _predicted_std(result, _within_data_ranges(result, n_configurations, rng))
@@ -128,15 +125,18 @@ def _within_data_ranges(result: CalibrationResult, n: int, rng: np.random.Genera
 def _predicted_std(result: CalibrationResult, joint_positions: np.ndarray) -> np.ndarray:
     """(n,) predicted 3D standard deviation of the first tool point at these configurations [m]."""
     n = len(joint_positions)
-    markers = result.param.tool_points(result.phi).shape[0]
-    # The Jacobian of every marker at once is (n, K, 3, P): for many markers, configurations go in
-    # chunks of at most PREDICTION_CHUNK_BYTES, so that this never needs more memory than the fit.
-    per_configuration = 8 * markers * 3 * result.param.size
+    # The first point's Jacobian is (n, 3, P): configurations go in chunks of at most
+    # PREDICTION_CHUNK_BYTES, so that this never needs more memory than the fit.
+    per_configuration = 8 * 3 * result.param.size
     step = max(1, PREDICTION_CHUNK_BYTES // per_configuration)
     variances = []
     for start in range(0, n, step):
         chunk = joint_positions[start : start + step]
-        _, jacobian = unmeasured_points(chunk, markers).linearize(result.param, result.phi)
-        jacobian = jacobian.reshape(len(chunk), markers, 3, -1)[:, 0]  # first point, (n, 3, P)
-        variances.append(np.einsum("nip,nip->n", jacobian @ result.covariance, jacobian))
+        _, jacobian = unmeasured_points(chunk, 1).linearize(result.param, result.phi)
+        jacobian = jacobian.reshape(len(chunk), 3, -1)
+        # Only the parameters that move the point (not the other markers'): the zero columns add nothing.
+        used = np.flatnonzero(np.any(jacobian != 0.0, axis=(0, 1)))
+        jacobian = jacobian[:, :, used]
+        covariance = result.covariance[np.ix_(used, used)]
+        variances.append(np.einsum("nip,nip->n", jacobian @ covariance, jacobian))
     return np.sqrt(np.maximum(np.concatenate(variances), 0.0))
