@@ -259,7 +259,8 @@ def _eliminated_sum(border: np.ndarray, d: np.ndarray, kept: np.ndarray) -> np.n
     """(k, k) the sum over blocks of ``B_b D_b^{-1} B_b^T`` on their kept columns (one matrix product)."""
     masked = border * kept[None]
     coupled = np.matmul(masked.transpose(1, 0, 2), np.linalg.inv(_held_identity(d, kept))).transpose(1, 0, 2)
-    return coupled.reshape(len(border), -1) @ masked.reshape(len(border), -1).T
+    k, width = border.shape[0], 3 * border.shape[1]
+    return coupled.reshape(k, width) @ masked.reshape(k, width).T
 
 
 def _greedy_blocks(conditional: np.ndarray, wanted: np.ndarray, tolerance: float) -> np.ndarray:
