@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pincal.use.calibrated import CalibratedRobot
+from pincal.use.path import path_commands
 from pincal.model.joint_correction import commands_for
 from pincal.use.pose_solver import (
     MAX_ITERATIONS,
@@ -43,10 +44,6 @@ from pincal.model.robot import Robot
 SINGULAR = 1e-3
 #: Remaining error beyond this [m] / [rad] makes an unreached row "out of reach".
 FAR = 1e-3
-#: Rows of a path solved together (non-redundant arms).
-PATH_BLOCK = 64
-#: A path row's seed is the previous row's command to this [rad] / [m].
-SEED_TOLERANCE = 1e-8
 
 
 @dataclass(frozen=True, eq=False, repr=False)  # arrays: neither compared nor printed
@@ -167,56 +164,28 @@ class _Chains:
         return self.calibrated.poses(self.calibrated_robot.model_angles(commands))
 
 
-def _path(chains: _Chains, poses: np.ndarray, start: np.ndarray):
+def _path(chains: _Chains, poses: np.ndarray, start: np.ndarray, block: int | None = None):
     """Each row seeded with the command of the last reached row before it (the first with ``start``).
 
-    Rows are solved in blocks, all rows of a block at once, in sweeps: each
-    sweep seeds every row with the previous row's command from the last
-    sweep, and re-solves the rows whose seed moved by more than
-    :data:`SEED_TOLERANCE`. After sweep ``k`` the block's first ``k`` rows
-    are final, so at most one sweep per row is needed; on a smooth path of a
-    non-redundant arm, two or three are. Redundant arms, whose nearest
-    solution follows its seed along the self-motion, go row by row.
-
-    Returns the commands, residuals, reasons and the seed of each row.
+    Solved in blocks and sweeps (:mod:`pincal.use.path`); ``block=1`` is the
+    row-by-row solve. Returns the commands, residuals, reasons and the seed of each row.
     """
-    n_joints = chains.calibrated.robot.n_joints
-    commands, residuals = np.full((len(poses), n_joints), np.nan), np.full((len(poses), 2), np.nan)
-    reasons: list[str | None] = [None] * len(poses)
-    seeds = np.empty((len(poses), n_joints))
-    last = start.copy()
-    block = PATH_BLOCK if n_joints <= 6 else 1
-    for first in range(0, len(poses), block):
-        rows = np.arange(first, min(len(poses), first + block))
-        seeds[rows] = last
-        todo = rows
-        for _ in range(len(rows)):
-            command, residual, why = _commands_for_poses(
-                chains, poses[todo], chains.calibrated_robot.model_angles(seeds[todo]), seeds[todo])
-            commands[todo], residuals[todo] = command, residual
-            for i, reason in zip(todo, why):
-                reasons[i] = reason
-            previous = _last_reached(commands[rows], [reasons[i] for i in rows], last)
-            moved = np.max(np.abs(previous - seeds[rows]), axis=1) > SEED_TOLERANCE
-            seeds[rows] = previous
-            todo = rows[moved]
-            if todo.size == 0:
-                break
-        last = _last_reached(commands[rows], [reasons[i] for i in rows], last)[-1]
-        if reasons[rows[-1]] is None:
-            last = commands[rows[-1]]
-    return commands, residuals, reasons, seeds
+    redundant = chains.calibrated.robot.n_joints > 6
+
+    def solve(rows, seeds):
+        commands, residuals, reasons, jacobians = _commands_for_poses(
+            chains, poses[rows], chains.calibrated_robot.model_angles(seeds), seeds, with_jacobians=True)
+        return commands, residuals, reasons, _null_projectors(jacobians) if redundant else None
+
+    return path_commands(solve, len(poses), start, redundant, block)
 
 
-def _last_reached(commands: np.ndarray, reasons: list, start: np.ndarray) -> np.ndarray:
-    """(m, n) per row, the command of the last reached row before it (``start`` before any)."""
-    out = np.empty_like(commands)
-    current = start
-    for i, reason in enumerate(reasons):
-        out[i] = current
-        if reason is None:
-            current = commands[i]
-    return out
+def _null_projectors(jacobians: np.ndarray) -> np.ndarray:
+    """(m, n, n) the projectors on the null space of (m, 6, n) Jacobians: how a nearest solution moves with its
+    reference (to first order, along the self-motion)."""
+    transposed = np.swapaxes(jacobians, 1, 2)
+    row_space = transposed @ np.linalg.solve(jacobians @ transposed, jacobians)
+    return np.eye(jacobians.shape[2]) - row_space
 
 
 def _compensation(commands, references, residuals, uncompensated, reasons) -> Compensation:
@@ -234,11 +203,13 @@ def _compensation(commands, references, residuals, uncompensated, reasons) -> Co
     )
 
 
-def _commands_for_poses(chains: _Chains, poses: np.ndarray, seeds: np.ndarray, references: np.ndarray):
+def _commands_for_poses(chains: _Chains, poses: np.ndarray, seeds: np.ndarray, references: np.ndarray,
+                        with_jacobians: bool = False):
     """Commands, (N, 2) predicted residuals and per-row reasons (None: reached) for target poses.
 
     ``seeds`` are model angles to start from; ``references`` the commands the
-    solution should be nearest to (redundant chains).
+    solution should be nearest to (redundant chains). ``with_jacobians``: also
+    the (N, 6, n) frame Jacobians at the solutions.
     """
     calibrated = chains.calibrated_robot
     robot = calibrated.robot
@@ -253,6 +224,8 @@ def _commands_for_poses(chains: _Chains, poses: np.ndarray, seeds: np.ndarray, r
                                      residuals[i], i)
         for i in range(len(poses))
     ]
+    if with_jacobians:
+        return wrapped, residuals, reasons, solution.jacobians
     return wrapped, residuals, reasons
 
 

@@ -20,10 +20,12 @@ projection, :func:`_nearest`).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import pinocchio as pin
 
+from pincal.model.kinematics import chain_state
 from pincal.model.robot import Robot
 from pincal.transforms import log3_rows
 
@@ -69,7 +71,36 @@ class Chain:
         return cls(robot, model, model.createData())
 
     def kinematics(self, angles: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Tool rotations (N, 3, 3), positions (N, 3) [m] and frame Jacobians (N, 6, n), ``LOCAL_WORLD_ALIGNED``."""
+        """Tool rotations (N, 3, 3), positions (N, 3) [m] and frame Jacobians (N, 6, n), ``LOCAL_WORLD_ALIGNED``.
+
+        Every row at once on the chain model's joint placements
+        (:func:`pincal.model.kinematics.chain_state`): the iterations' kinematics.
+        What is reported (residuals at the commands) is recomputed by
+        Pinocchio in :meth:`poses`, and :meth:`pinocchio_kinematics` is the
+        same as this row by row, which the tests hold it to.
+        """
+        robot = self.robot
+        state = chain_state(robot, self._placements, np.atleast_2d(angles))
+        tool = robot.tool_in_last_joint
+        last = len(robot.chain) - 1
+        positions = state.transform(last, tool.translation[None])[0]  # (3, N)
+        rotations = state.rotate(last, tool.rotation.T)  # (3, 3, N): the tool's axes
+        jacobians = np.zeros((state.n_rows, 6, len(robot.chain)))
+        for k, joint in enumerate(robot.chain):
+            axis = state.rotate(k, joint.axis[None])[0]  # (3, N), in the root frame
+            if joint.prismatic:
+                jacobians[:, :3, k] = axis.T
+            else:
+                jacobians[:, :3, k] = np.cross(axis.T, (positions - state.origins[k]).T)
+                jacobians[:, 3:, k] = axis.T
+        return rotations.transpose(2, 1, 0), positions.T, jacobians
+
+    @cached_property
+    def _placements(self) -> list[pin.SE3]:
+        return [self.model.jointPlacements[j.index] for j in self.robot.chain]
+
+    def pinocchio_kinematics(self, angles: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`kinematics` by Pinocchio, row by row."""
         model, data, frame = self.model, self.data, self.robot.tool_frame_id
         configurations = self.robot.configuration(angles)
         n_rows = len(configurations)

@@ -202,9 +202,14 @@ def format_commands(joint_names: Sequence[str], compensation, lines: np.ndarray)
     rows = np.flatnonzero(reached)
     numbers = np.hstack([compensation.commands[rows], compensation.corrections[rows],
                          compensation.residual_position[rows, None], compensation.residual_orientation[rows, None]])
-    # repr of Python floats is the shortest text that reads back exactly; empty where no number (NaN)
-    writer.writerows([str(line), *("" if v != v else repr(v) for v in values)]
-                     for line, values in zip(lines[rows].tolist(), numbers.tolist()))
+    # repr of Python floats is the shortest text that reads back exactly; empty where no number (NaN).
+    # Numbers need no quoting: rows without NaN are joined as they are, the others through the writer.
+    finite = np.isfinite(numbers).all(axis=1)
+    for line, values, plain in zip(lines[rows].tolist(), numbers.tolist(), finite.tolist()):
+        if plain:
+            out.write(f"{line},{','.join(map(repr, values))}\n")
+        else:
+            writer.writerow([str(line), *("" if v != v else repr(v) for v in values)])
     return out.getvalue().encode("utf-8")
 
 
