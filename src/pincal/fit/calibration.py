@@ -21,6 +21,7 @@ from pincal.fit.noise_level import NoiseLevel
 from pincal.fit.prior import DEFAULT_PRIOR, Prior
 from pincal.fit.problem import CalibrationProblem
 from pincal.fit.result import CalibrationResult, StageResult
+from pincal.fit.reuse import Memo, content_key
 from pincal.fit.robust import RobustLoss, RobustProblem
 from pincal.fit.sessions import bind, campaign_parametrisation, check_campaign
 from pincal.fit.solver import SolverOptions, solve
@@ -189,8 +190,18 @@ def calibrate_geometry_then(
     return out
 
 
+#: The last geometric fits: the model choice continues the one its weight choice made (:mod:`pincal.fit.reuse`).
+_GEOMETRIES = Memo(2)
+
+
 def _geometry(robot: Robot, models: tuple, stages: tuple[Stage, ...], settings: _Settings, remounted: bool) -> _FitState:
-    """The geometric stages from the closed-form start."""
+    """The geometric stages from the closed-form start (the same inputs again: the same state, fitted once)."""
+    key = (id(robot), content_key(models), stages, content_key(settings), remounted)
+    return _GEOMETRIES.get(key, lambda: _fit_geometry(robot, models, stages, settings, remounted))
+
+
+def _fit_geometry(robot: Robot, models: tuple, stages: tuple[Stage, ...], settings: _Settings,
+                  remounted: bool) -> _FitState:
     check_campaign(models, settings.known_distances)
     param = campaign_parametrisation(robot, models, remounted)
     param, phi = initial_campaign(param, models)

@@ -16,6 +16,7 @@ from collections.abc import Sequence
 
 from pincal.errors import DataError, IdentifiabilityError
 from pincal.model.kinematics import chain_state
+from pincal.fit.reuse import Memo, content_key
 from pincal.model.parametrisation import Parametrisation
 from pincal.transforms import kabsch, se3
 
@@ -42,6 +43,17 @@ def register_base_and_tool(
         IdentifiabilityError: The measured points do not span a plane, so no
             rotation can be registered.
     """
+    # The weight and model choices start every fit of a data set here: registered once (pincal.fit.reuse).
+    key = (content_key(tool_rotations), content_key(tool_translations), content_key(measured), iterations, tolerance)
+    return _REGISTRATIONS.get(key, lambda: _register(tool_rotations, tool_translations, measured, iterations,
+                                                     tolerance))
+
+
+#: The last registrations.
+_REGISTRATIONS = Memo(4)
+
+
+def _register(tool_rotations, tool_translations, measured, iterations, tolerance) -> tuple[pin.SE3, np.ndarray]:
     seen = np.all(np.isfinite(measured), axis=2)
     located = measured[seen]
     if located.shape[0] < 3:
@@ -57,7 +69,7 @@ def register_base_and_tool(
         # Many markers: the starts are tried on a few, spread over the cloud, and all of them then follow
         # from that base (each marker's point given the base is closed form), alternated to the end.
         few = np.unique(np.linspace(0, measured.shape[1] - 1, _FEW_MARKERS).round().astype(int))
-        base, _ = register_base_and_tool(tool_rotations, tool_translations, measured[:, few], iterations, tolerance)
+        base, _ = _register(tool_rotations, tool_translations, measured[:, few], iterations, tolerance)
         start = _points_given_base(tool_rotations, tool_translations, measured, seen, base)
         base, points, _ = _alternate(tool_rotations, tool_translations, measured, seen, start, iterations, tolerance)
         return base, points
