@@ -74,10 +74,11 @@ def _register(tool_rotations, tool_translations, measured, iterations, tolerance
         base, points, _ = _alternate(tool_rotations, tool_translations, measured, seen, start, iterations, tolerance)
         return base, points
     # Alternating the two exact steps can stall where the marker's guess sits on a joint axis (the arm's
-    # motion then looks like fewer joints'): a few starts off the tool origin, the best kept.
+    # motion then looks like fewer joints'): a few starts off the tool origin, the best kept (all of them
+    # alternated together, each until it settles).
     best = None
-    for start in _STARTS:
-        fit = _alternate(tool_rotations, tool_translations, measured, seen, start, iterations, tolerance)
+    starts = np.broadcast_to(np.array(_STARTS)[:, None, :], (len(_STARTS), measured.shape[1], 3))
+    for fit in _alternate_together(tool_rotations, tool_translations, measured, seen, starts, iterations, tolerance):
         if best is None or fit[2] < best[2] * (1.0 - 1e-9):
             best = fit
         if best[2] <= tolerance * float(np.sum(located**2)):
@@ -111,6 +112,57 @@ def _alternate(rotations, translations, measured, seen, start, iterations, toler
             break
         previous = cost
     return base, points, cost
+
+
+def _alternate_together(rotations, translations, measured, seen, starts, iterations, tolerance) -> list:
+    """:func:`_alternate` from each of the (S, K, 3) ``starts``, all at once: [(base, points, cost)] per start."""
+    located = measured[seen]  # (M, 3)
+    points = np.array(starts, dtype=float)
+    count = len(points)
+    in_root = _in_root_starts(rotations, translations, points, seen)  # (S, M, 3)
+    rotation, translation = np.tile(np.eye(3), (count, 1, 1)), np.zeros((count, 3))
+    previous, cost = np.full(count, np.inf), np.full(count, np.inf)
+    active = np.arange(count)
+    for _ in range(iterations):
+        rotation[active], translation[active] = _kabsch_rows(in_root[active], located)
+        points[active] = _points_given_bases(rotations, translations, measured, seen, rotation[active],
+                                             translation[active])
+        in_root[active] = _in_root_starts(rotations, translations, points[active], seen)
+        moved = np.matmul(in_root[active], rotation[active].transpose(0, 2, 1)) + translation[active, None]
+        cost[active] = np.sum((moved - located) ** 2, axis=(1, 2))
+        settled = previous[active] - cost[active] <= tolerance * np.maximum(cost[active], 1e-30)
+        previous[active] = cost[active]
+        active = active[~settled]
+        if not active.size:
+            break
+    return [(se3(rotation[k], translation[k]), points[k], float(cost[k])) for k in range(count)]
+
+
+def _kabsch_rows(sources: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`~pincal.transforms.kabsch` of (S, M, 3) sources on one (M, 3) target: (S, 3, 3) and (S, 3)."""
+    cs, ct = sources.mean(axis=1), target.mean(axis=0)
+    h = np.matmul((sources - cs[:, None]).transpose(0, 2, 1), target - ct)
+    u, _, vt = np.linalg.svd(h)
+    v, ut = vt.transpose(0, 2, 1), u.transpose(0, 2, 1)
+    d = np.sign(np.linalg.det(np.matmul(v, ut)))
+    v[:, :, 2] *= np.where(d == 0.0, 1.0, d)[:, None]
+    rotation = np.matmul(v, ut)
+    return rotation, ct - np.einsum("sij,sj->si", rotation, cs)
+
+
+def _points_given_bases(rotations, translations, measured, seen, base_rotations, base_translations) -> np.ndarray:
+    """(S, K, 3) :func:`_points_given_base` for S bases at once."""
+    in_root = np.matmul(measured[None] - base_translations[:, None, None], base_rotations[:, None])  # (S, N, K, 3)
+    relative = in_root - translations[None, :, None, :]
+    in_tool = np.matmul(relative, rotations[None])  # R_i^T (m - t_i), row-vector form
+    total = np.where(seen[None, :, :, None], in_tool, 0.0).sum(axis=1)
+    return total / np.maximum(seen.sum(axis=0), 1)[None, :, None]
+
+
+def _in_root_starts(rotations, translations, points, seen) -> np.ndarray:
+    """(S, M, 3) the seen marker points of S sets of (K, 3) points in the root frame."""
+    in_root = np.matmul(points[:, None], rotations.transpose(0, 2, 1)[None]) + translations[None, :, None, :]
+    return in_root[:, seen]
 
 
 def _in_root(rotations, translations, points, seen, everywhere: bool) -> np.ndarray:
