@@ -15,6 +15,7 @@ from pincal.errors import DataError, IdentifiabilityError, PincalError
 from pincal.fit.gauge import ScaleGauge, first_axis_turn
 from pincal.fit.identifiability import (RANK_TOLERANCE, Identifiability, identify, scale_is_observable,
                                        scale_is_observable_image)
+from pincal.fit import local_blocks
 from pincal.fit.local_blocks import ArrowNormal, NotLocal, local_family
 from pincal.fit.local_identifiability import identify_split
 from pincal.fit.noise_level import NoiseLevel
@@ -196,7 +197,7 @@ _GEOMETRIES = Memo(2)
 
 def _geometry(robot: Robot, models: tuple, stages: tuple[Stage, ...], settings: _Settings, remounted: bool) -> _FitState:
     """The geometric stages from the closed-form start (the same inputs again: the same state, fitted once)."""
-    key = (id(robot), content_key(models), stages, content_key(settings), remounted)
+    key = (id(robot), content_key(models), stages, content_key(settings), remounted, local_blocks.LOCAL_MIN)
     return _GEOMETRIES.get(key, lambda: _fit_geometry(robot, models, stages, settings, remounted))
 
 
@@ -316,8 +317,10 @@ def _identify(problem: CalibrationProblem, phi, candidates, tolerance, test, sym
     if problem.local is not None:
         try:
             splits = problem.measurement_split(phi)
-            if _scale_seen(param, splits, problem.local, candidates, phi, tolerance):
-                identified = identify_split(splits, problem.local, param, candidates, tolerance, test, symmetries)
+            normal = ArrowNormal.of(splits, problem.local)
+            if _scale_seen(param, splits, normal, problem.local, candidates, phi, tolerance):
+                identified = identify_split(splits, problem.local, param, candidates, tolerance, test, symmetries,
+                                            normal)
                 return problem, identified, None
         except NotLocal:
             pass
@@ -329,7 +332,7 @@ def _identify(problem: CalibrationProblem, phi, candidates, tolerance, test, sym
     return problem, identified, gauge
 
 
-def _scale_seen(param: Parametrisation, splits, family, candidates, phi, tolerance) -> bool:
+def _scale_seen(param: Parametrisation, splits, normal, family, candidates, phi, tolerance) -> bool:
     """:func:`~pincal.fit.identifiability.scale_is_observable` of split Jacobians (True: no gauge needed)."""
     lengths = param.length_mask() & candidates
     if not lengths.any():
@@ -337,7 +340,7 @@ def _scale_seen(param: Parametrisation, splits, family, candidates, phi, toleran
     direction = scale_direction(param, phi) * candidates
     residual = np.concatenate([s.residual for s in splits])
     image = np.concatenate([s.apply(family, direction) for s in splits])
-    norms = np.sqrt(np.maximum(ArrowNormal.of(splits, family).diagonal(family), 0.0))
+    norms = np.sqrt(np.maximum(normal.diagonal(family), 0.0))
     return scale_is_observable_image(image, residual, direction * norms, tolerance)
 
 

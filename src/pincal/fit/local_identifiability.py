@@ -41,13 +41,16 @@ def identify_split(
     tolerance: float = 1e-6,
     noise_level: NoiseLevelTest | None = None,
     symmetries: Sequence[np.ndarray] = (),
+    normal: ArrowNormal | None = None,
 ) -> Identifiability:
     """:func:`~pincal.fit.identifiability.identify` of split Jacobians (no gauge: the scale is seen).
+
+    ``normal``: their normal equations, if the caller has them already.
 
     Raises:
         NotLocal: A symmetry direction turns the residuals (fixed points): the dense path handles it.
     """
-    normal = ArrowNormal.of(splits, family)
+    normal = ArrowNormal.of(splits, family) if normal is None else normal
     norms = np.sqrt(np.maximum(normal.diagonal(family), 0.0))
     for direction in symmetries:
         image = np.concatenate([s.apply(family, direction) for s in splits])

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -30,6 +30,7 @@ class CalibrationProblem:
     prior: Prior | None = None
     known: tuple = ()
     local: LocalFamily | None = None
+    _last_split: list = field(default_factory=list, init=False, repr=False, compare=False)
 
     @property
     def blocks(self) -> tuple:
@@ -57,12 +58,24 @@ class CalibrationProblem:
         return stack_blocks([m.linearize(self.param, phi) for m in self.measurements + self.known])
 
     def linearize_split(self, phi: np.ndarray) -> list[SplitJacobian]:
-        """Each residual block's Jacobian with the local family's columns kept apart (prior included)."""
-        return [split_of(b, self.param, phi, self.local) for b in self.blocks]
+        """Each residual block's Jacobian with the local family's columns kept apart (prior included).
+
+        The last one is kept: identifiability and the solver's first step linearise at the same point.
+        """
+        last = self._last_split
+        if last and np.array_equal(last[0], phi):
+            return last[1]
+        splits = [split_of(b, self.param, phi, self.local) for b in self.blocks]
+        last[:] = [phi.copy(), splits]
+        return splits
+
+    def forget_linearization(self) -> None:
+        """Let the last split linearisation go (a finished fit's result holds its problem, not that)."""
+        self._last_split.clear()
 
     def measurement_split(self, phi: np.ndarray) -> list[SplitJacobian]:
         """The same without the prior (for identifiability)."""
-        return [split_of(b, self.param, phi, self.local) for b in self.measurements + self.known]
+        return self.linearize_split(phi)[: len(self.measurements) + len(self.known)]
 
     def retract(self, phi: np.ndarray, delta: np.ndarray) -> np.ndarray:
         return self.param.retract(phi, delta)

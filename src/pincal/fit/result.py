@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from functools import cached_property, partial
 
 import numpy as np
 import pinocchio as pin
@@ -34,9 +36,6 @@ class CalibrationResult:
     Attributes:
         problem: The problem that was solved.
         phi: Calibrated parameter vector.
-        std: (P,) standard deviation of each parameter; NaN where not
-            identifiable (the data says nothing of it: it is not "known to 0").
-        covariance: (P, P) covariance of the parameters (local coordinates for the base).
         identifiability: Identifiable set of the last stage.
         stages: Per-stage outcomes, in order.
         errors_before: (R, 3) measured - predicted position of every measured
@@ -53,12 +52,14 @@ class CalibrationResult:
         noise_mode: How the noise level was taken (``"estimate"``, ``"stated"``
             or ``"known"``, see :func:`pincal.calibrate`); when estimated, the
             models' ``sigma`` are the estimate.
+
+    ``std`` and ``covariance`` (properties) are computed when first asked
+    for: model selection fits several candidates and reports one.
     """
 
     problem: CalibrationProblem
     phi: np.ndarray
-    std: np.ndarray
-    covariance: np.ndarray
+    _covariance_of: Callable[[], np.ndarray] = field(repr=False, compare=False)
     identifiability: Identifiability
     stages: tuple[StageResult, ...]
     errors_before: np.ndarray
@@ -87,6 +88,7 @@ class CalibrationResult:
             splits = target.linearize_split(phi)
             residual = np.concatenate([s.residual for s in splits[: len(problem.measurements)]])
             jacobian = (ArrowNormal.of(splits, problem.local), problem.local)
+            problem.forget_linearization()
         else:
             residual, jacobian = target.linearize(phi)
             residual = residual[: problem.n_residuals]  # the prior's rows are not measurements
@@ -94,20 +96,17 @@ class CalibrationResult:
             from pincal.fit.robust import inlier_residuals
 
             residual = inlier_residuals(target, phi)
-        covariance, noise = _covariance(residual, jacobian, identifiability.identified, noise_known, gauge)
-        std = np.sqrt(np.diag(covariance))
-        for name, block in base_blocks(problem.param):  # base translations: std in the measurement frame
-            rotation = _base_rotation(problem.param, phi, name)
-            t = block[:3]
-            std[t] = np.sqrt(np.diag(rotation @ covariance[np.ix_(t, t)] @ rotation.T))
-        # The covariance spans the identified parameters only: any other (held, or a weak one left to the
-        # prior) has no standard deviation from the data, which NaN says and 0 would not.
-        std = np.where(identifiability.identified, std, np.nan)
+        identified = identifiability.identified
+        noise = _noise(residual, identified, gauge)
+        factor = 1.0 if noise_known else noise**2
+        if isinstance(jacobian, tuple):  # the arrowhead is small: kept until the covariance is asked for
+            covariance_of = partial(_scaled_covariance, jacobian, identified, gauge, factor)
+        else:  # the dense Jacobian is not kept: computed now
+            covariance_of = partial(np.asarray, _scaled_covariance(jacobian, identified, gauge, factor))
         return cls(
             problem=problem,
             phi=phi,
-            std=std,
-            covariance=covariance,
+            _covariance_of=covariance_of,
             identifiability=identifiability,
             stages=stages,
             errors_before=_position_errors(problem, stages[0].solver.phi),
@@ -117,6 +116,25 @@ class CalibrationResult:
             robust_threshold=target.threshold if robust else None,
             scale_observable=scale_observable,
         )
+
+    @cached_property
+    def covariance(self) -> np.ndarray:
+        """(P, P) covariance of the parameters (local coordinates for the base)."""
+        return self._covariance_of()
+
+    @cached_property
+    def std(self) -> np.ndarray:
+        """(P,) standard deviation of each parameter; NaN where not identifiable (the data says nothing of it:
+        it is not "known to 0")."""
+        covariance = self.covariance
+        std = np.sqrt(np.diag(covariance))
+        for name, block in base_blocks(self.param):  # base translations: std in the measurement frame
+            rotation = _base_rotation(self.param, self.phi, name)
+            t = block[:3]
+            std[t] = np.sqrt(np.diag(rotation @ covariance[np.ix_(t, t)] @ rotation.T))
+        # The covariance spans the identified parameters only: any other (held, or a weak one left to the
+        # prior) has no standard deviation from the data, which NaN says and 0 would not.
+        return np.where(self.identifiability.identified, std, np.nan)
 
     def gauge_directions(self) -> tuple[np.ndarray, ...]:
         """(P,) directions held as gauge (the overall scale when the data cannot see it): none of the
@@ -330,27 +348,25 @@ def _gauge_directions(param: Parametrisation, phi: np.ndarray, scale_observable:
     return () if scale_observable else (scale_direction(param, phi),)
 
 
-def _covariance(
-    residual: np.ndarray,
-    jacobian,
-    free: np.ndarray,
-    noise_known: bool = False,
-    gauge: tuple[np.ndarray, ...] = (),
-) -> tuple[np.ndarray, float]:
-    """Parameter covariance from the weighted Jacobian (prior rows included), noise from the measurement residuals.
-
-    ``jacobian`` is the stacked one, or ``(ArrowNormal, LocalFamily)`` of the
-    split ones (many markers: :mod:`pincal.fit.local_blocks`).
-
-    Gauge directions are taken out exactly (the covariance of the estimate
-    whose steps have no part along them, as the solver's): inverted, their
-    singular values are round-off and would differ from one machine to the next.
-    """
+def _noise(residual: np.ndarray, free: np.ndarray, gauge: tuple[np.ndarray, ...] = ()) -> float:
+    """Standard deviation of one weighted measurement residual (residuals less free parameters as degrees of freedom)."""
     dof = residual.size - int(free.sum()) + len(gauge)
-    noise = float(np.sqrt(residual @ residual / dof)) if dof > 0 else float("nan")
-    if isinstance(jacobian, tuple):  # (ArrowNormal, LocalFamily): no gauge on this path
+    return float(np.sqrt(residual @ residual / dof)) if dof > 0 else float("nan")
+
+
+def _scaled_covariance(jacobian, free: np.ndarray, gauge: tuple[np.ndarray, ...], factor: float) -> np.ndarray:
+    """``factor`` times the inverse of the normal matrix on the free parameters (prior rows included).
+
+    ``jacobian`` is the stacked weighted one, or ``(ArrowNormal, LocalFamily)``
+    of the split ones (many markers: :mod:`pincal.fit.local_blocks`; no gauge
+    on that path). Gauge directions are taken out exactly (the covariance of
+    the estimate whose steps have no part along them, as the solver's):
+    inverted, their singular values are round-off and would differ from one
+    machine to the next.
+    """
+    if isinstance(jacobian, tuple):
         normal, family = jacobian
-        return (1.0 if noise_known else noise**2) * local_covariance(normal, family, free), noise
+        return factor * local_covariance(normal, family, free)
     size = jacobian.shape[1]
     covariance = np.zeros((size, size))
     basis = step_basis(gauge, free)
@@ -358,5 +374,5 @@ def _covariance(
     norms = np.linalg.norm(j, axis=0)
     s, vt = right_singular(j / norms)
     inverse = basis @ ((vt.T / s**2) @ vt / np.outer(norms, norms)) @ basis.T
-    covariance[np.ix_(free, free)] = (1.0 if noise_known else noise**2) * inverse
-    return covariance, noise
+    covariance[np.ix_(free, free)] = factor * inverse
+    return covariance
