@@ -31,6 +31,8 @@ import pinocchio as pin
 import pincal
 from pincal.report.document import report_dict
 
+ENVIRONMENT = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}  # bytecode cached, as installed
+
 PINCAL = str(Path(sys.executable).with_name("pincal"))
 TOOLS = {"ur10": "tool0", "panda": "panda_link8", "kinova": "j2s6s200_end_effector",
          "fanuc_r2000ic_165f": "tool0"}
@@ -41,7 +43,9 @@ def main() -> None:
     parser.add_argument("--rows", type=int, default=10_000)
     parser.add_argument("--robot", default="ur10", choices=sorted(TOOLS))
     parser.add_argument("--runs", type=int, default=3)
-    parser.add_argument("--no-path", action="store_true", help="skip the path (row by row on redundant arms: slow)")
+    parser.add_argument("--no-path", action="store_true", help="skip the path")
+    parser.add_argument("--row-by-row", action="store_true",
+                        help="also solve the path row by row in process (the anchor of the sweeps; slow on redundant arms)")
     args = parser.parse_args()
     robot = pincal.load_robot(args.robot, TOOLS[args.robot])
     rng = np.random.default_rng(0)
@@ -68,6 +72,30 @@ def main() -> None:
         for label, targets_csv, extra in cases[:2] if args.no_path else cases:
             wall, cpu, reached = _best(report, targets_csv, tmp / "out.csv", extra, args.runs)
             print(f"  {label:42s}{wall:8.2f} s wall{cpu:8.2f} s CPU   {reached} of {args.rows} reached")
+    _in_process(result, targets, poses, rng, path, path_poses, args)
+
+
+def _in_process(result, targets, poses, rng, path, path_poses, args) -> None:
+    """The floor: the solves alone in this process (CPU seconds); with --row-by-row the path's anchor too."""
+    from pincal.use.compensation import _Chains, _path, compensate, solve_pose
+
+    calibrated = result.calibrated_robot()
+    seconds = []
+    for solve in (lambda: compensate(calibrated, targets),
+                  lambda: solve_pose(calibrated, poses, targets + rng.normal(0, 0.02, targets.shape)),
+                  lambda: solve_pose(calibrated, path_poses, path[0] + 0.01, continuity=True)):
+        start = time.process_time()
+        solve()
+        seconds.append(time.process_time() - start)
+    print(f"  in process, the solves alone: {seconds[0]:.2f} / {seconds[1]:.2f} / {seconds[2]:.2f} s CPU")
+    if args.row_by_row:
+        chains = _Chains.of(calibrated)
+        start = time.process_time()
+        slow = _path(chains, path_poses, path[0] + 0.01, block=1)[0]
+        slow_seconds = time.process_time() - start
+        fast = _path(chains, path_poses, path[0] + 0.01)[0]
+        print(f"  the path row by row (the anchor): {slow_seconds:.1f} s CPU, {slow_seconds / seconds[2]:.0f}x the "
+              f"sweeps; their commands differ by {np.nanmax(np.abs(fast - slow)):.1e} rad at most")
 
 
 def _regular(robot, count: int, rng) -> np.ndarray:
@@ -121,7 +149,7 @@ def _best(report: Path, targets: Path, out: Path, extra: list[str], runs: int) -
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
         start = time.perf_counter()
         done = subprocess.run([PINCAL, "compensate", str(report), "--targets", str(targets), "--out", str(out),
-                               "--quiet", *extra], capture_output=True, text=True)
+                               "--quiet", *extra], capture_output=True, text=True, env=ENVIRONMENT)
         wall = min(wall, time.perf_counter() - start)
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
         cpu = min(cpu, after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime)

@@ -23,6 +23,7 @@ from pathlib import Path
 
 CASES = [  # (command, what the estimate is for)
     ("calibrate", 1, 4000), ("calibrate", 10, 200), ("calibrate", 50, 20),
+    ("calibrate", 300, 20), ("calibrate", 1000, 10),  # markers eliminated by the Schur complement
     ("simulate", 1, 20000), ("simulate", 4, 5000),
     ("plan", 1, 8000), ("plan", 4, 2000),
     ("identify", 1, 8000), ("identify", 4, 2000),
@@ -61,10 +62,14 @@ def one(command: str, markers: int, size: int) -> dict:
                  str(folder / "p.csv"), "--no-collision-check"],
         "identify": ["identify", "ur10", "--rows", str(size), "--markers", str(markers)],
     }[command]
-    size_parameters = parametrise(robot, markers).size
+    param = parametrise(robot, markers)
+    size_parameters = param.size
     if command == "calibrate":
+        from pincal.fit.local_blocks import local_family
+
+        family = local_family(param)
         _table(folder / "d.csv", markers, size)
-        estimate = fit_bytes(3 * markers * size, size_parameters)
+        estimate = fit_bytes(3 * markers * size, size_parameters, 0 if family is None else family.blocks.size)
     elif command == "simulate":
         estimate = simulation_bytes(size, robot.n_joints + 3 * markers + 4)
     else:

@@ -101,8 +101,9 @@ def test_help_imports_neither_numpy_nor_pinocchio(command):
     assert "numpy" not in modules and "pinocchio" not in modules
 
 
-def test_compensate_imports_neither_the_fit_nor_figures(tmp_path):
-    """``pincal compensate`` reads a report and solves: it needs no fitting, campaign or figure module."""
+@pytest.fixture(scope="module")
+def calibration_report(tmp_path_factory):
+    """A report of ``pincal calibrate`` (UR10, simulated tracker rows)."""
     from pincal.campaigns.simulate import perturbed_truth, simulate_campaign
     from pincal.fit.calibration import calibrate
     from pincal.model.robot import load_robot
@@ -113,8 +114,35 @@ def test_compensate_imports_neither_the_fit_nor_figures(tmp_path):
     robot = load_robot("ur10", "tool0")
     rng = np.random.default_rng(0)
     result = calibrate(robot, simulate_campaign(perturbed_truth(robot, rng), 40, 1e-5, rng))
-    report = tmp_path / "r.json"
+    report = tmp_path_factory.mktemp("report") / "r.json"
     report.write_text(strict_json(report_dict(result)))
+    return report
+
+
+def _fitting(modules: set[str]) -> list[str]:
+    return sorted(m for m in modules if m.startswith(("pincal.fit", "pincal.campaigns", "matplotlib", "cv2")))
+
+
+def test_dh_imports_no_fit(tmp_path, calibration_report):
+    """``pincal dh`` reads a report and writes a table: the document format comes without the fit's modules."""
+    args = ["dh", str(calibration_report), "--out", str(tmp_path / "dh.yaml"), "--quiet"]
+    modules = _imported(f"""
+        from pincal.cli.main import main
+        assert main({args!r}) == 0
+    """)
+    assert (tmp_path / "dh.yaml").is_file()
+    assert _fitting(modules) == []
+
+
+def test_compensate_imports_neither_the_fit_nor_figures(tmp_path, calibration_report):
+    """``pincal compensate`` reads a report and solves: it needs no fitting, campaign or figure module."""
+    import numpy as np
+
+    from pincal.model.robot import load_robot
+
+    robot = load_robot("ur10", "tool0")
+    rng = np.random.default_rng(0)
+    report = calibration_report
     targets = tmp_path / "t.csv"
     rows = robot.random_joint_positions(5, rng, 0.1)
     targets.write_text(",".join(robot.joint_names) + "\n" + "\n".join(",".join(map(repr, r)) for r in rows.tolist()))
@@ -124,5 +152,4 @@ def test_compensate_imports_neither_the_fit_nor_figures(tmp_path):
         assert main({args!r}) in (0, 1)
     """)
     assert (tmp_path / "o.csv").is_file()
-    heavy = sorted(m for m in modules if m.startswith(("pincal.fit", "pincal.campaigns", "matplotlib", "cv2", "yaml")))
-    assert heavy == []
+    assert _fitting(modules) == [] and "yaml" not in modules

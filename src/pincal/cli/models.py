@@ -173,7 +173,7 @@ def simulated_perturbation(robot, args):
 
 def truth_joint_errors_bytes(truth, path) -> bytes:
     """The simulated truth's joint errors in the joint-correction file format (kind none without any)."""
-    from pincal.report.parameters import document_bytes
+    from pincal.io.documents import document_bytes
 
     if truth.joint_errors is None:
         document = {"kind": "none", "joints": {name: {} for name in truth.robot.joint_names}}

@@ -163,7 +163,7 @@ def _run_dh(args) -> int:
     from pincal.use.calibration_file import read_calibration
     from pincal.report.dh_table import dh_document, dh_text
     from pincal.io.outputs import Outputs
-    from pincal.report.parameters import check_document_path, document_bytes
+    from pincal.io.documents import check_document_path, document_bytes
 
     check_document_path(args.out, "--out")
     calibrated = read_calibration(args.calibration, args.urdf)

@@ -15,11 +15,14 @@ robot_state_publisher, MoveIt, ros2_control) adds it to joint readings.
 from __future__ import annotations
 
 import os
+from typing import TYPE_CHECKING
 
 from pincal.io.documents import check_document_path, document_bytes
 from pincal.io.files import write_atomically
 from pincal.io.urdf_text import rotation_to_rpy
-from pincal.fit.result import CalibrationResult
+
+if TYPE_CHECKING:  # annotations only: reading a document's format needs no fit
+    from pincal.fit.result import CalibrationResult
 
 __all__ = ["OFFSET_CONVENTION", "check_document_path", "document_bytes", "offsets_document", "parameters_document",
            "write_document"]
