@@ -126,12 +126,12 @@ def figaroh_rows(python: str | None, quick: bool) -> list[tuple[str, str]]:
     if quick:
         return rows
     cells = []
-    for name, robot_name, tool, noise in SETS:
+    for name, robot_name, tool in SETS:
         if name not in ("tiago.csv", "talos.csv", "ur10.csv"):
             continue
         robot = pincal.load_robot(robot_name, tool)
         table = pincal.read_measurements(locate(name), robot.joint_names)
-        outcomes = compare(python, robot, cross_validation_splits(table, noise, 5, 0))
+        outcomes = compare(python, robot, cross_validation_splits(table, 1e-5, 5, 0))  # a weight: the level is estimated
         p, f = outcomes["pincal"], outcomes["FIGAROH"]
         figaroh = "failed" if f.errors is None else f"{f.seconds:.1f} s / {_rms(f.errors) * 1e3:.3f} mm"
         cells.append(f"{name.removesuffix('.csv')}: pincal {p.seconds:.2f} s / {_rms(p.errors) * 1e3:.3f} mm, "

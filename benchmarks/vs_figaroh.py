@@ -241,7 +241,8 @@ def main() -> None:
         1e6,
         compare(args.figaroh_python, robot, splits),
     )
-    for name, robot_name, tool, noise in REAL_SETS:
+    noise = 1e-5  # a relative weight, as real_data.py reads the sets: pincal estimates the level
+    for name, robot_name, tool in REAL_SETS:
         if name not in FIGAROH_SETS:
             continue
         robot = pincal.load_robot(robot_name, tool)
