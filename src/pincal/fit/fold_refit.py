@@ -80,6 +80,7 @@ def _reduced_steps(result: CalibrationResult, target, free: np.ndarray, rows_of,
     family = result.problem.local
     splits = target.linearize_split(result.phi)
     normal = ArrowNormal.of(splits, family)
+    result.problem.forget_linearization()  # the result keeps its problem, not this linearisation
     for tests in parts:
         fold = [s.rows(np.isin(rows, test)) for s, rows, test in zip(splits, rows_of, tests)]
         system = normal.minus(ArrowNormal.of(fold, family)).restricted(family, free)
