@@ -312,17 +312,20 @@ def test_sizes_beyond_the_machine_are_refused_with_the_memory_needed(work, args,
 
 
 def test_a_data_set_too_large_for_the_memory_is_refused_before_the_fit(work):
-    """1,000 markers on 10 rows: a 30,000 x 3,027 Jacobian, refused under a 3 GB address-space limit."""
+    """6,000 markers on 10 rows: the markers are eliminated from the normal equations (no rows x markers x
+    markers Jacobian), but the covariance of 18,000 parameters alone is 2.6 GB: refused under a 3 GB
+    address-space limit. (1,000 markers, the size this refused before the markers were eliminated, now fit in
+    about 0.5 GB: benchmarks/markers.py.)"""
     rng = np.random.default_rng(0)
     joints = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint",
               "wrist_3_joint"]
-    header = joints + [f"{a}{k}" for k in range(1, 1001) for a in "xyz"]
-    rows = [",".join(map(repr, np.r_[rng.uniform(-3, 3, 6), rng.uniform(-1, 1, 3000)].tolist())) for _ in range(10)]
+    header = joints + [f"{a}{k}" for k in range(1, 6001) for a in "xyz"]
+    rows = [",".join(map(repr, np.r_[rng.uniform(-3, 3, 6), rng.uniform(-1, 1, 18000)].tolist())) for _ in range(10)]
     (work / "many.csv").write_text("\n".join([",".join(header), *rows]) + "\n")
     before, inputs = listing(work), digests([work / "many.csv"])
     run = pincal("calibrate", "ur10", "--data", "many.csv", "--tool", "tool0", "--out", "o.urdf", "--report", "r.json",
                  cwd=work, memory_limit=3 * 2**30)
-    assert_refused(run, work, before, inputs, "many.csv: 10 rows of 1000 marker(s)", "GiB of memory", "(ulimit -v)")
+    assert_refused(run, work, before, inputs, "many.csv: 10 rows of 6000 marker(s)", "GiB of memory", "(ulimit -v)")
 
 
 @pytest.mark.parametrize("cell, expected", [("1e300", "line 6, column 'x': 1e300 is beyond any robot"),
