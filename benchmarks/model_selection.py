@@ -9,7 +9,8 @@ and ``fanuc.csv`` where a copy is present).
 
 1. The whole ``pincal calibrate`` process (a new Python process, imports
    included) on each shared data set, ``--model auto`` (the default) and
-   ``--model geometric``: best wall and CPU seconds of ``--repeat`` runs.
+   ``--model geometric``: best wall and CPU seconds of ``--repeat`` runs
+   (benchmarks/whole_process.py prints the same beside FIGAROH's process).
 2. The held-out errors model selection decides on (one Gauss-Newton step per
    fold from the fit of all rows, :mod:`pincal.fit.fold_refit`) beside those of
    five real calibrations per candidate, on the same folds.
@@ -60,7 +61,8 @@ def process_seconds(argv: list[str], repeat: int) -> tuple[float, float]:
     for _ in range(repeat):
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
         start = time.perf_counter()
-        subprocess.run(argv, check=True, capture_output=True)
+        subprocess.run(argv, check=True, capture_output=True,  # bytecode cached, as in an installed package
+                       env={k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"})
         walls.append(time.perf_counter() - start)
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
         cpus.append(after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime)
