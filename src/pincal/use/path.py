@@ -26,9 +26,10 @@ from collections.abc import Callable
 
 import numpy as np
 
-#: Rows of a path solved together.
-PATH_BLOCK = 64
-#: The same on a redundant arm (its sweeps carry the self-motion down the block).
+#: Rows of a path solved together (10,000 UR10 path rows: 0.98 s CPU in blocks of 64, 0.34 s in blocks of 512).
+PATH_BLOCK = 512
+#: The same on a redundant arm: its sweeps carry the self-motion down the block, and the prediction's error
+#: grows with its length (10,000 Panda path rows: 1.1 s CPU in blocks of 128, 0.8 s of 256, 6.4 s of 512).
 REDUNDANT_BLOCK = 256
 #: A path row's seed is the previous row's command to this [rad] / [m].
 SEED_TOLERANCE = 1e-8
