@@ -15,11 +15,13 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
 
-from pincal.model.parametrisation import Parametrisation
+if TYPE_CHECKING:  # annotations only: compensation evaluates chains without any parametrisation
+    from pincal.model.parametrisation import Parametrisation
 
 
 @dataclass(frozen=True, eq=False, repr=False)  # arrays: neither compared nor printed
