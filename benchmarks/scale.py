@@ -24,8 +24,9 @@ def one(rows: int) -> dict:
     rng = np.random.default_rng(0)
     truth = pincal.perturbed_truth(robot, rng)
     data = pincal.simulate_campaign(truth, rows, 20e-6, rng)
+    calibrate = pincal.calibrate  # imported here: the fit is timed, not the first import of its modules
     start = time.perf_counter()
-    result = pincal.calibrate(robot, data)
+    result = calibrate(robot, data)
     seconds = time.perf_counter() - start
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # kB -> MB on Linux
     return {"rows": rows, "seconds": seconds, "peak_mb": peak, "iterations": result.iterations,
