@@ -13,7 +13,9 @@ import pytest
 
 from pincal.use.compensation import _Chains, _path, solve_pose
 from pincal.use.path import SEED_TOLERANCE, last_reached
-from pincal.use.pose_solver import Chain
+from pincal.use.pose_solver import FEW_ROWS, Chain
+
+assert FEW_ROWS < 40  # the kinematics tests below run numpy's path
 
 from test_compensation import true_robot, true_tool_poses
 
@@ -24,14 +26,14 @@ ARMS = [("ur10", "tool0"), ("panda", "panda_link8"), ("tiago", "arm_tool_link"),
 def test_numpy_kinematics_are_pinocchio_s(robots, name, tool):
     calibrated = true_robot(robots, name, tool)
     chain = Chain.of(calibrated.robot, calibrated.chain_model())
-    angles = calibrated.robot.random_joint_positions(40, np.random.default_rng(0), 0.0)
+    angles = calibrated.robot.random_joint_positions(40, np.random.default_rng(0), 0.0)  # above FEW_ROWS: numpy
     for ours, theirs in zip(chain.kinematics(angles), chain.pinocchio_kinematics(angles)):
         np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-14)
 
 
 def test_numpy_kinematics_with_prismatic_and_continuous_joints(prismatic_arm):
     chain = Chain.of(prismatic_arm, prismatic_arm.chain_model)
-    angles = prismatic_arm.random_joint_positions(40, np.random.default_rng(1), 0.0)
+    angles = prismatic_arm.random_joint_positions(40, np.random.default_rng(1), 0.0)  # above FEW_ROWS: numpy
     for ours, theirs in zip(chain.kinematics(angles), chain.pinocchio_kinematics(angles)):
         np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-14)
 

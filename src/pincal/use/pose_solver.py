@@ -48,6 +48,9 @@ STALL_ITERATIONS = 20
 NULL_TOLERANCE = 1e-9
 #: Self-motion steps toward the reference on a redundant chain.
 MAX_NEAREST_STEPS = 30
+#: Below this many rows the kinematics go row by row through Pinocchio (a fixed cost of some 0.3 ms per call
+#: in numpy against about 8 us per row).
+FEW_ROWS = 32
 _FLOOR = (SOLVER_MARGIN * POSITION_TOLERANCE) ** 2  # cost changes below this are rounding, not failure
 _WEIGHTS = np.array([1.0, 1.0, 1.0, LEVER, LEVER, LEVER])
 
@@ -79,8 +82,11 @@ class Chain:
         Pinocchio in :meth:`poses`, and :meth:`pinocchio_kinematics` is the
         same as this row by row, which the tests hold it to.
         """
+        angles = np.atleast_2d(angles)
+        if len(angles) < FEW_ROWS:  # the last few rows still iterating: numpy's per-call cost exceeds Pinocchio's
+            return self.pinocchio_kinematics(angles)
         robot = self.robot
-        state = chain_state(robot, self._placements, np.atleast_2d(angles))
+        state = chain_state(robot, self._placements, angles)
         tool = robot.tool_in_last_joint
         last = len(robot.chain) - 1
         positions = state.transform(last, tool.translation[None])[0]  # (3, N)
