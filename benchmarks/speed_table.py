@@ -12,7 +12,8 @@ time from getrusage and the ratios measured side by side say more).
 
 ``--quick`` leaves out the slowest rows (100,000 rows, FIGAROH's
 cross-validation on its own recordings, the Panda path row by row);
-``--write-readme`` puts the table between README's speed-table markers.
+``--write-readme`` puts the table between README's speed-table markers;
+``--rows NAME ...`` measures only those rows and keeps the others as README has them.
 """
 
 from __future__ import annotations
@@ -192,6 +193,33 @@ def compensation_rows(quick: bool) -> list[tuple[str, str]]:
     return out
 
 
+def threads_and_memory_row() -> tuple[str, str]:
+    """memory_estimates.py: 20,000 UR10 rows on one and two BLAS threads, and the estimates against the peaks."""
+    start_load = load()
+    run = subprocess.run([sys.executable, str(HERE / "memory_estimates.py")], capture_output=True, text=True,
+                         check=True)
+    ratios = [float(line.split()[-1]) for line in run.stdout.splitlines()
+              if line.split() and line.split()[0] in ("calibrate", "simulate", "plan", "identify")]
+    seconds = [float(re.search(r": ([0-9.]+) s", line)[1]) for line in run.stdout.splitlines() if "THREADS" in line]
+    return ("whole `pincal.calibrate`, 20,000 UR10 rows, one / two OpenBLAS threads (`benchmarks/memory_estimates.py`)",
+            f"{seconds[0]:.2f} s / {seconds[1]:.2f} s: the `pincal` command runs BLAS on one thread, which also makes "
+            "its outputs independent of `OPENBLAS_NUM_THREADS`; the memory estimates that refuse oversized runs "
+            f"against measured peaks (many markers included): estimate / peak {min(ratios):.1f}-{max(ratios):.1f}, "
+            f"never below 1; load {start_load}-{load()}")
+
+
+def real_data_row() -> tuple[str, str]:
+    """real_data.py: five-fold cross-validation of every shared set, pincal's fits against the lean FD fit."""
+    start_load = load()
+    run = subprocess.run([sys.executable, str(HERE / "real_data.py")], capture_output=True, text=True, check=True)
+    rows = [line.split() for line in run.stdout.splitlines() if line.split() and line.split()[0].endswith(".csv")
+            and len(line.split()) > 10]
+    pincal, baseline = [float(r[-3]) for r in rows], [float(r[-1]) for r in rows]
+    return (f"{len(rows)} real data sets, 5-fold CV (`benchmarks/real_data.py`)",
+            f"pincal {min(pincal):.2f}-{max(pincal):.2f} s per set (five fits), lean FD fit "
+            f"{min(baseline):.1f}-{max(baseline):.1f} s; load {start_load}-{load()}")
+
+
 def help_row() -> tuple[str, str]:
     pincal = str(Path(sys.executable).with_name("pincal"))
     subprocess.run([pincal, "--help"], capture_output=True, env=ENVIRONMENT)
@@ -229,23 +257,44 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--write-readme", action="store_true")
     parser.add_argument("--figaroh-python", default="/tmp/fvenv/bin/python")
+    parser.add_argument("--rows", nargs="+", choices=("iteration", "scale", "process", "figaroh", "threads", "real",
+                                                      "sets", "markers", "compensate", "help"),
+                        help="measure only these rows (the others are kept as README has them)")
     args = parser.parse_args()
     from whole_process import figaroh_python_or_none
 
     python = figaroh_python_or_none(args.figaroh_python)
     print(f"load average at the start {load()}; FIGAROH: {python or 'not present'}", flush=True)
     rows: list[tuple[str, str]] = []
-    for step in (iteration_rows, lambda: [scale_row(args.quick)], process_rows,
-                 lambda: figaroh_rows(python, args.quick), lambda: whole_process_rows(python), lambda: [markers_row()],
-                 lambda: compensation_rows(args.quick), lambda: [help_row()]):
+    steps = {"iteration": iteration_rows, "scale": lambda: [scale_row(args.quick)], "process": process_rows,
+             "figaroh": lambda: figaroh_rows(python, args.quick), "threads": lambda: [threads_and_memory_row()],
+             "real": lambda: [real_data_row()], "sets": lambda: whole_process_rows(python),
+             "markers": lambda: [markers_row()], "compensate": lambda: compensation_rows(args.quick),
+             "help": lambda: [help_row()]}
+    for name, step in steps.items():
+        if args.rows and name not in args.rows:
+            continue
         for row in step():
             print(f"| {row[0]} | {row[1]} |", flush=True)
             rows.append(row)
+    if args.rows:  # the other rows as README has them
+        rows = _merged(rows)
     text = table(rows)
     print("\n" + text)
     if args.write_readme:
         write_readme(text)
         print(f"\nwritten to {README}")
+
+
+def _merged(new_rows: list[tuple[str, str]]) -> list[tuple[str, str]]:
+    """README's table rows with those measured now put in (by their benchmark's name) or appended."""
+    readme = README.read_text()
+    block = readme[readme.index(BEGIN):readme.index(END)]
+    old = [tuple(cell.strip() for cell in line.strip("|").split(" | ", 1)) for line in block.splitlines()
+           if line.startswith("| ") and not line.startswith("| benchmark")]
+    by_name = dict(new_rows)
+    out = [(name, by_name.pop(name, figure)) for name, figure in old]
+    return out + list(by_name.items())
 
 
 if __name__ == "__main__":
