@@ -37,7 +37,7 @@ import numpy as np  # noqa: E402
 import pinocchio as pin  # noqa: E402
 
 from pincal.campaigns.cameras import (  # noqa: E402
-    CELL_CAMERA, WRIST_CAMERA, board_campaign, board_outline, simulate_tool_board, simulate_wrist_camera,
+    board_campaign, board_outline, simulate_tool_board, simulate_wrist_camera,
 )
 from pincal.campaigns.image_campaign import render_campaign  # noqa: E402
 from pincal.campaigns.simulate import perturbed_truth  # noqa: E402

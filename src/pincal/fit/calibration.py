@@ -13,11 +13,16 @@ import numpy as np
 
 from pincal.errors import DataError, IdentifiabilityError, PincalError
 from pincal.fit.gauge import ScaleGauge, first_axis_turn
-from pincal.fit.identifiability import RANK_TOLERANCE, Identifiability, identify, scale_is_observable
+from pincal.fit.identifiability import (RANK_TOLERANCE, Identifiability, identify, scale_is_observable,
+                                       scale_is_observable_image)
+from pincal.fit import local_blocks
+from pincal.fit.local_blocks import ArrowNormal, NotLocal, local_family
+from pincal.fit.local_identifiability import identify_split
 from pincal.fit.noise_level import NoiseLevel
 from pincal.fit.prior import DEFAULT_PRIOR, Prior
 from pincal.fit.problem import CalibrationProblem
 from pincal.fit.result import CalibrationResult, StageResult
+from pincal.fit.reuse import Memo, content_key
 from pincal.fit.robust import RobustLoss, RobustProblem
 from pincal.fit.sessions import bind, campaign_parametrisation, check_campaign
 from pincal.fit.solver import SolverOptions, solve
@@ -251,9 +256,20 @@ def fit_base_and_tool(
     return _finish(state, settings)
 
 
+#: The last geometric fits: the model choice continues the one its weight choice made (:mod:`pincal.fit.reuse`).
+_GEOMETRIES = Memo(2)
+
+
 def _geometry(robot: Robot, models: tuple, stages: tuple[Stage, ...], settings: _Settings, remounted: bool,
               check_joints: bool = True) -> _FitState:
-    """The geometric stages from the closed-form start."""
+    """The geometric stages from the closed-form start (the same inputs again: the same state, fitted once)."""
+    key = (id(robot), content_key(models), stages, content_key(settings), remounted, check_joints,
+           local_blocks.LOCAL_MIN)
+    return _GEOMETRIES.get(key, lambda: _fit_geometry(robot, models, stages, settings, remounted, check_joints))
+
+
+def _fit_geometry(robot: Robot, models: tuple, stages: tuple[Stage, ...], settings: _Settings,
+                  remounted: bool, check_joints: bool) -> _FitState:
     check_campaign(models, settings.known_distances)
     param = campaign_parametrisation(robot, models, remounted)
     param, phi = initial_campaign(param, models)
@@ -282,6 +298,7 @@ def _run_stages(state: _FitState, stages: tuple[Stage, ...], settings: _Settings
     tolerances = (prior or DEFAULT_PRIOR).sigmas(param)
     readings = np.concatenate([m.joint_positions for m in level.models])
     results, identifiability, target = list(state.stages), state.identifiability, state.target
+    family = local_family(param)  # many markers (planes, points): eliminated from the normal equations
     scale_seen, n_free, held = state.scale_seen, state.n_free, state.held
     for k, stage in enumerate(stages):
         opening = first and k == 0
@@ -298,16 +315,12 @@ def _run_stages(state: _FitState, stages: tuple[Stage, ...], settings: _Settings
             if round_ > 0 and not changed and not (hold and not held and identifiability.weak):
                 break
             known = settings.known_distances + bind(param, intrinsics_priors(level.models))  # camera files as priors
-            problem = CalibrationProblem(param, bind(param, level.models), prior, known)
-            residual, jacobian = problem.measurement_jacobian(phi)
+            problem = CalibrationProblem(param, bind(param, level.models), prior, known, family)
             candidates = stage.candidates(param)
-            gauge = _scale_gauge(param, residual, jacobian, candidates, phi, settings.rank_tolerance)
             test = None if opening else NoiseLevelTest(tolerances, readings, level.ratio, hold)
             turn = first_axis_turn(param, candidates)
-            identifiability = identify(
-                jacobian, param, candidates, settings.rank_tolerance, gauge.direction(phi) if gauge else None, test,
-                () if turn is None else (turn,),
-            )
+            problem, identifiability, gauge = _identify(problem, phi, candidates, settings.rank_tolerance, test,
+                                                        () if turn is None else (turn,))
             _check_redundancy(problem, identifiability, stage)
             if hold:
                 phi = _weak_at_nominal(param, phi, identifiability)
@@ -358,6 +371,45 @@ def _weak_at_nominal(param: Parametrisation, phi: np.ndarray, identifiability: I
     phi = phi.copy()
     phi[weak] = param.nominal[weak]
     return phi
+
+
+def _identify(problem: CalibrationProblem, phi, candidates, tolerance, test, symmetries):
+    """The problem as it will be solved, its identifiability, and the scale gauge it needs (or None).
+
+    With a local family (many markers) on the split Jacobians; where that
+    cannot be (a residual on two blocks, a symmetry that turns residuals, an
+    unseen scale: plane contacts alone), on the dense Jacobian, and the
+    problem is solved dense.
+    """
+    param = problem.param
+    if problem.local is not None:
+        try:
+            splits = problem.measurement_split(phi)
+            normal = ArrowNormal.of(splits, problem.local)
+            if _scale_seen(param, splits, normal, problem.local, candidates, phi, tolerance):
+                identified = identify_split(splits, problem.local, param, candidates, tolerance, test, symmetries,
+                                            normal)
+                return problem, identified, None
+        except NotLocal:
+            pass
+        problem = replace(problem, local=None)
+    residual, jacobian = problem.measurement_jacobian(phi)
+    gauge = _scale_gauge(param, residual, jacobian, candidates, phi, tolerance)
+    identified = identify(jacobian, param, candidates, tolerance, gauge.direction(phi) if gauge else None, test,
+                          symmetries)
+    return problem, identified, gauge
+
+
+def _scale_seen(param: Parametrisation, splits, normal, family, candidates, phi, tolerance) -> bool:
+    """:func:`~pincal.fit.identifiability.scale_is_observable` of split Jacobians (True: no gauge needed)."""
+    lengths = param.length_mask() & candidates
+    if not lengths.any():
+        return True
+    direction = scale_direction(param, phi) * candidates
+    residual = np.concatenate([s.residual for s in splits])
+    image = np.concatenate([s.apply(family, direction) for s in splits])
+    norms = np.sqrt(np.maximum(normal.diagonal(family), 0.0))
+    return scale_is_observable_image(image, residual, direction * norms, tolerance)
 
 
 def _scale_gauge(param: Parametrisation, residual, jacobian, candidates, phi, tolerance):

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from pincal.model.parametrisation import Parametrisation
+from pincal.fit.local_blocks import LocalFamily, SplitJacobian
 from pincal.fit.prior import Prior
 from pincal.fit.solver import stack_blocks
 
@@ -20,12 +21,16 @@ class CalibrationProblem:
         measurements: The measurement models, each weighted by its own noise.
         prior: Optional prior on the joint parameters (an extra residual block).
         known: Known facts that are not rows (distances between fixed points).
+        local: Blocks eliminated from the normal equations (many markers, planes or points), or None:
+            the solver, identifiability and covariance then work on :meth:`linearize_split`.
     """
 
     param: Parametrisation
     measurements: tuple
     prior: Prior | None = None
     known: tuple = ()
+    local: LocalFamily | None = None
+    _last_split: list = field(default_factory=list, init=False, repr=False, compare=False)
 
     @property
     def blocks(self) -> tuple:
@@ -52,6 +57,40 @@ class CalibrationProblem:
         """Residuals and Jacobian of the measurements and known facts, without the prior (for identifiability)."""
         return stack_blocks([m.linearize(self.param, phi) for m in self.measurements + self.known])
 
+    def linearize_split(self, phi: np.ndarray) -> list[SplitJacobian]:
+        """Each residual block's Jacobian with the local family's columns kept apart (prior included).
+
+        The last one is kept: identifiability and the solver's first step linearise at the same point.
+        """
+        last = self._last_split
+        if last and np.array_equal(last[0], phi):
+            return last[1]
+        splits = [split_of(b, self.param, phi, self.local) for b in self.blocks]
+        last[:] = [phi.copy(), splits]
+        return splits
+
+    def forget_linearization(self) -> None:
+        """Let the last split linearisation go (a finished fit's result holds its problem, not that)."""
+        self._last_split.clear()
+
+    def measurement_split(self, phi: np.ndarray) -> list[SplitJacobian]:
+        """The same without the prior (for identifiability)."""
+        return self.linearize_split(phi)[: len(self.measurements) + len(self.known)]
+
     def retract(self, phi: np.ndarray, delta: np.ndarray) -> np.ndarray:
         return self.param.retract(phi, delta)
+
+
+def split_of(block, param: Parametrisation, phi: np.ndarray, family: LocalFamily) -> SplitJacobian:
+    """A residual block's split Jacobian: its own (markers of measured positions) or cut from its dense one.
+
+    Raises:
+        NotLocal: A residual touches two of the family's blocks.
+    """
+    own = getattr(block, "linearize_split", None) if family.kind == "tool" else None
+    raw = own(param, phi) if own is not None else None
+    if raw is not None:
+        return SplitJacobian.from_raw(raw, family)
+    residual, jacobian = block.linearize(param, phi)
+    return SplitJacobian.from_dense(residual, jacobian, family)
 

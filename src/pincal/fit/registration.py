@@ -16,6 +16,7 @@ from collections.abc import Sequence
 
 from pincal.errors import DataError, IdentifiabilityError
 from pincal.model.kinematics import chain_state
+from pincal.fit.reuse import Memo, content_key
 from pincal.model.parametrisation import Parametrisation
 from pincal.transforms import kabsch, se3
 
@@ -42,6 +43,17 @@ def register_base_and_tool(
         IdentifiabilityError: The measured points do not span a plane, so no
             rotation can be registered.
     """
+    # The weight and model choices start every fit of a data set here: registered once (pincal.fit.reuse).
+    key = (content_key(tool_rotations), content_key(tool_translations), content_key(measured), iterations, tolerance)
+    return _REGISTRATIONS.get(key, lambda: _register(tool_rotations, tool_translations, measured, iterations,
+                                                     tolerance))
+
+
+#: The last registrations.
+_REGISTRATIONS = Memo(4)
+
+
+def _register(tool_rotations, tool_translations, measured, iterations, tolerance) -> tuple[pin.SE3, np.ndarray]:
     seen = np.all(np.isfinite(measured), axis=2)
     located = measured[seen]
     if located.shape[0] < 3:
@@ -60,11 +72,20 @@ def register_base_and_tool(
         raise IdentifiabilityError(
             "the measured tool positions lie on a line: move more than one joint between rows"
         )
+    if measured.shape[1] > _FEW_MARKERS:
+        # Many markers: the starts are tried on a few, spread over the cloud, and all of them then follow
+        # from that base (each marker's point given the base is closed form), alternated to the end.
+        few = np.unique(np.linspace(0, measured.shape[1] - 1, _FEW_MARKERS).round().astype(int))
+        base, _ = _register(tool_rotations, tool_translations, measured[:, few], iterations, tolerance)
+        start = points_given_base(tool_rotations, tool_translations, measured, seen, base)
+        base, points, _ = _alternate(tool_rotations, tool_translations, measured, seen, start, iterations, tolerance)
+        return base, points
     # Alternating the two exact steps can stall where the marker's guess sits on a joint axis (the arm's
-    # motion then looks like fewer joints'): a few starts off the tool origin, the best kept.
+    # motion then looks like fewer joints'): a few starts off the tool origin, the best kept (all of them
+    # alternated together, each until it settles).
     best = None
-    for start in _STARTS:
-        fit = _alternate(tool_rotations, tool_translations, measured, seen, start, iterations, tolerance)
+    starts = np.broadcast_to(np.array(_STARTS)[:, None, :], (len(_STARTS), measured.shape[1], 3))
+    for fit in _alternate_together(tool_rotations, tool_translations, measured, seen, starts, iterations, tolerance):
         if best is None or fit[2] < best[2] * (1.0 - 1e-9):
             best = fit
         if best[2] <= tolerance * float(np.sum(located**2)):
@@ -73,24 +94,88 @@ def register_base_and_tool(
     return base, points
 
 
+#: Above this many markers the starts are tried on this many of them.
+_FEW_MARKERS = 32
+
+
 #: Marker points [m, tool frame] the registration starts from: the tool origin first, then 0.1 m off it.
 _STARTS = (np.zeros(3),) + tuple(sign * 0.1 * axis for axis in np.eye(3) for sign in (1.0, -1.0))
 
 
 def _alternate(rotations, translations, measured, seen, start, iterations, tolerance):
-    """(base, points, cost) of alternating Kabsch and least-squares points from markers at ``start``."""
-    points = np.tile(start, (measured.shape[1], 1))
+    """(base, points, cost) of alternating Kabsch and least-squares points from markers at ``start`` ((3,) for
+    all, or (K, 3))."""
+    points = np.broadcast_to(start, (measured.shape[1], 3)).copy()
     base, previous, cost = pin.SE3.Identity(), np.inf, np.inf
+    everywhere = bool(seen.all())  # all seen: no gathering of the seen points
+    located = measured.reshape(-1, 3) if everywhere else measured[seen]
+    in_root = _in_root(rotations, translations, points, seen, everywhere)
     for _ in range(iterations):
-        in_root = np.einsum("nij,kj->nki", rotations, points) + translations[:, None, :]
-        base = kabsch(in_root[seen], measured[seen])
+        base = kabsch(in_root, located)
         points = points_given_base(rotations, translations, measured, seen, base)
-        in_root = np.einsum("nij,kj->nki", rotations, points) + translations[:, None, :]
-        cost = float(np.sum((in_root[seen] @ base.rotation.T + base.translation - measured[seen]) ** 2))
+        in_root = _in_root(rotations, translations, points, seen, everywhere)
+        cost = float(np.sum((in_root @ base.rotation.T + base.translation - located) ** 2))
         if previous - cost <= tolerance * max(cost, 1e-30):
             break
         previous = cost
     return base, points, cost
+
+
+def _alternate_together(rotations, translations, measured, seen, starts, iterations, tolerance) -> list:
+    """:func:`_alternate` from each of the (S, K, 3) ``starts``, all at once: [(base, points, cost)] per start."""
+    located = measured[seen]  # (M, 3)
+    points = np.array(starts, dtype=float)
+    count = len(points)
+    in_root = _in_root_starts(rotations, translations, points, seen)  # (S, M, 3)
+    rotation, translation = np.tile(np.eye(3), (count, 1, 1)), np.zeros((count, 3))
+    previous, cost = np.full(count, np.inf), np.full(count, np.inf)
+    active = np.arange(count)
+    for _ in range(iterations):
+        rotation[active], translation[active] = _kabsch_rows(in_root[active], located)
+        points[active] = _points_given_bases(rotations, translations, measured, seen, rotation[active],
+                                             translation[active])
+        in_root[active] = _in_root_starts(rotations, translations, points[active], seen)
+        moved = np.matmul(in_root[active], rotation[active].transpose(0, 2, 1)) + translation[active, None]
+        cost[active] = np.sum((moved - located) ** 2, axis=(1, 2))
+        settled = previous[active] - cost[active] <= tolerance * np.maximum(cost[active], 1e-30)
+        previous[active] = cost[active]
+        active = active[~settled]
+        if not active.size:
+            break
+    return [(se3(rotation[k], translation[k]), points[k], float(cost[k])) for k in range(count)]
+
+
+def _kabsch_rows(sources: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`~pincal.transforms.kabsch` of (S, M, 3) sources on one (M, 3) target: (S, 3, 3) and (S, 3)."""
+    cs, ct = sources.mean(axis=1), target.mean(axis=0)
+    h = np.matmul((sources - cs[:, None]).transpose(0, 2, 1), target - ct)
+    u, _, vt = np.linalg.svd(h)
+    v, ut = vt.transpose(0, 2, 1), u.transpose(0, 2, 1)
+    d = np.sign(np.linalg.det(np.matmul(v, ut)))
+    v[:, :, 2] *= np.where(d == 0.0, 1.0, d)[:, None]
+    rotation = np.matmul(v, ut)
+    return rotation, ct - np.einsum("sij,sj->si", rotation, cs)
+
+
+def _points_given_bases(rotations, translations, measured, seen, base_rotations, base_translations) -> np.ndarray:
+    """(S, K, 3) :func:`points_given_base` for S bases at once."""
+    in_root = np.matmul(measured[None] - base_translations[:, None, None], base_rotations[:, None])  # (S, N, K, 3)
+    relative = in_root - translations[None, :, None, :]
+    in_tool = np.matmul(relative, rotations[None])  # R_i^T (m - t_i), row-vector form
+    total = np.where(seen[None, :, :, None], in_tool, 0.0).sum(axis=1)
+    return total / np.maximum(seen.sum(axis=0), 1)[None, :, None]
+
+
+def _in_root_starts(rotations, translations, points, seen) -> np.ndarray:
+    """(S, M, 3) the seen marker points of S sets of (K, 3) points in the root frame."""
+    in_root = np.matmul(points[:, None], rotations.transpose(0, 2, 1)[None]) + translations[None, :, None, :]
+    return in_root[:, seen]
+
+
+def _in_root(rotations, translations, points, seen, everywhere: bool) -> np.ndarray:
+    """(S, 3) the seen marker points in the root frame: ``R_i p_k + t_i``."""
+    in_root = np.matmul(points[None], rotations.transpose(0, 2, 1)) + translations[:, None, :]  # (N, K, 3)
+    return in_root.reshape(-1, 3) if everywhere else in_root[seen]
 
 
 def initial_parameters(param: Parametrisation, models: Sequence) -> tuple[Parametrisation, np.ndarray]:
@@ -187,14 +272,14 @@ def _mean_rotation(rotations: np.ndarray) -> np.ndarray:
 
 
 def points_given_base(rotations, translations, measured, seen, base: pin.SE3) -> np.ndarray:
-    """Least-squares marker points in the tool frame for a fixed base."""
+    """Least-squares marker points in the tool frame for a fixed base.
+
+    Marker ``k``'s rows ask ``R_i p = m_ik - t_i`` (root frame); the normal
+    matrix ``sum R_i^T R_i`` is the row count times the identity, so the
+    least-squares point is the mean of ``R_i^T (m_ik - t_i)``: every marker at once.
+    """
     in_root = (measured - base.translation) @ base.rotation  # measured points in the root frame
-    points = np.zeros((measured.shape[1], 3))
-    for k in range(measured.shape[1]):
-        rows = seen[:, k]
-        if not rows.any():
-            continue
-        a = rotations[rows].reshape(-1, 3)
-        b = (in_root[rows, k] - translations[rows]).reshape(-1)
-        points[k] = np.linalg.lstsq(a, b, rcond=None)[0]
-    return points
+    in_tool = np.einsum("nji,nkj->nki", rotations, in_root - translations[:, None, :])  # (N, K, 3)
+    counts = seen.sum(axis=0)
+    total = np.where(seen[:, :, None], in_tool, 0.0).sum(axis=0)
+    return total / np.maximum(counts, 1)[:, None]

@@ -13,8 +13,12 @@ corrections, so that it is complete on its own.
 
 from __future__ import annotations
 
-from pincal.fit.result import CalibrationResult
-from pincal.io.urdf_export import rotation_to_rpy
+from typing import TYPE_CHECKING
+
+from pincal.io.urdf_text import rotation_to_rpy
+
+if TYPE_CHECKING:  # annotations only: the parameter files' format is read before any fit
+    from pincal.fit.result import CalibrationResult
 
 #: The geometry best used alone, in one phrase.
 ALONE = ("the geometric calibration of the same rows (fitted without joint errors): the geometry that predicts "

@@ -15,14 +15,18 @@ robot_state_publisher, MoveIt, ros2_control) adds it to joint readings.
 from __future__ import annotations
 
 import os
-from pathlib import Path
+from typing import TYPE_CHECKING
 
-from pincal.errors import OutputError
+from pincal.io.documents import check_document_path, document_bytes
 from pincal.io.files import write_atomically
-from pincal.io.strict_json import strict_json
-from pincal.io.urdf_export import rotation_to_rpy
-from pincal.fit.result import CalibrationResult
+from pincal.io.urdf_text import rotation_to_rpy
 from pincal.report.geometry_alone import file_note, geometry_alone_section
+
+if TYPE_CHECKING:  # annotations only: reading a document's format needs no fit
+    from pincal.fit.result import CalibrationResult
+
+__all__ = ["OFFSET_CONVENTION", "check_document_path", "document_bytes", "offsets_document", "parameters_document",
+           "write_document"]
 
 OFFSET_CONVENTION = "model angle = joint reading + offset [rad] ([m] for prismatic joints)"
 
@@ -85,26 +89,6 @@ def offsets_document(result: CalibrationResult) -> dict:
     if note is not None:
         document["geometry"] = note
     return document
-
-
-def check_document_path(path: str | os.PathLike, flag: str = "") -> str:
-    """The format (``"json"`` or ``"yaml"``) that ``path``'s extension asks for."""
-    suffix = Path(path).suffix.lower()
-    if suffix == ".json":
-        return "json"
-    if suffix in (".yaml", ".yml"):
-        return "yaml"
-    where = f"{flag} {path}" if flag else str(path)
-    raise OutputError(f"{where}: unknown format '{suffix}': use .json, .yaml or .yml")
-
-
-def document_bytes(document: dict, path: str | os.PathLike) -> bytes:
-    """``document`` as YAML (``.yaml``/``.yml``) or strict JSON (``.json``, see :mod:`pincal.io.strict_json`)."""
-    if check_document_path(path) == "json":
-        return strict_json(document).encode("utf-8")
-    import yaml
-
-    return yaml.safe_dump(document, sort_keys=False, default_flow_style=None, width=100).encode("utf-8")
 
 
 def write_document(document: dict, path: str | os.PathLike) -> None:
