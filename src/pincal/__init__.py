@@ -29,7 +29,7 @@ _EXPORTS = {
     "BallBar": "pincal.measurements",
     "PointDistance": "pincal.measurements",
     "calibrate": "pincal.fit.calibration",
-    "Stage": "pincal.fit.calibration",
+    "Stage": "pincal.fit.stages",
     "CalibrationResult": "pincal.fit.result",
     "SolverOptions": "pincal.fit.solver",
     "identify": "pincal.fit.identifiability",

@@ -71,7 +71,8 @@ def campaign_identifiability(
     as :func:`pincal.calibrate` analyses the last stage: with the arm's turn
     about its first axis made blind, and the scale held when nothing fixes it.
     """
-    from pincal.fit.calibration import FULL, _scale_gauge
+    from pincal.fit.stage_identifiability import scale_gauge
+    from pincal.fit.stages import FULL
     from pincal.campaigns.kinds import simulated_campaign
     from pincal.fit.gauge import first_axis_turn
     from pincal.measurements import MarkerDistance, PointDistance
@@ -95,7 +96,7 @@ def campaign_identifiability(
     problem = CalibrationProblem(param, bind(param, models), None, known)
     residual, jacobian = problem.measurement_jacobian(phi)
     candidates = FULL.candidates(param)
-    gauge = _scale_gauge(param, residual, jacobian, candidates, phi, RANK_TOLERANCE)
+    gauge = scale_gauge(param, residual, jacobian, candidates, phi, RANK_TOLERANCE)
     turn = first_axis_turn(param, candidates)
     result = identify(jacobian, param, candidates, RANK_TOLERANCE, gauge.direction(phi) if gauge else None,
                       symmetries=() if turn is None else (turn,))

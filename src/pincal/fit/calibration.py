@@ -12,12 +12,10 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from pincal.errors import DataError, IdentifiabilityError, PincalError
-from pincal.fit.gauge import ScaleGauge, first_axis_turn
-from pincal.fit.identifiability import (RANK_TOLERANCE, Identifiability, identify, scale_is_observable,
-                                       scale_is_observable_image)
+from pincal.fit.gauge import first_axis_turn
+from pincal.fit.identifiability import (RANK_TOLERANCE, Identifiability)
 from pincal.fit import local_blocks
-from pincal.fit.local_blocks import ArrowNormal, NotLocal, local_family
-from pincal.fit.local_identifiability import identify_split
+from pincal.fit.local_blocks import local_family
 from pincal.fit.noise_level import NoiseLevel
 from pincal.fit.prior import DEFAULT_PRIOR, Prior
 from pincal.fit.problem import CalibrationProblem
@@ -26,6 +24,8 @@ from pincal.fit.reuse import Memo, content_key
 from pincal.fit.robust import RobustLoss, RobustProblem
 from pincal.fit.sessions import bind, campaign_parametrisation, check_campaign
 from pincal.fit.solver import SolverOptions, solve
+from pincal.fit.stage_identifiability import check_redundancy, stage_identifiability
+from pincal.fit.stages import BASE_AND_TOOL, DEFAULT_STAGES, FULL, JOINT_ERRORS, OFFSETS, Stage  # noqa: F401
 from pincal.fit.start import initial_campaign
 from pincal.fit.weak_directions import NoiseLevelTest
 from pincal.measurements import MeasurementModel, PointDistance
@@ -33,42 +33,7 @@ from pincal.measurements.intrinsics import intrinsics_priors
 from pincal.model.joint_errors import JointErrorModel
 from pincal.model.parametrisation import Parametrisation
 from pincal.model.robot import Robot
-from pincal.model.scale import scale_direction
 
-
-@dataclass(frozen=True)
-class Stage:
-    """One solve of a staged calibration: which parameter kinds are free.
-
-    Attributes:
-        name: Shown in reports.
-        blocks: Parameter blocks freed (``"base"``, ``"tool"``, ``"plane"``, ``"point"``, ``"camera"``, ``"joint"``).
-        joint_kinds: If given, only these joint parameter kinds are freed.
-    """
-
-    name: str
-    blocks: frozenset[str]
-    joint_kinds: frozenset[str] | None = None
-
-    def candidates(self, param: Parametrisation) -> np.ndarray:
-        """(P,) mask of the parameters this stage may free."""
-        return np.array(
-            [
-                p.block in self.blocks and (p.block != "joint" or self.joint_kinds is None or p.kind in self.joint_kinds)
-                for p in param.parameters
-            ]
-        )
-
-
-# A camera's intrinsics, when estimated, are free with the base and tool: the instrument's own parameters.
-BASE_AND_TOOL = Stage("base and tool", frozenset({"base", "tool", "plane", "point", "camera"}))
-OFFSETS = Stage("encoder offsets", frozenset({"base", "tool", "plane", "point", "camera", "joint"}),
-                frozenset({"offset"}))
-FULL = Stage("full geometry", frozenset({"base", "tool", "plane", "point", "camera", "joint"}))
-#: Calibrate the worst-known quantities first, then everything.
-DEFAULT_STAGES = (BASE_AND_TOOL, OFFSETS, FULL)
-#: After the geometry: the joint error weights, with everything else.
-JOINT_ERRORS = Stage("joint errors", frozenset({"base", "tool", "plane", "camera", "joint", "error"}))
 
 NOISE_ROUNDS = 4
 
@@ -319,9 +284,9 @@ def _run_stages(state: _FitState, stages: tuple[Stage, ...], settings: _Settings
             candidates = stage.candidates(param)
             test = None if opening else NoiseLevelTest(tolerances, readings, level.ratio, hold)
             turn = first_axis_turn(param, candidates)
-            problem, identifiability, gauge = _identify(problem, phi, candidates, settings.rank_tolerance, test,
+            problem, identifiability, gauge = stage_identifiability(problem, phi, candidates, settings.rank_tolerance, test,
                                                         () if turn is None else (turn,))
-            _check_redundancy(problem, identifiability, stage)
+            check_redundancy(problem, identifiability, stage)
             if hold:
                 phi = _weak_at_nominal(param, phi, identifiability)
             target = RobustProblem.at(problem, settings.robust, phi) if settings.robust else problem
@@ -373,56 +338,6 @@ def _weak_at_nominal(param: Parametrisation, phi: np.ndarray, identifiability: I
     return phi
 
 
-def _identify(problem: CalibrationProblem, phi, candidates, tolerance, test, symmetries):
-    """The problem as it will be solved, its identifiability, and the scale gauge it needs (or None).
-
-    With a local family (many markers) on the split Jacobians; where that
-    cannot be (a residual on two blocks, a symmetry that turns residuals, an
-    unseen scale: plane contacts alone), on the dense Jacobian, and the
-    problem is solved dense.
-    """
-    param = problem.param
-    if problem.local is not None:
-        try:
-            splits = problem.measurement_split(phi)
-            normal = ArrowNormal.of(splits, problem.local)
-            if _scale_seen(param, splits, normal, problem.local, candidates, phi, tolerance):
-                identified = identify_split(splits, problem.local, param, candidates, tolerance, test, symmetries,
-                                            normal)
-                return problem, identified, None
-        except NotLocal:
-            pass
-        problem = replace(problem, local=None)
-    residual, jacobian = problem.measurement_jacobian(phi)
-    gauge = _scale_gauge(param, residual, jacobian, candidates, phi, tolerance)
-    identified = identify(jacobian, param, candidates, tolerance, gauge.direction(phi) if gauge else None, test,
-                          symmetries)
-    return problem, identified, gauge
-
-
-def _scale_seen(param: Parametrisation, splits, normal, family, candidates, phi, tolerance) -> bool:
-    """:func:`~pincal.fit.identifiability.scale_is_observable` of split Jacobians (True: no gauge needed)."""
-    lengths = param.length_mask() & candidates
-    if not lengths.any():
-        return True
-    direction = scale_direction(param, phi) * candidates
-    residual = np.concatenate([s.residual for s in splits])
-    image = np.concatenate([s.apply(family, direction) for s in splits])
-    norms = np.sqrt(np.maximum(normal.diagonal(family), 0.0))
-    return scale_is_observable_image(image, residual, direction * norms, tolerance)
-
-
-def _scale_gauge(param: Parametrisation, residual, jacobian, candidates, phi, tolerance):
-    """The overall-scale direction to hold fixed, if the data cannot see it (plane contacts alone)."""
-    lengths = np.array([p.block == "joint" and p.unit == "m" for p in param.parameters]) & candidates
-    if not lengths.any():
-        return None
-    direction = scale_direction(param, phi) * candidates
-    if scale_is_observable(jacobian[:, candidates], residual, direction[candidates], tolerance):
-        return None
-    return ScaleGauge.at(param, candidates, phi)
-
-
 def _settle_outliers(target: RobustProblem, phi, last: StageResult, options: SolverOptions, rounds: int = 4):
     """Re-solve the last stage with the threshold of its own solution until the outliers settle."""
     # No scale gauge here: robust losses go with measured points, which fix the scale.
@@ -445,11 +360,3 @@ def _as_models(measurements) -> tuple[MeasurementModel, ...]:
     return models
 
 
-def _check_redundancy(problem: CalibrationProblem, identifiability: Identifiability, stage: Stage) -> None:
-    n_free, n_residuals = int(identifiability.free.sum()), problem.n_residuals
-    if n_residuals <= n_free:
-        rows = sum(m.n_rows for m in problem.measurements)
-        raise DataError(
-            f"too few measurements: {rows} rows give {n_residuals} residuals for {n_free} "
-            f"identifiable parameters ({stage.name}); measure more configurations"
-        )

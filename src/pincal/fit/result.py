@@ -10,14 +10,13 @@ from functools import cached_property, partial
 import numpy as np
 import pinocchio as pin
 
-from pincal.fit.gauge import step_basis
-from pincal.fit.identifiability import Identifiability, right_singular
-from pincal.fit.local_blocks import ArrowNormal, covariance as local_covariance
+from pincal.fit.covariance import gauge_directions, residual_noise, scaled_covariance
+from pincal.fit.identifiability import Identifiability
+from pincal.fit.local_blocks import ArrowNormal
 from pincal.fit.problem import CalibrationProblem
 from pincal.fit.sessions import base_blocks
 from pincal.fit.solver import SolverResult
 from pincal.model.parametrisation import Parametrisation
-from pincal.model.scale import scale_direction
 
 
 @dataclass(frozen=True)
@@ -88,7 +87,7 @@ class CalibrationResult:
         """
         robust = getattr(target, "loss", None) is not None
         problem = target.problem if robust else target
-        gauge = _gauge_directions(problem.param, phi, scale_observable)
+        gauge = gauge_directions(problem.param, phi, scale_observable)
         if problem.local is not None:  # many markers: the covariance by the Schur complement of their blocks
             splits = target.linearize_split(phi)
             residual = np.concatenate([s.residual for s in splits[: len(problem.measurements)]])
@@ -102,12 +101,12 @@ class CalibrationResult:
 
             residual = inlier_residuals(target, phi)
         identified = identifiability.identified
-        noise = _noise(residual, identified, gauge)
+        noise = residual_noise(residual, identified, gauge)
         factor = 1.0 if noise_known else noise**2
         if isinstance(jacobian, tuple):  # the arrowhead is small: kept until the covariance is asked for
-            covariance_of = partial(_scaled_covariance, jacobian, identified, gauge, factor)
+            covariance_of = partial(scaled_covariance, jacobian, identified, gauge, factor)
         else:  # the dense Jacobian is not kept: computed now
-            covariance_of = partial(np.asarray, _scaled_covariance(jacobian, identified, gauge, factor))
+            covariance_of = partial(np.asarray, scaled_covariance(jacobian, identified, gauge, factor))
         return cls(
             problem=problem,
             phi=phi,
@@ -144,7 +143,7 @@ class CalibrationResult:
     def gauge_directions(self) -> tuple[np.ndarray, ...]:
         """(P,) directions held as gauge (the overall scale when the data cannot see it): none of the
         solver's steps, the covariance or the held-out refits has a part along them."""
-        return _gauge_directions(self.param, self.phi, self.scale_observable)
+        return gauge_directions(self.param, self.phi, self.scale_observable)
 
     @property
     def param(self) -> Parametrisation:
@@ -367,35 +366,3 @@ def _rms(errors: np.ndarray) -> float:
     return float(np.sqrt(np.nanmean(norms**2)))
 
 
-def _gauge_directions(param: Parametrisation, phi: np.ndarray, scale_observable: bool) -> tuple[np.ndarray, ...]:
-    return () if scale_observable else (scale_direction(param, phi),)
-
-
-def _noise(residual: np.ndarray, free: np.ndarray, gauge: tuple[np.ndarray, ...] = ()) -> float:
-    """Standard deviation of one weighted measurement residual (residuals less free parameters as degrees of freedom)."""
-    dof = residual.size - int(free.sum()) + len(gauge)
-    return float(np.sqrt(residual @ residual / dof)) if dof > 0 else float("nan")
-
-
-def _scaled_covariance(jacobian, free: np.ndarray, gauge: tuple[np.ndarray, ...], factor: float) -> np.ndarray:
-    """``factor`` times the inverse of the normal matrix on the free parameters (prior rows included).
-
-    ``jacobian`` is the stacked weighted one, or ``(ArrowNormal, LocalFamily)``
-    of the split ones (many markers: :mod:`pincal.fit.local_blocks`; no gauge
-    on that path). Gauge directions are taken out exactly (the covariance of
-    the estimate whose steps have no part along them, as the solver's):
-    inverted, their singular values are round-off and would differ from one
-    machine to the next.
-    """
-    if isinstance(jacobian, tuple):
-        normal, family = jacobian
-        return factor * local_covariance(normal, family, free)
-    size = jacobian.shape[1]
-    covariance = np.zeros((size, size))
-    basis = step_basis(gauge, free)
-    j = jacobian[:, free] @ basis
-    norms = np.linalg.norm(j, axis=0)
-    s, vt = right_singular(j / norms)
-    inverse = basis @ ((vt.T / s**2) @ vt / np.outer(norms, norms)) @ basis.T
-    covariance[np.ix_(free, free)] = factor * inverse
-    return covariance
