@@ -73,21 +73,26 @@ def _plan_parser(commands) -> None:
     pln = commands.add_parser(
         "plan", help="choose the configurations that identify the parameters best",
         epilog="examples:\n  pincal plan ur5 --tool tool0 --n 20 --out poses.csv\n"
-        "  pincal plan panda --n 30 --out poses.csv --measure pose --floor 0.05 --candidates 5000\n",
+        "  pincal plan panda --n 30 --out poses.csv --measure pose --floor 0.05 --candidates 5000\n"
+        "  pincal plan ur10 --trajectory --duration 20 --out traj.csv --report plan.json --floor 0.05\n",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     robot_arguments(pln)
-    pln.add_argument("--n", type=int, required=True, help="number of configurations to choose")
-    pln.add_argument("--out", required=True, help="CSV of the chosen configurations (measurement columns empty)")
+    pln.add_argument("--n", type=int, help="number of configurations to choose (required but with --trajectory)")
+    pln.add_argument("--out", required=True, help="CSV of the chosen configurations (measurement columns empty); "
+                     "--trajectory: the trajectory in the recording format (effort columns empty)")
     pln.add_argument("--candidates", type=int, default=5000, help="candidates to choose from (default 5000)")
-    pln.add_argument("--criterion", choices=("O1", "O2", "O3", "O4", "O5"), default="O1",
-                     help="observability index to maximise (default O1, D-optimality)")
+    pln.add_argument("--criterion", choices=("O1", "O2", "O3", "O4", "O5", "cond", "logdet"),
+                     help="observability index to maximise (default O1, D-optimality); --trajectory: cond (default: "
+                     "the base regressor's condition number, minimised) or logdet (its log-determinant, maximised)")
     pln.add_argument("--measure", choices=("position", "pose"), default="position")
     pln.add_argument("--markers", type=int, default=1)
     pln.add_argument("--noise", type=float, default=20e-6, help="instrument noise [m], for the predicted accuracy")
     pln.add_argument("--margin", type=float, default=0.05, help="fraction of each joint range left out at both ends")
-    pln.add_argument("--floor", type=float, help="lowest height of the marker in the root frame [m]")
-    pln.add_argument("--box", metavar="X0,Y0,Z0,X1,Y1,Z1", help="box the marker must stay in (root frame) [m]")
+    pln.add_argument("--floor", type=float, help="lowest height of the marker in the root frame [m]; --trajectory: "
+                     "of the chain joints' origins and the tool frame's, at every instant")
+    pln.add_argument("--box", metavar="X0,Y0,Z0,X1,Y1,Z1", help="box the marker must stay in (root frame) [m]; "
+                     "--trajectory: the chain joints' origins and the tool frame's")
     pln.add_argument("--cone", metavar="AX,AY,AZ,DX,DY,DZ,ANGLE",
                      help="instrument's cone of view: apex, direction, half angle [m, rad] (root frame)")
     pln.add_argument("--socket", action="append", default=[], metavar="NAME,X,Y,Z",
@@ -98,6 +103,9 @@ def _plan_parser(commands) -> None:
     pln.add_argument("--seed", type=int, default=0)
     collision_arguments(pln)
     pln.add_argument("--report", metavar="PLAN.json", help="also write the plan's figures as JSON")
+    from pincal.cli.dynamics_design import add_plan_arguments
+
+    add_plan_arguments(pln)
     pln.set_defaults(run=_run_plan)
 
 
@@ -187,6 +195,16 @@ def _run_plan(args) -> int:
     from pincal.cli.options import check_sizes
     from pincal.campaigns.planning import plan
 
+    if args.trajectory:  # an exciting trajectory for dynamic identification
+        from pincal.cli.dynamics_design import run_plan_trajectory
+
+        return run_plan_trajectory(args)
+    from pincal.cli.dynamics_design import refuse_trajectory_options
+
+    refuse_trajectory_options(args)
+    if args.n is None:
+        raise PincalError("plan: --n is required (configurations to choose), unless --trajectory")
+    args.criterion = args.criterion or "O1"
     robot = load_robot_of(args)
     check_sizes("plan", args, robot)
     sockets = dict(_socket(text) for text in args.socket)

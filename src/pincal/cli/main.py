@@ -98,7 +98,7 @@ def _parser() -> argparse.ArgumentParser:
     ide = commands.add_parser(
         "identify", help="list the parameters that measurements can identify",
         epilog="examples:\n  pincal identify ur10 --tool tool0\n  pincal identify panda --measure pose\n"
-        "  pincal identify robot.urdf --tool flange --markers 3\n",
+        "  pincal identify robot.urdf --tool flange --markers 3\n  pincal identify panda --dynamics\n",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     robot_arguments(ide)
@@ -116,6 +116,9 @@ def _parser() -> argparse.ArgumentParser:
     ide.add_argument("--frames", type=int, default=1, help="measured frames per row (pose)")
     ide.add_argument("--unknown-distance", action="store_true", help="fixture: its sockets' distance is not known")
     ide.add_argument("--seed", type=int, default=0)
+    ide.add_argument("--dynamics", action="store_true",
+                     help="the base parameters of dynamic identification instead (inertial parameters, friction, "
+                     "offsets, rotor inertia): each with what it combines, from the chain's structure")
     ide.set_defaults(run=_run_identify)
 
     campaigns.add_parsers(commands)
@@ -212,6 +215,10 @@ def _run_import_bag(args) -> int:
 
 
 def _run_identify(args) -> int:
+    if args.dynamics:
+        from pincal.cli.dynamics_design import run_identify_dynamics
+
+        return run_identify_dynamics(args)
     from pincal.campaigns.analysis import identify_report
     from pincal.io.strict_json import strict_json
     from pincal.cli.options import check_sizes

@@ -121,6 +121,12 @@ RANGES: dict[str, tuple[Range, ...]] = {
         Range("--margin", 0.0, 0.5, high_open=True),
         Range("--floor", -MAX_MAGNITUDE, MAX_MAGNITUDE, "m"),
         _SEED,
+        Range("--duration", 0.0, 1e5, "s", low_open=True),
+        Range("--period", 0.0, 1e5, "s", low_open=True),
+        Range("--harmonics", 2, 100),
+        Range("--rate", 0.0, 1e5, "Hz", low_open=True),
+        Range("--time-limit", 0.0, 86400.0, "s", low_open=True),
+        Range("--random", 1, 10_000),
     ),
     "demo": (_SEED,),
     "data": (),
@@ -206,7 +212,7 @@ def _simulate(args: argparse.Namespace) -> None:
 
 
 def _plan(args: argparse.Namespace) -> None:
-    if args.candidates < args.n:
+    if args.n is not None and args.candidates < args.n:
         raise PincalError(f"need --n <= --candidates, not {args.n} and {args.candidates}")
     if args.box:
         box = numbers(args.box, 6, "--box")

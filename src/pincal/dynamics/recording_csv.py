@@ -13,7 +13,9 @@ File contract
   signal, converted with the drive gains, gear ratios and coupling), and
   ``<joint>.model_effort`` [N m, N] (the controller's own model torque, for comparison).
   A file holds ``.effort`` or ``.current`` columns, not both kinds.
-* Every cell of a column that is present is a finite number of magnitude at most 1e6.
+* Every cell of a column that is present is a finite number of magnitude at most 1e6; but an
+  ``.effort`` (or ``.current``) column may be empty in every row: nothing recorded (a planned
+  trajectory, ``pincal plan --trajectory``), as if it were absent.
 * Columns of joints outside the chain, and any other column, are ignored and named in the notes.
 
 Every problem raises :class:`~pincal.errors.DataError` naming the file, the 1-based line and the column.
@@ -63,13 +65,39 @@ def read_recording(path: str | os.PathLike, transmission, rate: float | None = N
                         "<joint>.effort ...)")
     header_line, header_text = numbered[0]
     header = [cell.strip() for cell in header_text.split(",")]
-    columns = _columns(header, source, header_line, transmission.joint_names, require_torques)
     rows = numbered[1:]
+    header, rows, unrecorded = _without_empty_torque_columns(header, rows, transmission.joint_names)
+    if unrecorded and require_torques and not any(n.endswith((".effort", ".current")) for n in header):
+        raise DataError(f"{source}: every torque cell is empty ({unrecorded[0]} ...): a trajectory to be recorded, "
+                        "not a recording")
+    columns = _columns(header, source, header_line, transmission.joint_names, require_torques)
     if not rows:
         raise DataError(f"{source}: no samples after the header")
     table = _numbers(rows, len(header), header, source)
     file_lines = np.array([number for number, _ in rows])
     return _recording(source, table, file_lines, columns, transmission, rate)
+
+
+def _without_empty_torque_columns(header: list[str], rows: list[tuple[int, str]], joints: tuple[str, ...]):
+    """``.effort`` and ``.current`` columns with every cell empty (a planned trajectory, nothing measured yet) left
+    out: (header, rows, the names left out). A column empty in some rows only stays, and is refused there."""
+    torque = [i for i, name in enumerate(header) if name.rpartition(".")[0] in joints
+              and name.rpartition(".")[2] in ("effort", "current")]
+    if not torque or not rows:
+        return header, rows, []
+    first = rows[0][1].split(",")
+    candidates = [i for i in torque if i < len(first) and not first[i].strip()]
+    if not candidates:  # (a recording: nothing to look at further)
+        return header, rows, []
+    split = [line.split(",") for _, line in rows]
+    if any(len(cells) != len(header) for cells in split):  # (refused below, with the line)
+        return header, rows, []
+    empty = {i for i in candidates if all(not cells[i].strip() for cells in split)}
+    if not empty:
+        return header, rows, []
+    kept = [i for i in range(len(header)) if i not in empty]
+    rows = [(number, ",".join(cells[i] for i in kept)) for (number, _), cells in zip(rows, split)]
+    return [header[i] for i in kept], rows, [header[i] for i in sorted(empty)]
 
 
 def _columns(header: list[str], source: str, line: int, joints: tuple[str, ...], require_torques: bool) -> dict:

@@ -6,12 +6,15 @@ Velocities and accelerations are analytic. With ``sum_l a_jl = 0`` and
 ``sum_l l b_jl = 0`` both are zero at every multiple of the period, so the
 robot starts and stops at rest, and a whole number of periods repeats
 exactly (averaging periods lowers noise). Each joint's coefficients are
-drawn at random and scaled so that the joint stays within its position
-limits (less a margin), its velocity and its acceleration limits.
+scaled so that the joint stays within its position limits (less a
+margin), its velocity and its acceleration limits at every instant (bounds
+from the coefficients, not only at samples), and centred in its range.
 
-This is the simple generator the tests and the simulator use until the
-trajectory optimiser (``pincal plan --trajectory``) chooses coefficients
-for the regressor's condition number; it checks no self-collision.
+:func:`fourier_trajectory` draws the coefficients at random (the
+simulator's ``--trajectory random``, the tests, and the random baseline of
+the trajectory planner); it checks no torque limit and no self-collision.
+``pincal plan --trajectory`` (:mod:`pincal.campaigns.trajectory_design`)
+chooses them for the base regressor's condition number, and checks both.
 """
 
 from __future__ import annotations
@@ -55,6 +58,24 @@ class FourierTrajectory:
         qdd = -(s * w * orders) @ self.sine.T + (c * w * orders) @ self.cosine.T
         return q, qd, qdd
 
+    def derivative_bounds(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(n,) each upper bounds of ``|qd|``, ``|qdd|`` and ``|qddd|`` at every instant, from the coefficients:
+        harmonic ``l`` adds ``(w l)^k sqrt(a_jl^2 + b_jl^2)`` to the bound of the k-th derivative of the velocity."""
+        w = 2 * math.pi / self.period
+        orders = np.arange(1, self.sine.shape[1] + 1)
+        size = np.hypot(self.sine, self.cosine)
+        return size.sum(axis=1), size @ (w * orders), size @ (w * orders) ** 2
+
+    def extremes(self, samples: int = 2000) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(n,) each: bounds of the lowest and highest position, of ``|qd|`` and of ``|qdd|`` at every instant:
+        the extremes over ``samples`` per period widened by the largest slope times half the step."""
+        step = self.period / samples
+        q, qd, qdd = self.at(np.arange(samples) * step)
+        speed, acceleration, jerk = self.derivative_bounds()
+        half = step / 2
+        return (q.min(axis=0) - speed * half, q.max(axis=0) + speed * half,
+                np.abs(qd).max(axis=0) + acceleration * half, np.abs(qdd).max(axis=0) + jerk * half)
+
 
 @dataclass(frozen=True)
 class SampledTrajectory:
@@ -75,18 +96,77 @@ class SampledTrajectory:
         return spline(times), spline(times, 1), spline(times, 2)
 
 
+@dataclass(frozen=True)
+class JointLimits:
+    """What a trajectory of the chain stays within, per joint (continuous joints: one turn, [-pi, pi]).
+
+    Attributes:
+        lower, upper: (n,) positions, the margin left out at both ends [rad, m].
+        velocity: (n,) [rad/s, m/s].
+        acceleration: (n,) [rad/s^2, m/s^2].
+    """
+
+    lower: np.ndarray
+    upper: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+
+
+def joint_limits(robot: Robot, margin: float = 0.1, max_velocity=None, max_acceleration=None) -> JointLimits:
+    """The chain's limits: its URDF position limits less ``margin`` (a share of each range) at both ends;
+    ``max_velocity`` (one value or one per joint; default 80% of the URDF's velocity limit, 2 rad/s without
+    one) and ``max_acceleration`` (default three times the velocity limit per second: a URDF gives none)."""
+    n = robot.n_joints
+    model = robot.chain_model
+    lower = np.array([max(j.lower, -math.pi) for j in robot.chain])
+    upper = np.array([min(j.upper, math.pi) for j in robot.chain])
+    span = upper - lower
+    urdf = np.array([float(model.velocityLimit[model.idx_vs[j.index]]) for j in robot.chain])
+    velocity = np.where((urdf > 0) & np.isfinite(urdf), 0.8 * urdf, 2.0) if max_velocity is None \
+        else np.broadcast_to(np.asarray(max_velocity, float), (n,)).copy()
+    acceleration = 3.0 * velocity if max_acceleration is None \
+        else np.broadcast_to(np.asarray(max_acceleration, float), (n,)).copy()
+    return JointLimits(lower + margin * span, upper - margin * span, velocity, acceleration)
+
+
+def fitted_trajectory(joint_names: tuple[str, ...], sine: np.ndarray, cosine: np.ndarray, limits: JointLimits,
+                      period: float, duration: float, amplitude: np.ndarray | float = 1.0) -> FourierTrajectory:
+    """The Fourier trajectory of a shape (``sine``, ``cosine``: (n, H), at rest at the period's ends), each joint
+    scaled as large as its limits allow, times ``amplitude`` (n,) in (0, 1], and centred in its position range.
+
+    The bounds are rigorous, not sampled: each extreme on a grid of 2000 samples per period, plus the largest
+    slope the coefficients allow (:meth:`FourierTrajectory.derivative_bounds`) times half the grid step.
+    """
+    n = len(joint_names)
+    unit = FourierTrajectory(joint_names, period, np.zeros(n), sine, cosine, period)
+    low, high, speed, acceleration = unit.extremes()
+    with np.errstate(divide="ignore", invalid="ignore"):
+        scale = np.min(np.stack([(limits.upper - limits.lower) / (high - low), limits.velocity / speed,
+                                 limits.acceleration / acceleration]), axis=0)
+    scale = np.where(np.isfinite(scale), scale, 0.0) * amplitude
+    centre = (limits.lower + limits.upper) / 2 - scale * (high + low) / 2
+    return FourierTrajectory(joint_names, period, centre, sine * scale[:, None], cosine * scale[:, None], duration)
+
+
+def rest_shape(sine: np.ndarray, cosine: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The nearest coefficients (n, H) with zero velocity and acceleration at the period's ends:
+    ``sum_l a_jl = 0`` and ``sum_l l b_jl = 0`` (projections)."""
+    orders = np.arange(1, sine.shape[1] + 1)
+    return (sine - sine.mean(axis=1, keepdims=True),
+            cosine - np.outer(cosine @ orders, orders) / (orders @ orders))
+
+
 def fourier_trajectory(robot: Robot, duration: float, rng: np.random.Generator, harmonics: int = 5,
-                       period: float | None = None, margin: float = 0.1, max_velocity: float | None = None,
-                       max_acceleration: float | None = None) -> FourierTrajectory:
+                       period: float | None = None, margin: float = 0.1, max_velocity=None,
+                       max_acceleration=None, limits: JointLimits | None = None) -> FourierTrajectory:
     """A random Fourier trajectory inside the chain's limits.
 
     Args:
         duration: [s]; rounded up to a whole number of periods.
         harmonics: ``H``.
         period: [s] (default: the duration, at most 10 s).
-        margin: Share of each joint's range left free at both ends.
-        max_velocity: [rad/s, m/s] per joint (default: 80% of the URDF's velocity limit, 2 rad/s without one).
-        max_acceleration: [rad/s^2, m/s^2] (default: three times the velocity limit per second).
+        margin, max_velocity, max_acceleration: The limits, as :func:`joint_limits` takes them.
+        limits: The limits themselves (instead of the three above).
 
     Raises:
         DataError: A duration or period that is not positive, or fewer than 2 harmonics.
@@ -97,28 +177,11 @@ def fourier_trajectory(robot: Robot, duration: float, rng: np.random.Generator, 
     if harmonics < 2:
         raise DataError("a Fourier trajectory at rest at its ends needs at least 2 harmonics (one leaves no motion)")
     periods = max(1, int(math.ceil(duration / period - 1e-9)))
+    limits = limits or joint_limits(robot, margin, max_velocity, max_acceleration)
     n = robot.n_joints
-    model = robot.chain_model
-    lower = np.array([max(j.lower, -math.pi) for j in robot.chain])
-    upper = np.array([min(j.upper, math.pi) for j in robot.chain])
-    span = upper - lower
-    centre = (lower + upper) / 2
-    half = (0.5 - margin) * span
-    limits = np.array([float(model.velocityLimit[model.idx_vs[j.index]]) for j in robot.chain])
-    velocity = np.where((limits > 0) & np.isfinite(limits), 0.8 * limits, 2.0) if max_velocity is None \
-        else np.full(n, max_velocity)
-    acceleration = 3.0 * velocity if max_acceleration is None else np.full(n, max_acceleration)
     orders = np.arange(1, harmonics + 1)
-    sine = rng.normal(size=(n, harmonics)) / orders
-    cosine = rng.normal(size=(n, harmonics)) / orders
-    sine -= sine.mean(axis=1, keepdims=True)  # zero velocity at the period's ends
-    cosine -= np.outer(cosine @ orders, orders) / (orders @ orders)  # zero acceleration there
-    probe = FourierTrajectory(robot.joint_names, period, np.zeros(n), sine, cosine, period)
-    q, qd, qdd = probe.at(np.linspace(0.0, period, 2000))
-    scale = np.min(np.stack([half / np.abs(q).max(axis=0), velocity / np.abs(qd).max(axis=0),
-                             acceleration / np.abs(qdd).max(axis=0)]), axis=0)
-    return FourierTrajectory(robot.joint_names, period, centre, sine * scale[:, None], cosine * scale[:, None],
-                             periods * period)
+    sine, cosine = rest_shape(rng.normal(size=(n, harmonics)) / orders, rng.normal(size=(n, harmonics)) / orders)
+    return fitted_trajectory(robot.joint_names, sine, cosine, limits, period, periods * period)
 
 
 def sampled_trajectory(recording) -> SampledTrajectory:
@@ -127,13 +190,16 @@ def sampled_trajectory(recording) -> SampledTrajectory:
 
 
 def trajectory_csv(trajectory, rate: float) -> bytes:
-    """The trajectory sampled at ``rate`` [Hz] in the recording format (``time``, positions, ``.velocity``;
-    no effort columns: ready to be sent to a controller, or to ``pincal simulate --dynamics``)."""
+    """The trajectory sampled at ``rate`` [Hz] from time 0 to its duration, in the recording format: ``time``,
+    positions, ``.velocity`` and ``.effort`` columns, every effort cell empty (nothing measured yet: ready to be
+    sent to a controller, or to ``pincal simulate --dynamics --trajectory``)."""
     count = int(math.floor(trajectory.duration * rate + 1e-9)) + 1
     times = np.arange(count) / rate
     q, qd, _ = trajectory.at(times)
     names = trajectory.joint_names
-    lines = [",".join(["time", *names, *(f"{j}.velocity" for j in names)])]
+    lines = [",".join(["time", *names, *(f"{j}.velocity" for j in names), *(f"{j}.effort" for j in names)])]
+    empty = "," * (len(names) - 1)
     for k in range(count):
-        lines.append(",".join([repr(float(times[k])), *(repr(float(v)) for v in q[k]), *(repr(float(v)) for v in qd[k])]))
+        cells = [repr(float(times[k])), *(repr(float(v)) for v in q[k]), *(repr(float(v)) for v in qd[k])]
+        lines.append(",".join(cells) + "," + empty)
     return ("\n".join(lines) + "\n").encode()
