@@ -12,10 +12,11 @@ samples and each scaled to unit norm:
 
 Both are those of :func:`pincal.dynamics.structure.base_regressor_condition` (same columns, same scaling).
 
-The variables of a Fourier trajectory of ``H`` harmonics, per joint (``2 H - 1``): the sine and cosine
+The variables of a Fourier trajectory of ``H`` harmonics, per joint (``2 H``): the sine and cosine
 coefficients in coordinates of the subspaces that keep the robot at rest at the period's ends (``H - 1``
-each: ``sum_l a_l = 0``, ``sum_l l b_l = 0`` hold for every value), and an amplitude ``1 / (1 + exp(-u))``
-times the largest the limits allow (:func:`pincal.dynamics.trajectory.fitted_trajectory`). Every value of
+each: ``sum_l a_l = 0``, ``sum_l l b_l = 0`` hold for every value), an amplitude ``1 / (1 + exp(-u))``
+times the largest the limits allow, and where the motion lies in the joint's range, ``tanh(s)`` of the room
+it leaves at either end (:func:`pincal.dynamics.trajectory.fitted_trajectory`). Every value of
 the variables is a trajectory inside the position, velocity and acceleration limits; what remains to
 constrain is the torque, the workspace and self-collision.
 """
@@ -56,15 +57,23 @@ class Excitation:
         self.regressor = regressor
         self.base = base
 
-    def figures(self, trajectory, times: np.ndarray) -> Figures:
-        """The figures of ``trajectory`` (anything with ``at``) sampled at ``times`` [s]."""
+    def figures(self, trajectory, times: np.ndarray, fast: bool = False) -> Figures:
+        """The figures of ``trajectory`` (anything with ``at``) sampled at ``times`` [s].
+
+        ``fast``: from the eigenvalues of ``W^T W`` instead of the singular values of ``W`` (several times
+        faster; the same to about 1e-16 times the square of the condition number: the optimiser's)."""
         q, qd, qdd = trajectory.at(times)
         motion = Motion(times, q, qd, qdd, np.zeros(q.shape))
         columns = self.regressor.matrix(motion).reshape(-1, self.regressor.n_parameters)[:, self.base.base]
         norms = np.linalg.norm(columns, axis=0)
         if not np.all(norms > 0):
             return Figures(float("inf"), float("-inf"))
-        singular = np.linalg.svd(columns / norms, compute_uv=False)
+        columns = columns / norms
+        if fast:
+            squares = np.linalg.eigvalsh(columns.T @ columns)[::-1]
+            singular = np.sqrt(np.maximum(squares, 0.0))
+        else:
+            singular = np.linalg.svd(columns, compute_uv=False)
         if not singular[-1] > 0:
             return Figures(float("inf"), float("-inf"))
         return Figures(float(singular[0] / singular[-1]), float(2.0 * np.sum(np.log(singular))))
@@ -94,7 +103,7 @@ class ShapeSpace:
 
     @property
     def per_joint(self) -> int:
-        return 2 * self.harmonics - 1
+        return 2 * self.harmonics
 
     @property
     def size(self) -> int:
@@ -106,13 +115,17 @@ class ShapeSpace:
         blocks = np.asarray(x, float).reshape(len(self.joint_names), self.per_joint)
         sine = blocks[:, :h] @ self._sine_basis.T
         cosine = blocks[:, h:2 * h] @ self._cosine_basis.T
-        amplitude = 1.0 / (1.0 + np.exp(-blocks[:, -1]))
-        return fitted_trajectory(self.joint_names, sine, cosine, self.limits, self.period, self.duration, amplitude)
+        amplitude = 1.0 / (1.0 + np.exp(-blocks[:, -2]))
+        return fitted_trajectory(self.joint_names, sine, cosine, self.limits, self.period, self.duration, amplitude,
+                                 np.tanh(blocks[:, -1]))
 
     def variables(self, trajectory: FourierTrajectory) -> np.ndarray:
-        """Variables whose trajectory has the shape of ``trajectory`` (at rest at its ends), at 98% of the
-        largest amplitude."""
+        """Variables whose trajectory has the shape of ``trajectory`` (at rest at its ends) and lies where it
+        does in the joints' ranges, at 98% of the largest amplitude."""
         sine = trajectory.sine @ self._sine_basis
         cosine = trajectory.cosine @ self._cosine_basis
-        amplitude = np.full((len(self.joint_names), 1), FULL_AMPLITUDE)
-        return np.hstack([sine, cosine, amplitude]).ravel()
+        low, high, _, _ = trajectory.extremes()
+        room = np.maximum(self.limits.upper - self.limits.lower - (high - low), 1e-12) / 2
+        where = ((low + high) / 2 - (self.limits.lower + self.limits.upper) / 2) / room
+        amplitude = np.full(len(self.joint_names), FULL_AMPLITUDE)
+        return np.hstack([sine, cosine, amplitude[:, None], np.arctanh(np.clip(where, -0.99, 0.99))[:, None]]).ravel()

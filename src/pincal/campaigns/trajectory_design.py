@@ -6,7 +6,8 @@ design, within a time limit:
 
 1. **Random baseline.** Random Fourier trajectories of the same duration,
    period and harmonics, scaled into the position, velocity and acceleration
-   limits (:func:`pincal.dynamics.trajectory.fourier_trajectory`), each
+   limits (:func:`pincal.dynamics.trajectory.fourier_trajectory`) and placed
+   at random in the room that leaves in each joint's range, each
    checked against every limit along its whole path
    (:class:`pincal.campaigns.trajectory_limits.TrajectoryLimits`): the
    feasible ones are what a plan is compared with, and the best of them are
@@ -49,7 +50,7 @@ TORQUE_PENALTY_START = 0.97
 PENALTY_WEIGHT = 10.0
 #: Points whose penalty is below this are worth the exact check (the penalties' thresholds keep a margin).
 PENALTY_TOLERANCE = 0.05
-#: Share of the time limit the random baseline may take.
+#: Share of the time left the random baseline may take (once it has one trajectory).
 BASELINE_SHARE = 0.3
 #: A run stops when its criterion has not gained this much (a log: 2%) in this many evaluations per variable.
 STALL_GAIN = 0.02
@@ -159,8 +160,9 @@ def design_trajectory(limits: TrajectoryLimits, duration: float, period: float, 
     written = np.arange(int(np.floor(duration * rate + 1e-9)) + 1) / rate
     space = ShapeSpace(robot.joint_names, harmonics, period, duration, limits.joints)
     say(f"{base.n_base} base parameters; drawing {random_count} random feasible trajectories")
+    now = time.monotonic()
     baseline, check = _baseline(limits, space, excitation, written, random_count, seed,
-                                started + BASELINE_SHARE * time_limit, say)
+                                now + BASELINE_SHARE * (deadline - now), deadline, say)
     # kept for the end: a few checks of a run's best points, and the figures of the result
     reserve = CHECKS_RESERVED * check + 0.5
     order = np.argsort([f.objective(criterion) for f in baseline.figures])
@@ -198,7 +200,7 @@ def design_trajectory(limits: TrajectoryLimits, duration: float, period: float, 
 
 
 def _baseline(limits: TrajectoryLimits, space: ShapeSpace, excitation: Excitation, written: np.ndarray,
-              count: int, seed: int, until: float, say) -> tuple[Baseline, float]:
+              count: int, seed: int, until: float, deadline: float, say) -> tuple[Baseline, float]:
     """Random feasible trajectories (drawn at full amplitude, else at smaller ones), and the longest time a
     feasible one's check took [s]; infeasible requests refused."""
     rng = np.random.default_rng(seed)
@@ -208,12 +210,13 @@ def _baseline(limits: TrajectoryLimits, space: ShapeSpace, excitation: Excitatio
     for amplitude in (1.0, *SMALLER_AMPLITUDES):
         found, figures = [], []
         attempts = max(20 * count, 200) if amplitude == 1.0 else max(2 * count, 40)
-        for _ in range(attempts):
-            trajectory = fourier_trajectory(robot, space.duration, rng, space.harmonics, space.period,
-                                            limits=space.limits)
-            if amplitude != 1.0:
-                trajectory = fitted_trajectory(robot.joint_names, trajectory.sine, trajectory.cosine, space.limits,
-                                               space.period, space.duration, amplitude)
+        for attempt in range(attempts):
+            if not found and attempt >= max(5 * count, 50):  # none of many: try smaller motions
+                break
+            shape = fourier_trajectory(robot, space.duration, rng, space.harmonics, space.period, limits=space.limits)
+            # anywhere in the joints' ranges: the room the motion leaves is shared at random between its ends
+            trajectory = fitted_trajectory(robot.joint_names, shape.sine, shape.cosine, space.limits, space.period,
+                                           space.duration, amplitude, rng.uniform(-1.0, 1.0, robot.n_joints))
             drawn += 1
             checking = time.monotonic()
             violation = limits.violation(trajectory)
@@ -226,6 +229,8 @@ def _baseline(limits: TrajectoryLimits, space: ShapeSpace, excitation: Excitatio
                 figures.append(excitation.figures(trajectory, written))
             if len(found) >= count or (found and time.monotonic() > until):
                 break
+            if time.monotonic() > deadline:
+                raise PincalError(_infeasible(violations, rejected, drawn, within_time=True))
         if found:
             say(f"random baseline: {len(found)} feasible of {drawn} drawn")
             counts = tuple(sorted(rejected.items(), key=lambda item: -item[1]))
@@ -233,12 +238,15 @@ def _baseline(limits: TrajectoryLimits, space: ShapeSpace, excitation: Excitatio
     raise PincalError(_infeasible(violations, rejected, drawn))
 
 
-def _infeasible(violations: list[Violation], rejected: dict[str, int], drawn: int) -> str:
-    """The refusal of limits no trajectory meets: the limit that the smallest motions still break."""
+def _infeasible(violations: list[Violation], rejected: dict[str, int], drawn: int, within_time: bool = False) -> str:
+    """The refusal of limits no trajectory meets: the limit that the smallest motions tried still break."""
     last = violations[-max(1, len(violations) // 4):]  # the smallest amplitudes tried
     kinds = [v.limit for v in last]
     kind = max(set(kinds), key=kinds.count)
     example = next(v for v in reversed(last) if v.limit == kind)
+    if within_time:
+        return (f"no random trajectory met every limit within the --time-limit ({drawn} drawn; most broke the "
+                f"{kind} limit: {example.text})")
     return (f"no trajectory meets the {kind} limit: of {drawn} random trajectories, down to "
             f"{SMALLER_AMPLITUDES[-1]:.0%} of the largest amplitude the position, velocity and acceleration limits "
             f"allow, none does ({example.text})")
@@ -277,7 +285,7 @@ class _LocalRun:
             raise _Stalled
         self.evaluations += 1
         trajectory = self.space.trajectory(x)
-        value = self.excitation.figures(trajectory, self.grid).objective(self.criterion)
+        value = self.excitation.figures(trajectory, self.grid, fast=True).objective(self.criterion)
         penalty = self.penalty(trajectory)
         total = value + penalty
         if not np.isfinite(total):

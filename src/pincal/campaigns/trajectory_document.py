@@ -117,7 +117,8 @@ def summary_lines(document: dict) -> list[str]:
         + (", no self-collision check" if check == "none" else
            f", self-collision ({check['pairs']} pairs, {check['clearance'] * 1e3:g} mm clearance, "
            f"{check['samples_per_period']} samples per period and more where pairs pass close)"),
-        f"search: {search['starts']} start(s), {search['evaluations']} evaluations, {search['seconds']:.1f} s "
-        f"({search['stopped']}; time limit {search['time_limit']:g} s)",
+        f"search: {search['starts']} start(s), {search['evaluations']} evaluations, {search['seconds']:.1f} s ("
+        + ("stopped by the time limit" if search["stopped"] == "time limit" else "every start ran to its end")
+        + f"; --time-limit {search['time_limit']:g} s)",
     ]
     return lines

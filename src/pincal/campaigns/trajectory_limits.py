@@ -28,6 +28,7 @@ from pincal.campaigns.planning import Workspace
 from pincal.dynamics.bodies import inertia_from_parameters
 from pincal.dynamics.recording import Payload
 from pincal.dynamics.trajectory import FourierTrajectory, JointLimits
+from pincal.model.capsules import joint_frames
 from pincal.model.path_collision import SAMPLING_MARGIN, PathCollision, point_levers
 from pincal.model.robot import Robot
 
@@ -94,28 +95,17 @@ class TrajectoryLimits:
 
     def points(self, q: np.ndarray) -> np.ndarray:
         """(N, n + 1, 3) the chain joints' origins and the tool frame's origin in the root frame [m]."""
-        model, data = self._model, self._data
-        frame = self.robot.tool_frame_id
-        out = np.empty((len(q), self.robot.n_joints + 1, 3))
-        for k, c in enumerate(self.robot.configuration(q)):
-            pin.framesForwardKinematics(model, data, c)
-            out[k, :-1] = [data.oMi[j.index].translation for j in self.robot.chain]
-            out[k, -1] = data.oMf[frame].translation
-        return out
+        rotations, origins = joint_frames(self.robot, q)
+        full = self.robot.model
+        tool = full.frames[full.getFrameId(self.robot.tool_frame)]
+        ids = [full.getJointId(j.name) for j in self.robot.chain]
+        tip = origins[:, tool.parentJoint] + rotations[:, tool.parentJoint] @ tool.placement.translation
+        return np.concatenate([origins[:, ids], tip[:, None, :]], axis=1)
 
     def workspace_excess(self, points: np.ndarray, margins: np.ndarray | float = 0.0) -> np.ndarray:
-        """(N, n + 1) how far [m] each point is beyond the floor or outside the box (each shrunk by ``margins``
+        """(N, n + 1) how far [m] each point is below the floor or outside the box (each shrunk by ``margins``
         per point); 0 inside."""
-        space = self.workspace
-        excess = np.zeros(points.shape[:2])
-        margins = np.broadcast_to(margins, points.shape[1])[None, :]
-        if space.floor is not None:
-            excess = np.maximum(excess, space.floor + margins - points[:, :, 2])
-        if space.box_min is not None:
-            below = np.max(space.box_min + margins[:, :, None] - points, axis=2)
-            above = np.max(points - space.box_max + margins[:, :, None], axis=2)
-            excess = np.maximum(excess, np.maximum(below, above))
-        return excess
+        return _excess(self.workspace, points, margins)
 
     def dense_times(self, trajectory: FourierTrajectory) -> tuple[np.ndarray, float, np.ndarray]:
         """The dense samples of one period [s], their spacing [s], and the joint speed bounds (n,) they assume."""
@@ -147,19 +137,22 @@ class TrajectoryLimits:
             ratio = np.abs(self.torques(q, qd, qdd)) / self.effort
             worst = np.unravel_index(np.argmax(ratio), ratio.shape)
             if ratio[worst] > 1.0:
+                unit = "N" if self.robot.chain[worst[1]].prismatic else "N m"
                 return Violation("torque", f"{names[worst[1]]} needs {ratio[worst] * self.effort[worst[1]]:.4g} "
-                                 f"at t = {times[worst[0]]:.3f} s, above its effort limit {self.effort[worst[1]]:.4g}",
-                                 float(ratio[worst] - 1.0))
+                                 f"{unit} at t = {times[worst[0]]:.3f} s, above its effort limit "
+                                 f"{self.effort[worst[1]]:.4g} {unit}", float(ratio[worst] - 1.0))
         if self.workspace.floor is not None or self.workspace.box_min is not None:
             margins = 0.5 * spacing * (self._point_levers @ speeds)
-            excess = self.workspace_excess(self.points(q), margins)
-            worst = np.unravel_index(np.argmax(excess), excess.shape)
-            if excess[worst] > 0.0:
-                where = "the tool frame" if worst[1] == len(names) else f"{names[worst[1]]}'s origin"
-                kind = "floor" if self.workspace.box_min is None else "box"
-                return Violation(kind, f"{where} at t = {times[worst[0]]:.3f} s is {excess[worst]:.3g} m beyond "
-                                 f"the {'--floor' if kind == 'floor' else '--box'} (with its sampling margin)",
-                                 float(excess[worst]))
+            points = self.points(q)
+            for kind, space in (("floor", Workspace(floor=self.workspace.floor)),
+                                ("box", Workspace(box_min=self.workspace.box_min, box_max=self.workspace.box_max))):
+                excess = _excess(space, points, margins)
+                worst = np.unravel_index(np.argmax(excess), excess.shape)
+                if excess[worst] > 0.0:
+                    where = "the tool frame" if worst[1] == len(names) else f"{names[worst[1]]}'s origin"
+                    return Violation(kind, f"{where} at t = {times[worst[0]]:.3f} s is {excess[worst]:.3g} m "
+                                     f"{'below the --floor' if kind == 'floor' else 'outside the --box'} (with its "
+                                     "sampling margin)", float(excess[worst]))
         if self.collision is not None:
             hit = self.collision.first_collision(lambda t: trajectory.at(t)[0], trajectory.period, len(times),
                                                  speeds)
@@ -167,6 +160,18 @@ class TrajectoryLimits:
                 return Violation("self-collision", f"{hit[1][0]} and {hit[1][1]} may come within "
                                  f"{self.collision.clearance * 1e3:.3g} mm of each other near t = {hit[0]:.3f} s")
         return None
+
+
+def _excess(space: Workspace, points: np.ndarray, margins) -> np.ndarray:
+    excess = np.zeros(points.shape[:2])
+    margins = np.broadcast_to(margins, points.shape[1])[None, :]
+    if space.floor is not None:
+        excess = np.maximum(excess, space.floor + margins - points[:, :, 2])
+    if space.box_min is not None:
+        below = np.max(space.box_min + margins[:, :, None] - points, axis=2)
+        above = np.max(points - space.box_max + margins[:, :, None], axis=2)
+        excess = np.maximum(excess, np.maximum(below, above))
+    return excess
 
 
 def effort_limits(robot: Robot) -> np.ndarray:

@@ -130,9 +130,11 @@ def joint_limits(robot: Robot, margin: float = 0.1, max_velocity=None, max_accel
 
 
 def fitted_trajectory(joint_names: tuple[str, ...], sine: np.ndarray, cosine: np.ndarray, limits: JointLimits,
-                      period: float, duration: float, amplitude: np.ndarray | float = 1.0) -> FourierTrajectory:
+                      period: float, duration: float, amplitude: np.ndarray | float = 1.0,
+                      shift: np.ndarray | float = 0.0) -> FourierTrajectory:
     """The Fourier trajectory of a shape (``sine``, ``cosine``: (n, H), at rest at the period's ends), each joint
-    scaled as large as its limits allow, times ``amplitude`` (n,) in (0, 1], and centred in its position range.
+    scaled as large as its limits allow, times ``amplitude`` (n,) in (0, 1], and placed in its position range:
+    centred (``shift`` 0), or moved by ``shift`` (n,) in [-1, 1] times the room its motion leaves at either end.
 
     The bounds are rigorous, not sampled: each extreme on a grid of 2000 samples per period, plus the largest
     slope the coefficients allow (:meth:`FourierTrajectory.derivative_bounds`) times half the grid step.
@@ -144,7 +146,8 @@ def fitted_trajectory(joint_names: tuple[str, ...], sine: np.ndarray, cosine: np
         scale = np.min(np.stack([(limits.upper - limits.lower) / (high - low), limits.velocity / speed,
                                  limits.acceleration / acceleration]), axis=0)
     scale = np.where(np.isfinite(scale), scale, 0.0) * amplitude
-    centre = (limits.lower + limits.upper) / 2 - scale * (high + low) / 2
+    room = np.maximum(limits.upper - limits.lower - scale * (high - low), 0.0) / 2
+    centre = (limits.lower + limits.upper) / 2 - scale * (high + low) / 2 + np.clip(shift, -1.0, 1.0) * room
     return FourierTrajectory(joint_names, period, centre, sine * scale[:, None], cosine * scale[:, None], duration)
 
 

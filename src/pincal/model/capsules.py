@@ -53,30 +53,8 @@ class Capsules:
                    pairs)
 
     def joint_frames(self, joint_positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(N, J, 3, 3) rotations and (N, J, 3) origins [m] of every joint frame of the full model in the root
-        frame, for chain readings (N, n): forward kinematics in numpy, the same as Pinocchio's."""
-        robot = self.robot
-        model = robot.model
-        q = np.atleast_2d(np.asarray(joint_positions, float))
-        count = len(q)
-        chain = {model.getJointId(j.name): (k, j) for k, j in enumerate(robot.chain)}
-        rotations = np.empty((count, model.njoints, 3, 3))
-        origins = np.empty((count, model.njoints, 3))
-        rotations[:, 0], origins[:, 0] = np.eye(3), 0.0
-        for i in range(1, model.njoints):
-            parent = model.parents[i]
-            placement = model.jointPlacements[i]
-            rotation = np.broadcast_to(placement.rotation, (count, 3, 3))
-            offset = np.broadcast_to(placement.translation, (count, 3))
-            if i in chain:
-                k, joint = chain[i]
-                if joint.prismatic:
-                    offset = offset + (placement.rotation @ joint.axis)[None, :] * q[:, k:k + 1]
-                else:
-                    rotation = rotation @ _turns(joint.axis, q[:, k])
-            rotations[:, i] = rotations[:, parent] @ rotation
-            origins[:, i] = origins[:, parent] + (rotations[:, parent] @ offset[:, :, None])[:, :, 0]
-        return rotations, origins
+        """:func:`joint_frames` of the robot."""
+        return joint_frames(self.robot, joint_positions)
 
     def pair_distances(self, joint_positions: np.ndarray) -> np.ndarray:
         """(N, P) per configuration and checked pair, the distance of the two capsules [m] (negative where they
@@ -87,6 +65,32 @@ class Capsules:
         first, second = self.pairs[:, 0], self.pairs[:, 1]
         gap = segment_distances(world[:, first, 0], world[:, first, 1], world[:, second, 0], world[:, second, 1])
         return gap - self.radii[first] - self.radii[second]
+
+
+def joint_frames(robot: Robot, joint_positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(N, J, 3, 3) rotations and (N, J, 3) origins [m] of every joint frame of the full model in the root
+    frame, for chain readings (N, n): forward kinematics in numpy, the same as Pinocchio's."""
+    model = robot.model
+    q = np.atleast_2d(np.asarray(joint_positions, float))
+    count = len(q)
+    chain = {model.getJointId(j.name): (k, j) for k, j in enumerate(robot.chain)}
+    rotations = np.empty((count, model.njoints, 3, 3))
+    origins = np.empty((count, model.njoints, 3))
+    rotations[:, 0], origins[:, 0] = np.eye(3), 0.0
+    for i in range(1, model.njoints):
+        parent = model.parents[i]
+        placement = model.jointPlacements[i]
+        rotation = np.broadcast_to(placement.rotation, (count, 3, 3))
+        offset = np.broadcast_to(placement.translation, (count, 3))
+        if i in chain:
+            k, joint = chain[i]
+            if joint.prismatic:
+                offset = offset + (placement.rotation @ joint.axis)[None, :] * q[:, k:k + 1]
+            else:
+                rotation = rotation @ _turns(joint.axis, q[:, k])
+        rotations[:, i] = rotations[:, parent] @ rotation
+        origins[:, i] = origins[:, parent] + (rotations[:, parent] @ offset[:, :, None])[:, :, 0]
+    return rotations, origins
 
 
 def segment_distances(a0: np.ndarray, a1: np.ndarray, b0: np.ndarray, b1: np.ndarray) -> np.ndarray:

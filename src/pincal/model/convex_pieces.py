@@ -1,6 +1,6 @@
 """Lower bounds of the distances between collision meshes, from convex shapes (fast: GJK, not mesh traversal).
 
-Two bounds per checked pair, each at most the meshes' distance:
+Two bounds per checked pair, each at most the meshes' distance (less :data:`GJK_SLACK`, GJK's tolerance):
 
 - the distance of the two meshes' convex hulls (a hull holds its mesh);
 - the smallest distance between the meshes' convex *pieces*: each mesh's triangles are sorted into
@@ -26,6 +26,8 @@ from pincal.model.robot import Robot
 
 #: Slabs per mesh along its principal axis.
 SLABS = 4
+#: Taken off GJK's distances [m]: at its default tolerance they land within about 3e-5 m of the true one.
+GJK_SLACK = 1e-4
 
 
 @dataclass(frozen=True, eq=False)
@@ -86,14 +88,14 @@ class BoundsAt:
         """(len(pairs),) the hulls' distances [m] of the checked ``pairs`` at a configuration of the full model."""
         robot, hulls = self.bounds.robot, self.bounds.hulls
         pin.updateGeometryPlacements(robot.model, self.data, hulls, self.hull_data, configuration)
-        return np.array([pin.computeDistance(hulls, self.hull_data, int(p)).min_distance for p in pairs])
+        return np.array([pin.computeDistance(hulls, self.hull_data, int(p)).min_distance for p in pairs]) - GJK_SLACK
 
     def pieces(self, configuration: np.ndarray, pairs: np.ndarray) -> np.ndarray:
         """(len(pairs),) the smallest distance [m] between the pieces of each of the checked ``pairs``."""
         robot, pieces = self.bounds.robot, self.bounds.pieces
         pin.updateGeometryPlacements(robot.model, self.data, pieces, self.piece_data, configuration)
         return np.array([min(pin.computeDistance(pieces, self.piece_data, k).min_distance
-                             for k in range(*self.bounds.ranges[p])) for p in pairs])
+                             for k in range(*self.bounds.ranges[p])) for p in pairs]) - GJK_SLACK
 
 
 def _hull(shape):
