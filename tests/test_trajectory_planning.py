@@ -290,3 +290,41 @@ def test_identify_dynamics_lists_the_structural_base_parameters(capsys):
     reasons = {row["name"]: row for row in document["not_identifiable"]}
     assert reasons["shoulder_link.m"]["reason"] == "no effect"
     assert any(row["reason"] == "combination" and row["merged_into"] for row in document["not_identifiable"])
+
+
+# ----------------------------------------------------------------------------- refusals (subprocesses)
+
+
+@pytest.mark.parametrize("args, expected", [
+    (["--duration", "0.5"], ["--duration 0.5 s", "too short for 5 harmonics", "--rate 100 Hz"]),
+    (["--duration", "20", "--period", "6"], ["not a whole number of --period 6 s periods", "18 or 24 s"]),
+    (["--duration", "5", "--period", "10"], ["shorter than one --period"]),
+    (["--duration", "20", "--floor", "3"], ["no trajectory meets the floor limit", "below the --floor"]),
+    (["--duration", "20", "--payload", "300,0,0,0.1"], ["no trajectory meets the torque limit", "effort limit"]),
+    (["--duration", "20", "--max-velocity", "1e-5", "--time-limit", "10"],
+     ["no trajectory within the limits identifies the 58 base parameters"]),
+    (["--duration", "20", "--max-velocity", "wrist_9_joint=1"], ["--max-velocity takes", "shoulder_pan_joint"]),
+    (["--duration", "20", "--harmonics", "1"], ["--harmonics must be"]),
+    (["--duration", "20", "--n", "10"], ["--n is for a plan of configurations"]),
+    (["--duration", "20", "--criterion", "O2"], ["--criterion O2 is for configurations"]),
+    ([], ["--trajectory needs --duration"]),
+])
+def test_infeasible_or_malformed_trajectory_requests_are_refused(tmp_path, args, expected):
+    from hostile import assert_refused, listing, pincal as run
+
+    before = listing(tmp_path)
+    result = run("plan", "ur10", "--trajectory", "--out", "traj.csv", "--report", "plan.json", *args, cwd=tmp_path)
+    assert_refused(result, tmp_path, before, {}, *expected)
+
+
+def test_trajectory_options_without_trajectory_and_dynamics_with_kinematic_options_are_refused(tmp_path):
+    from hostile import assert_refused, listing, pincal as run
+
+    before = listing(tmp_path)
+    assert_refused(run("plan", "ur10", "--n", "10", "--duration", "20", "--out", "p.csv", cwd=tmp_path), tmp_path,
+                   before, {}, "--duration is for --trajectory")
+    assert_refused(run("plan", "ur10", "--n", "10", "--criterion", "cond", "--out", "p.csv", cwd=tmp_path), tmp_path,
+                   before, {}, "--criterion cond is for --trajectory")
+    assert_refused(run("plan", "ur10", "--out", "p.csv", cwd=tmp_path), tmp_path, before, {}, "--n is required")
+    assert_refused(run("identify", "ur10", "--dynamics", "--measure", "pose", cwd=tmp_path), tmp_path, before, {},
+                   "--measure is for kinematic identification")

@@ -199,6 +199,18 @@ def design_trajectory(limits: TrajectoryLimits, duration: float, period: float, 
                           time.monotonic() - started, stopped, base.n_base, rate)
 
 
+def random_baseline(limits: TrajectoryLimits, duration: float, period: float, harmonics: int, rate: float,
+                    count: int, seed: int = 0, time_limit: float = 600.0) -> Baseline:
+    """``count`` random feasible Fourier trajectories as the design draws them (for comparisons: a benchmark's
+    50), with their figures on the samples at ``rate``; within ``time_limit`` [s] (fewer if it ends first)."""
+    regressor = TorqueRegressor(limits.robot)
+    excitation = Excitation(regressor, structural_base_parameters(regressor))
+    written = np.arange(int(np.floor(duration * rate + 1e-9)) + 1) / rate
+    space = ShapeSpace(limits.robot.joint_names, harmonics, period, duration, limits.joints)
+    deadline = time.monotonic() + time_limit
+    return _baseline(limits, space, excitation, written, count, seed, deadline, deadline, lambda text: None)[0]
+
+
 def _baseline(limits: TrajectoryLimits, space: ShapeSpace, excitation: Excitation, written: np.ndarray,
               count: int, seed: int, until: float, deadline: float, say) -> tuple[Baseline, float]:
     """Random feasible trajectories (drawn at full amplitude, else at smaller ones), and the longest time a
