@@ -117,7 +117,7 @@ def test_pincal_data_lists_and_finds_the_shipped_sets(capsys):
 
     assert main(["data"]) == EXIT_OK
     listed = dict(line.split(None, 1) for line in capsys.readouterr().out.splitlines())
-    shipped = {p.name for p in (REPO / "data").iterdir() if p.suffix in (".csv", ".md", ".txt")}
+    shipped = {p.name for p in (REPO / "data").iterdir() if p.suffix in (".csv", ".md", ".txt", ".urdf")}
     assert set(listed) == shipped and all(Path(path).is_file() for path in listed.values())
     assert main(["data", "talos.csv"]) == EXIT_OK
     assert Path(capsys.readouterr().out.strip()).read_bytes() == (REPO / "data" / "talos.csv").read_bytes()

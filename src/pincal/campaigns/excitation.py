@@ -86,7 +86,8 @@ class ShapeSpace:
     Attributes:
         joint_names: The chain joints.
         harmonics: ``H``.
-        period, duration: [s] (the duration a whole number of periods).
+        period: [s].
+        duration: [s], a whole number of periods.
         limits: What every trajectory of the space stays within.
     """
 

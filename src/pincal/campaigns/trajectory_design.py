@@ -16,15 +16,17 @@ design, within a time limit:
    gradients) of the criterion on one period (``24 H`` samples, at least
    100), over variables that keep the joints inside their position,
    velocity and acceleration limits whatever their values, with smooth
-   penalties for the torque limit and the workspace. Self-collision has no
-   smooth measure worth its cost, so it is checked on the points the
-   optimiser passes: of the improving points of a run, the best one that
-   passes every check along the whole path is kept.
+   penalties for the torque limit, the workspace and the checked pairs'
+   bounding capsules (a cheap, smooth stand-in for self-collision). Of the
+   improving points of a run, the best one that passes every check along
+   the whole path is kept (the exact check is too slow for every point, and
+   not smooth).
 3. **Result.** The best feasible trajectory (a random one if no optimised
    point beats it), its criterion on the samples to be written, and the
    baseline's.
 
-Starts run until the time limit; a run stopped by it keeps its best feasible point so far.
+A run ends when its criterion stops gaining (2% over 20 evaluations per variable) or at the time limit,
+which keeps time for the last checks; the next start then begins, until the starts or the time run out.
 """
 
 from __future__ import annotations

@@ -168,7 +168,9 @@ def fourier_trajectory(robot: Robot, duration: float, rng: np.random.Generator, 
         duration: [s]; rounded up to a whole number of periods.
         harmonics: ``H``.
         period: [s] (default: the duration, at most 10 s).
-        margin, max_velocity, max_acceleration: The limits, as :func:`joint_limits` takes them.
+        margin: Share of each joint's range left out at both ends (as :func:`joint_limits` takes it).
+        max_velocity: One value or one per joint (default: :func:`joint_limits`').
+        max_acceleration: Likewise.
         limits: The limits themselves (instead of the three above).
 
     Raises:
