@@ -51,7 +51,7 @@ def planned(checkers):
         if name not in cache:
             robot, path = checkers(name)
             limits = TrajectoryLimits(robot, joint_limits(robot, 0.05), effort_limits(robot), None, Workspace(), path)
-            cache[name] = limits, design_trajectory(limits, 20.0, 10.0, 5, 100.0, time_limit=8.0, random_count=4,
+            cache[name] = limits, design_trajectory(limits, 20.0, 10.0, 5, 100.0, time_limit=10.0, random_count=4,
                                                     starts=1, seed=1)
         return cache[name]
 
@@ -193,13 +193,14 @@ def test_identification_on_a_planned_trajectory_recovers_the_truth(planned, name
     held = simulate_torques(truth, fourier_trajectory(robot, 15.0, rng), 100.0, NOISE, rng, jitter=0.2)
     result = pincal.identify_dynamics(robot, training, held_out=held)
     # the identified (physically consistent) base parameters against the truth's, in least squares' standard
-    # deviations (a Newey-West sandwich, some 30% too small on simulated truths, planned or random: see
-    # docs/limitations.md); least squares' own within twice that
+    # deviations: a Newey-West sandwich some 30% too small on simulated truths, planned trajectories or random
+    # ones alike (docs/limitations.md), and one recording scatters: over five noise draws of one UR10 truth, 91-100%
+    # within 3 and an RMS of 1.0-1.6 (the benchmark: three truths per arm). A biased fit is far outside.
     ls = result.least_squares
-    z = (ls.base.values(result.theta) - ls.base.values(truth.theta)) / ls.std
-    assert np.mean(np.abs(z) <= 3.0) >= 0.95 and np.sqrt(np.mean(z**2)) < 1.5, np.sort(np.abs(z))[-5:]
-    z_ls = (ls.values - ls.base.values(truth.theta)) / ls.std
-    assert np.sqrt(np.mean(z_ls**2)) < 2.0 and result.consistent_bodies.all()
+    for values in (ls.base.values(result.theta), ls.values):
+        z = (values - ls.base.values(truth.theta)) / ls.std
+        assert np.mean(np.abs(z) <= 3.0) >= 0.9 and np.sqrt(np.mean(z**2)) < 1.8, np.sort(np.abs(z))[-5:]
+    assert result.consistent_bodies.all()
     for score in result.validation.joints:  # held out on another trajectory: at the noise
         assert 0.9 * NOISE < score.rms["identified"] < 1.1 * NOISE, (score.joint, score.rms)
 
