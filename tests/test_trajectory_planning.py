@@ -163,9 +163,11 @@ def test_planned_trajectories_keep_every_limit_at_every_sample(planned, name):
     # no worse than the best random feasible trajectory it started from
     best = min(f.condition_number for f in plan.baseline.figures)
     assert plan.figures.condition_number <= best * (1 + 1e-9)
+    # its figure is the condition number of the base regressor on the written samples of a period (the second
+    # repeats the first)
     assert plan.figures.condition_number == pytest.approx(
-        pincal.dynamics.base_regressor_condition(plan_regressor(robot), _motion(trajectory, times), _base(robot)),
-        rel=1e-9)
+        pincal.dynamics.base_regressor_condition(plan_regressor(robot), _motion(trajectory, times[:1000]),
+                                                 _base(robot)), rel=1e-9)
 
 
 def plan_regressor(robot):

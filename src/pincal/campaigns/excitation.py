@@ -26,7 +26,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import null_space
+from scipy.linalg import null_space, qr
 
 from pincal.dynamics.base_parameters import BaseParameters
 from pincal.dynamics.regressor import TorqueRegressor
@@ -34,6 +34,8 @@ from pincal.dynamics.signals import Motion
 from pincal.dynamics.trajectory import FourierTrajectory, JointLimits, fitted_trajectory
 
 CRITERIA = ("cond", "logdet")
+#: Samples per block of the regressor.
+BLOCK = 2048
 #: The amplitude variable of a trajectory at (nearly) its largest amplitude: 1 / (1 + e^-4) = 98.2%.
 FULL_AMPLITUDE = 4.0
 
@@ -60,23 +62,38 @@ class Excitation:
     def figures(self, trajectory, times: np.ndarray, fast: bool = False) -> Figures:
         """The figures of ``trajectory`` (anything with ``at``) sampled at ``times`` [s].
 
-        ``fast``: from the eigenvalues of ``W^T W`` instead of the singular values of ``W`` (several times
-        faster; the same to about 1e-16 times the square of the condition number: the optimiser's)."""
-        q, qd, qdd = trajectory.at(times)
-        motion = Motion(times, q, qd, qdd, np.zeros(q.shape))
-        columns = self.regressor.matrix(motion).reshape(-1, self.regressor.n_parameters)[:, self.base.base]
-        norms = np.linalg.norm(columns, axis=0)
+        The base columns are reduced block by block to the triangular factor ``R`` of their QR decomposition
+        (``Y = Q R``: the same column norms and, once they are scaled, the same singular values), so any
+        number of samples fits in memory. ``fast``: the samples in one block, and the eigenvalues of
+        ``W^T W`` instead of the singular values of ``W`` (several times faster; the same to about 1e-16
+        times the square of the condition number: the optimiser's)."""
+        base = self.base.base
+        if fast:
+            columns = self._columns(trajectory, times)
+            norms = np.linalg.norm(columns, axis=0)
+            if not np.all(norms > 0):
+                return Figures(float("inf"), float("-inf"))
+            squares = np.linalg.eigvalsh((columns / norms).T @ (columns / norms))[::-1]
+            return _figures(np.sqrt(np.maximum(squares, 0.0)))
+        factor = np.zeros((0, len(base)))
+        for start in range(0, len(times), BLOCK):
+            rows = np.vstack([factor, self._columns(trajectory, times[start:start + BLOCK])])
+            factor = qr(rows, mode="r", check_finite=False)[0][:len(base)]
+        norms = np.linalg.norm(factor, axis=0)
         if not np.all(norms > 0):
             return Figures(float("inf"), float("-inf"))
-        columns = columns / norms
-        if fast:
-            squares = np.linalg.eigvalsh(columns.T @ columns)[::-1]
-            singular = np.sqrt(np.maximum(squares, 0.0))
-        else:
-            singular = np.linalg.svd(columns, compute_uv=False)
-        if not singular[-1] > 0:
-            return Figures(float("inf"), float("-inf"))
-        return Figures(float(singular[0] / singular[-1]), float(2.0 * np.sum(np.log(singular))))
+        return _figures(np.linalg.svd(factor / norms, compute_uv=False))
+
+    def _columns(self, trajectory, times: np.ndarray) -> np.ndarray:
+        q, qd, qdd = trajectory.at(times)
+        motion = Motion(times, q, qd, qdd, np.zeros(q.shape))
+        return self.regressor.matrix(motion).reshape(-1, self.regressor.n_parameters)[:, self.base.base]
+
+
+def _figures(singular: np.ndarray) -> Figures:
+    if not singular[-1] > 0:
+        return Figures(float("inf"), float("-inf"))
+    return Figures(float(singular[0] / singular[-1]), float(2.0 * np.sum(np.log(singular))))
 
 
 @dataclass(frozen=True, eq=False)

@@ -68,7 +68,7 @@ class Baseline:
     """Random feasible Fourier trajectories of the same duration, period and harmonics.
 
     Attributes:
-        figures: Their figures, on the samples the plan is written at.
+        figures: Their figures, on the samples the plan is written at (one period).
         trajectories: The trajectories.
         drawn: How many were drawn to find them.
         rejected: (limit, count) of the draws that broke a limit, most frequent first.
@@ -94,7 +94,7 @@ class TrajectoryPlan:
     Attributes:
         trajectory: The trajectory.
         criterion: ``cond`` or ``logdet``.
-        figures: Its figures on the samples written (``rate``).
+        figures: Its figures on the samples written (``rate``), over one period.
         baseline: The random feasible trajectories it is compared with.
         start: The figures of the random trajectory its optimisation started from.
         optimised: Whether an optimised point beat the best random one.
@@ -159,7 +159,7 @@ def design_trajectory(limits: TrajectoryLimits, duration: float, period: float, 
     regressor = TorqueRegressor(robot)
     base = structural_base_parameters(regressor)
     excitation = Excitation(regressor, base)
-    written = np.arange(int(np.floor(duration * rate + 1e-9)) + 1) / rate
+    written = _one_period(period, rate)
     space = ShapeSpace(robot.joint_names, harmonics, period, duration, limits.joints)
     say(f"{base.n_base} base parameters; drawing {random_count} random feasible trajectories")
     now = time.monotonic()
@@ -207,10 +207,16 @@ def random_baseline(limits: TrajectoryLimits, duration: float, period: float, ha
     50), with their figures on the samples at ``rate``; within ``time_limit`` [s] (fewer if it ends first)."""
     regressor = TorqueRegressor(limits.robot)
     excitation = Excitation(regressor, structural_base_parameters(regressor))
-    written = np.arange(int(np.floor(duration * rate + 1e-9)) + 1) / rate
+    written = _one_period(period, rate)
     space = ShapeSpace(limits.robot.joint_names, harmonics, period, duration, limits.joints)
     deadline = time.monotonic() + time_limit
     return _baseline(limits, space, excitation, written, count, seed, deadline, deadline, lambda text: None)[0]
+
+
+def _one_period(period: float, rate: float) -> np.ndarray:
+    """The samples of one period at ``rate`` [Hz] (the trajectory repeats: the criterion of the whole is that of
+    one period where the period holds a whole number of samples, and nearly so otherwise)."""
+    return np.arange(max(2, int(np.ceil(period * rate - 1e-9)))) / rate
 
 
 def _baseline(limits: TrajectoryLimits, space: ShapeSpace, excitation: Excitation, written: np.ndarray,

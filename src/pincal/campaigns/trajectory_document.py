@@ -6,7 +6,7 @@ The report (``kind: pincal-trajectory-plan``):
 |---|---|
 | ``robot`` | source, URDF, tool frame, chain joints |
 | ``trajectory`` | duration, period, periods, harmonics, rate, samples, the formula and per joint its coefficients |
-| ``criterion``, ``condition_number``, ``log_determinant`` | the planned trajectory's, on the written samples |
+| ``criterion``, ``condition_number``, ``log_determinant`` | the planned trajectory's, on the written samples of one period |
 | ``structural_base_parameters`` | how many the criterion is taken over |
 | ``random`` | the random feasible trajectories compared with: count, drawn, rejected (per limit), amplitude, median, best and worst condition number, median log-determinant, the plan's share of the median |
 | ``start`` | the condition number of the random trajectory the best optimisation started from |

@@ -125,9 +125,9 @@ def _timing(args) -> tuple[float, float, int, float]:
                           f"--rate {rate:g} Hz: the highest harmonic is at {highest:.3g} Hz and identification filters "
                           f"at five times it, below 0.4 times the rate (a period of at least "
                           f"{12.5 * harmonics / rate:.3g} s, fewer --harmonics, or --rate {12.5 * highest:.3g} Hz)")
-    if duration * rate > 10_000_000:
+    if duration * rate > 1_000_000:
         raise PincalError(f"--duration {duration:g} s at --rate {rate:g} Hz is {duration * rate:.3g} samples: at most "
-                          "10 million are written")
+                          "a million are written")
     return duration, period, harmonics, rate
 
 
