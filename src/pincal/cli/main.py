@@ -52,6 +52,28 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)
         return 130
+    except Exception as exc:  # a signal that arrived inside a class body comes wrapped (``__set_name__``)
+        ending = _ending_within(exc)
+        if ending is None:
+            raise
+        if isinstance(ending, Terminated):
+            print(f"error: terminated by {ending}", file=sys.stderr)
+            return 128 + ending.signum
+        print("error: interrupted", file=sys.stderr)
+        return 130
+
+
+def _ending_within(exc: BaseException) -> BaseException | None:
+    """The Terminated or KeyboardInterrupt an exception was raised from, if any (Python re-raises some wrapped)."""
+    from pincal.io.outputs import Terminated
+
+    seen: set[int] = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, (Terminated, KeyboardInterrupt)):
+            return exc
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return None
 
 
 class _Version(argparse.Action):

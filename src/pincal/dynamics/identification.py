@@ -165,6 +165,7 @@ def _training_parts(robot: Robot, trains: list[TorqueRecording], settings: Setti
 
 
 def _recordings(given, robot: Robot, transmission: Transmission) -> list[TorqueRecording]:
+    from pincal.dynamics.recording_checks import check_recording
     from pincal.dynamics.recording_csv import read_recording
 
     if given is None:
@@ -177,6 +178,7 @@ def _recordings(given, robot: Robot, transmission: Transmission) -> list[TorqueR
         if recording.joint_names != robot.joint_names:
             raise DataError(f"{recording.source}: its joints ({', '.join(recording.joint_names)}) are not the chain's "
                             f"({', '.join(robot.joint_names)})")
+        check_recording(robot, recording)
         out.append(recording)
     return out
 

@@ -18,6 +18,7 @@ import numpy as np
 from pincal.dynamics.fit_rows import filtered_predictions
 from pincal.dynamics.recording import TorqueRecording
 from pincal.dynamics.report_file import StoredModel
+from pincal.dynamics.recording_checks import check_recording
 from pincal.dynamics.signal_checks import SignalChecks, check_signals
 from pincal.dynamics.signals import Motion, process
 from pincal.dynamics.validation import HeldOutPart, Validation, validate
@@ -44,6 +45,7 @@ class Replay:
 
 def replay(stored: StoredModel, recording: TorqueRecording) -> Replay:
     """Predict ``recording``'s torques with ``stored`` (see the module's docstring)."""
+    check_recording(stored.robot, recording)
     regressor = stored.regressor
     processed = process(recording, stored.filter, stored.filter.cutoff)
     checks = check_signals(recording, processed, tuple(j.prismatic for j in stored.robot.chain))

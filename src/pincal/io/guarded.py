@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import os
 import struct
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
 from pincal.errors import DataError, PincalError
@@ -28,6 +28,7 @@ LIMITS = {
     "recording": 1_000_000_000,
     "URDF": 64_000_000,
     "camera file": 1_000_000,
+    "image": 512_000_000,
 }
 #: What parsers raise on bad bytes (beside their own error types, passed to :func:`parsing`).
 _PARSER_FAILURES = (ValueError, EOFError, struct.error, UnicodeError, OSError, KeyError, IndexError, TypeError,
@@ -69,3 +70,25 @@ def parsing(source: str, what: str, errors: tuple[type[BaseException], ...] = ()
     except (*errors, *_PARSER_FAILURES) as exc:
         message = " ".join(str(exc).split())[:200] or type(exc).__name__
         raise DataError(f"{source}: cannot read the {what}: {message}") from None
+
+
+@contextmanager
+def c_stderr_captured() -> Iterator[Callable[[], str]]:
+    """Catch what C libraries write on file descriptor 2 inside the block (libpng, libjpeg), for pincal to word.
+
+    Yields a function that returns the captured text once the block has ended. Python's own ``sys.stderr`` is
+    untouched; only the descriptor is redirected, to a temporary file, and restored however the block ends.
+    """
+    import tempfile
+
+    captured = {"text": ""}
+    with tempfile.TemporaryFile() as sink:
+        saved = os.dup(2)
+        try:
+            os.dup2(sink.fileno(), 2)
+            yield lambda: captured["text"]
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            sink.seek(0)
+            captured["text"] = sink.read(10_000).decode("utf-8", "replace")

@@ -105,6 +105,8 @@ def detect_in_table(table, board: Board | None, size: tuple[int, int] | None = N
         if not name:
             raise DataError(f"{at}: empty cell (name the row's image)")
         path = Path(name) if Path(name).is_absolute() else folder / name
+        if path.is_dir():
+            raise DataError(f"{at}: {path} is a folder; name one image file per row")
         if not path.is_file():
             raise DataError(f"{at}: no image file {path}")
         files.append(path)
