@@ -44,15 +44,16 @@ def checkers(robots):
 
 @pytest.fixture(scope="module")
 def planned(checkers):
-    """A 20-s plan per arm, with a short time limit (the benchmark runs the default)."""
+    """A 20-s plan per arm, with a short budget (the benchmark runs the default)."""
     cache = {}
 
     def get(name):
         if name not in cache:
             robot, path = checkers(name)
             limits = TrajectoryLimits(robot, joint_limits(robot, 0.05), effort_limits(robot), None, Workspace(), path)
-            cache[name] = limits, design_trajectory(limits, 20.0, 10.0, 5, 100.0, time_limit=10.0, random_count=4,
-                                                    starts=1, seed=1)
+            # a budget of evaluations, not of time: the plan, and what is asserted of it, the same on any machine
+            cache[name] = limits, design_trajectory(limits, 20.0, 10.0, 5, 100.0, time_limit=600.0, random_count=4,
+                                                    starts=1, seed=1, max_evaluations=800)
         return cache[name]
 
     return get
@@ -191,20 +192,25 @@ def test_identification_on_a_planned_trajectory_recovers_the_truth(planned, name
     robot = limits.robot
     rng = np.random.default_rng(21)
     truth = perturbed_dynamics(robot, rng)
-    training = simulate_torques(truth, plan.trajectory, 100.0, NOISE, rng)
     held = simulate_torques(truth, fourier_trajectory(robot, 15.0, rng), 100.0, NOISE, rng, jitter=0.2)
-    result = pincal.identify_dynamics(robot, training, held_out=held)
-    # the identified (physically consistent) base parameters against the truth's, in least squares' standard
-    # deviations: a Newey-West sandwich some 30% too small on simulated truths, planned trajectories or random
-    # ones alike (docs/limitations.md), and one recording scatters: over five noise draws of one UR10 truth, 91-100%
-    # within 3 and an RMS of 1.0-1.6 (the benchmark: three truths per arm). A biased fit is far outside.
-    ls = result.least_squares
-    for values in (ls.base.values(result.theta), ls.values):
-        z = (values - ls.base.values(truth.theta)) / ls.std
-        assert np.mean(np.abs(z) <= 3.0) >= 0.9 and np.sqrt(np.mean(z**2)) < 1.8, np.sort(np.abs(z))[-5:]
-    assert result.consistent_bodies.all()
-    for score in result.validation.joints:  # held out on another trajectory: at the noise
-        assert 0.9 * NOISE < score.rms["identified"] < 1.1 * NOISE, (score.joint, score.rms)
+    z_all = []
+    for draw in range(3):  # one draw's errors are correlated across parameters: three noise draws of one truth
+        training = simulate_torques(truth, plan.trajectory, 100.0, NOISE, np.random.default_rng(100 + draw))
+        result = pincal.identify_dynamics(robot, training, held_out=held)
+        # the identified base parameters (least squares, then physically consistent) against the truth's, in
+        # least squares' covariance: per parameter, and along every direction (the Mahalanobis length per
+        # parameter, 1 for a covariance that holds; a biased fit, or one whose covariance is too small in some
+        # direction, is far above it)
+        ls = result.least_squares
+        for values in (ls.values, ls.base.values(result.theta)):
+            error = values - ls.base.values(truth.theta)
+            z_all.append(error / ls.std)
+            assert error @ np.linalg.solve(ls.covariance, error) / len(error) < 2.5, (draw, np.sort(np.abs(z_all[-1])))
+        assert result.consistent_bodies.all()
+        for score in result.validation.joints:  # held out on another trajectory: at the noise
+            assert 0.9 * NOISE < score.rms["identified"] < 1.1 * NOISE, (score.joint, score.rms)
+    z = np.concatenate(z_all)
+    assert np.mean(np.abs(z) <= 3.0) >= 0.95 and np.sqrt(np.mean(z**2)) < 1.5, np.sort(np.abs(z))[-8:]
 
 
 # ----------------------------------------------------------------------------- the commands

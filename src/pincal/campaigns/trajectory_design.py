@@ -131,7 +131,7 @@ class _Stalled(Exception):
 def design_trajectory(limits: TrajectoryLimits, duration: float, period: float, harmonics: int, rate: float,
                       criterion: str = "cond", time_limit: float = 60.0, random_count: int = 20, starts: int = 3,
                       seed: int = 0, progress: Callable[[str], None] | None = None,
-                      started: float | None = None) -> TrajectoryPlan:
+                      started: float | None = None, max_evaluations: int | None = None) -> TrajectoryPlan:
     """Design an exciting trajectory (see the module's docstring).
 
     Args:
@@ -147,6 +147,8 @@ def design_trajectory(limits: TrajectoryLimits, duration: float, period: float, 
         seed: Seed of the random trajectories.
         progress: Called with a line of text at each step.
         started: ``time.monotonic()`` when the command began (default: now).
+        max_evaluations: Criterion evaluations each local optimisation may take (default: until it stops
+            gaining): with a time limit it cannot reach, the result no longer depends on the machine's speed.
 
     Raises:
         PincalError: An infeasible request: no trajectory meets the limits (naming the limit), or none
@@ -180,7 +182,8 @@ def design_trajectory(limits: TrajectoryLimits, duration: float, period: float, 
         say(f"optimising from random trajectory {index + 1} (condition number "
             f"{baseline.figures[index].condition_number:.4g}), start {runs} of at most {starts}")
         x0 = space.variables(baseline.trajectories[index])
-        run = _LocalRun(limits, space, excitation, criterion, grid, dense, deadline - reserve, space.trajectory(x0))
+        run = _LocalRun(limits, space, excitation, criterion, grid, dense, deadline - reserve, space.trajectory(x0),
+                        max_evaluations)
         out_of_time = run.optimise(x0)
         evaluations += run.evaluations
         stopped = "time limit" if out_of_time else stopped
@@ -283,9 +286,11 @@ class _LocalRun:
     """
 
     def __init__(self, limits: TrajectoryLimits, space: ShapeSpace, excitation: Excitation, criterion: str,
-                 grid: np.ndarray, dense: np.ndarray, deadline: float, start: FourierTrajectory) -> None:
+                 grid: np.ndarray, dense: np.ndarray, deadline: float, start: FourierTrajectory,
+                 max_evaluations: int | None = None) -> None:
         self.limits, self.space, self.excitation, self.criterion = limits, space, excitation, criterion
         self.grid, self.dense, self.deadline = grid, dense, deadline
+        self.budget = max_evaluations
         self.evaluations, self.last_gain, self.gained = 0, 0, np.inf
         self.improving: list[tuple[float, np.ndarray]] = []  # nearly penalty-free points, each better
         q, qd, qdd = start.at(dense)
@@ -302,6 +307,8 @@ class _LocalRun:
         if time.monotonic() > self.deadline:
             raise _OutOfTime
         if self.evaluations - self.last_gain > STALL_EVALUATIONS_PER_VARIABLE * len(x):
+            raise _Stalled
+        if self.budget is not None and self.evaluations >= self.budget:
             raise _Stalled
         self.evaluations += 1
         trajectory = self.space.trajectory(x)

@@ -50,6 +50,7 @@ def fit_blocks(regressor: TorqueRegressor, processed: Processed,
     overlap = int(math.ceil(OVERLAP_PERIODS * rate / cutoff)) * stride
     per_chunk = max(1, CHUNK * stride // processed.decimation)
     nonlinear = _nonlinear_columns(regressor)
+    steps = _step_columns(regressor)
     for grid, rows in zip(processed.piece_grids, processed.fit_rows):
         phase = int(rows[0]) % stride
         for start in range(0, len(rows), per_chunk):
@@ -62,7 +63,35 @@ def fit_blocks(regressor: TorqueRegressor, processed: Processed,
             flat[:, nonlinear] = lowpass(flat[:, nonlinear], rate, cutoff, order)
             local = (chosen - first) // stride
             known = lowpass(known, rate, cutoff, order) if np.any(known) else known
-            yield matrix[local], grid.torques[chosen] - known[local]
+            rows_matrix = matrix[local]
+            if stride > 1 and len(steps[0]):
+                rows_matrix.reshape(len(local), -1)[:, steps[0]] = _steps_at_full_rate(
+                    regressor, grid, first, last, chosen, steps, processed)
+            yield rows_matrix, grid.torques[chosen] - known[local]
+
+
+def _step_columns(regressor: TorqueRegressor) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The Coulomb columns, whose smooth sign steps within a few milliseconds at each reversal: their flattened
+    (joint, column) indices, each one's motor, and its gear factor ``G[motor, joint]``."""
+    p, gear = regressor.n_parameters, regressor.transmission.gear
+    picked = [(j * p + k, c.drive, gear[c.drive, j]) for j in range(regressor.n_joints)
+              for k in regressor.support(j) if (c := regressor.columns[k]).kind == "coulomb"]
+    index, motor, factor = (np.array(v) for v in zip(*picked)) if picked else (np.zeros(0, int),) * 3
+    return index.astype(int), motor.astype(int), factor.astype(float)
+
+
+def _steps_at_full_rate(regressor: TorqueRegressor, grid: Motion, first: int, last: int, chosen: np.ndarray,
+                        steps, processed: Processed) -> np.ndarray:
+    """The Coulomb columns at the fit rows, built and filtered on every grid sample as the torques were.
+
+    On the sub-grid the step of each reversal would fall up to ``stride`` samples from where the torques
+    have it; what the filter leaves of that misplaced step biased the friction and the parameters that
+    share its rows (0.8 standard deviations at 0.2 N m on a planned UR10 trajectory).
+    """
+    _, motor, factor = steps
+    features = regressor.coulomb_features(grid.qd[first:last])
+    columns = lowpass(features[:, motor] * factor, processed.rate, processed.cutoff, processed.order)
+    return columns[chosen - first]
 
 
 def _nonlinear_columns(regressor: TorqueRegressor) -> np.ndarray:

@@ -246,18 +246,19 @@ def _selection_parts(train_parts: list[_Part], settings: Settings, cutoff: float
     return fits, selections
 
 
-def _scores(regressor: TorqueRegressor, parts: list[_Part], ls) -> list[np.ndarray]:
-    """Per training recording, the (M, r) scores ``sum_j A_tj r_tj`` of its fit rows (weighted by the noise)."""
+def _scores(regressor: TorqueRegressor, parts: list[_Part], ls) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per training recording, its fit rows in time order: (M, n, r) the noise-weighted base columns and
+    (M, n) the weighted residuals."""
     base = ls.base.base
     out = []
     for part in parts:
         weights = np.where(part.usable & np.isfinite(ls.noise), 1.0 / np.where(np.isfinite(ls.noise), ls.noise, 1.0),
                            0.0)
-        scores = []
+        design, residuals = [], []
         for block, target in fit_blocks(regressor, part.processed, part.recording.payload):
-            residual = np.nan_to_num((block @ ls.theta - target) * weights)
-            scores.append(np.einsum("mjb,mj->mb", block[:, :, base] * weights[None, :, None], residual))
-        out.append(np.concatenate(scores))
+            residuals.append(np.nan_to_num((block @ ls.theta - target) * weights))
+            design.append(block[:, :, base] * weights[None, :, None])
+        out.append((np.concatenate(design), np.concatenate(residuals)))
     return out
 
 

@@ -14,10 +14,17 @@
    weighted design ``A`` (unit noise) where the residuals are white; the
    fit rows' filtered residuals are not (neighbours share the filter's
    response, and what the model misses is slow), so
-   :func:`robust_covariance` replaces it by the sandwich ``B S B`` with
-   ``S`` the long-run covariance of the scores ``g_t = A_t^T r_t``
-   (Newey-West, Bartlett weights): standard deviations that hold for
-   correlated and uneven residuals.
+   :func:`robust_covariance` replaces it by the sandwich ``B S B``, with
+   ``S`` the covariance of ``A^T e`` for residuals ``e`` that are, per joint,
+   a stationary process independent of the motion: its autocovariance
+   ``c_j(tau)``, estimated from the residuals themselves (a few scalars per
+   joint, Bartlett weights), gives
+   ``S = sum_j sum_tau w_tau c_j(tau) sum_t (a_jt a_j,t+tau^T + a_j,t+tau a_jt^T)``.
+   The Newey-West estimate of ``S`` from the scores' own cross-products
+   (an r x r matrix from as many rows as a few cut-off periods hold) has the
+   same diagonal on average, but its small eigenvalues are far too small:
+   on simulated truths the error's Mahalanobis length per parameter was 15
+   to 20 with it, 1.2 to 1.6 with this one (``benchmarks/dynamics_simulated.py``).
 """
 
 from __future__ import annotations
@@ -93,25 +100,32 @@ def weighted_least_squares(equations: Equations, scales: np.ndarray, nominal: np
     return LeastSquaresFit(base, base.values(theta), std, covariance, theta, noise)
 
 
-def robust_covariance(fit: LeastSquaresFit, scores: list[np.ndarray], lags: int | None = None) -> np.ndarray:
+def robust_covariance(fit: LeastSquaresFit, rows: list[tuple[np.ndarray, np.ndarray]],
+                      lags: int | None = None) -> np.ndarray:
     """The sandwich covariance ``B S B`` of the base parameters (see the module's docstring).
 
     Args:
         fit: Its ``covariance`` is the bread ``B`` (white, unit weighted noise).
-        scores: Per recording, (M, r) the scores ``g_t = sum_j A_tj r_tj`` of its fit rows in time order
-            (``A`` the weighted base columns, ``r`` the weighted residuals).
-        lags: Bartlett window (default Newey-West's ``4 (M / 100)^(2/9)``, at least 8).
+        rows: Per recording, its fit rows in time order: (M, n, r) the weighted base columns ``a_jt`` and
+            (M, n) the weighted residuals ``e_jt``.
+        lags: Bartlett window in fit rows (default ``4 (M / 100)^(2/9)``, at least 8: two cut-off periods).
     """
     r = fit.base.n_base
     middle = np.zeros((r, r))
-    for g in scores:
-        count = len(g)
+    for design, residuals in rows:
+        count = len(residuals)
         window = lags if lags is not None else max(8, int(np.ceil(4 * (count / 100) ** (2 / 9))))
-        middle += g.T @ g
-        for lag in range(1, min(window, count - 1) + 1):
-            weight = 1.0 - lag / (window + 1)
-            cross = g[lag:].T @ g[:-lag]
-            middle += weight * (cross + cross.T)
+        for j in range(residuals.shape[1]):
+            a, e = design[:, j, :], residuals[:, j]
+            if not np.any(e):
+                continue
+            shifted = e @ e / count * a  # sum over lags of w c(tau) a_{t+tau}, built as one (M, r) array
+            for lag in range(1, min(window, count - 1) + 1):
+                weight = (1.0 - lag / (window + 1)) * float(e[lag:] @ e[:-lag]) / count
+                shifted[:-lag] += weight * a[lag:]
+                shifted[lag:] += weight * a[:-lag]
+            middle += a.T @ shifted
+    middle = 0.5 * (middle + middle.T)
     bread = fit.covariance
     return bread @ middle @ bread
 
