@@ -75,8 +75,11 @@ def identified(name: str, folder: Path, seed: int) -> str:
     z = (ls.values - truth_base) / ls.std
     zc = (ls.base.values(result.theta) - truth_base) / ls.std
     ratio = np.array([s.rms["identified"] / NOISE for s in result.validation.joints])
+    error = ls.values - truth_base
+    length = error @ np.linalg.solve(ls.covariance, error) / len(error)  # 1 where the covariance holds
     return (f"    seed {seed}: base {ls.base.n_base}, identified {ls.base.n_identified}; LS z within 3: "
-            f"{np.mean(np.abs(z) <= 3):.0%}, max {np.abs(z).max():.2f}, RMS {np.sqrt(np.mean(z**2)):.2f}; "
+            f"{np.mean(np.abs(z) <= 3):.0%}, max {np.abs(z).max():.2f}, RMS {np.sqrt(np.mean(z**2)):.2f}, "
+            f"Mahalanobis per parameter {length:.2f}; "
             f"consistent fit within 3: {np.mean(np.abs(zc) <= 3):.0%}, max {np.abs(zc).max():.2f}, RMS "
             f"{np.sqrt(np.mean(zc**2)):.2f}; held-out RMS / noise {ratio.mean():.3f} (worst joint {ratio.max():.3f})")
 
