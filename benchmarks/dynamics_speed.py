@@ -22,7 +22,7 @@ import tempfile
 import time
 from pathlib import Path
 
-PINCAL = [sys.executable, "-m", "pincal.cli"]
+PINCAL = [sys.executable, "-m", "pincal"]
 #: The command line as `pincal` runs it, reporting its own peak resident memory on stderr when done.
 MEASURED = [sys.executable, "-c", "import resource, sys; from pincal.cli import main; code = main(sys.argv[1:]); "
             "print('peak', resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, file=sys.stderr); sys.exit(code)"]
