@@ -93,7 +93,9 @@ def run_dynamics(args) -> int:
     held = [parse_recording_argument(t, "--held-out") for t in args.held_out or []]
     robot = load_robot(args.robot, args.tool)
     transmission = _transmission(args, robot)
-    payload = _payload(args.payload)
+    from pincal.cli.options import payload_option
+
+    payload = payload_option(args.payload)
     settings = Settings(filter=FilterSettings(cutoff=args.cutoff), drives=DriveModel(terms, args.coulomb_velocity),
                         method=args.method, prior_weight=args.prior_weight, identify_gains=args.identify_gains)
     inputs = [robot.urdf_path, *(a.path for a in data), *(a.path for a in held)]
@@ -146,20 +148,6 @@ def _transmission(args, robot):
 
     return parse_transmission(robot.joint_names, args.gear_ratios, args.coupling, args.drive_gains,
                               args.position_offsets, args.motor_positions)
-
-
-def _payload(text: str | None):
-    if text is None:
-        return None
-    from pincal.dynamics.recording import Payload
-    from pincal.cli.options import numbers
-
-    values = numbers(text, 4, "--payload")
-    if not values[0] > 0:
-        from pincal.errors import PincalError
-
-        raise PincalError(f"--payload: the mass must be positive, not {values[0]:g} kg")
-    return Payload.point_mass(values[0], values[1:])
 
 
 def _read(argument, transmission, payload, topic, flag):

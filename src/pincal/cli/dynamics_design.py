@@ -151,7 +151,10 @@ def _limits(args, robot):
         "torque": "the URDF's effort limit, against the nominal model's inverse dynamics (RNEA)"
                   + (" with the --payload" if args.payload else ""),
     }
-    return TrajectoryLimits(robot, joints, effort_limits(robot), _payload(args.payload), _workspace(args), None), sources
+    from pincal.cli.options import payload_option
+
+    payload = payload_option(args.payload)
+    return TrajectoryLimits(robot, joints, effort_limits(robot), payload, _workspace(args), None), sources
 
 
 def _workspace(args):
@@ -209,19 +212,6 @@ def _merged(given, default):
     import numpy as np
 
     return np.where(np.isnan(given), default, given)
-
-
-def _payload(text: str | None):
-    from pincal.cli.options import numbers
-    from pincal.dynamics.recording import Payload
-    from pincal.errors import PincalError
-
-    if text is None:
-        return None
-    values = numbers(text, 4, "--payload")
-    if not values[0] > 0:
-        raise PincalError(f"--payload: the mass must be positive, not {values[0]:g} kg")
-    return Payload.point_mass(values[0], values[1:])
 
 
 # ----------------------------------------------------------------------------- identify --dynamics

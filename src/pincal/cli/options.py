@@ -165,6 +165,18 @@ _PRIOR = (Range("--prior length", 1e-9, 10.0, "m"), Range("--prior angle", 1e-9,
           Range("--prior offset", 1e-9, math.pi, "rad"))
 
 
+def payload_option(text: str | None):
+    """``--payload MASS,X,Y,Z`` (kg, m in the tool frame) as a point-mass payload of a recording, or None."""
+    if text is None:
+        return None
+    from pincal.dynamics.recording import Payload
+
+    values = numbers(text, 4, "--payload")
+    if not values[0] > 0:
+        raise PincalError(f"--payload: the mass must be positive, not {values[0]:g} kg")
+    return Payload.point_mass(values[0], values[1:])
+
+
 def prior_values(text: str) -> tuple[float, float, float] | None:
     """``--prior``: None for ``none``, the default's values for ``default``, else three tolerances in range."""
     from pincal.fit.prior import DEFAULT_PRIOR
