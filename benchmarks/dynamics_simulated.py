@@ -38,22 +38,30 @@ def case(name: str, seed: int) -> str:
     held = simulate_torques(truth, fourier_trajectory(robot, 15.0, rng), 100.0, NOISE, rng, jitter=0.2)
     result = pincal.identify_dynamics(robot, train, held_out=held)
     ls = result.least_squares
-    truth_base = ls.base.values(truth.theta)
-    z = (ls.values - truth_base) / ls.std
-    zc = (ls.base.values(result.theta) - truth_base) / ls.std
     ratio = np.array([s.rms["identified"] / NOISE for s in result.validation.joints])
-    error = ls.values - truth_base
-    length = error @ np.linalg.solve(ls.covariance, error) / len(error)  # 1 where the covariance holds
     weak = simulate_torques(truth, fourier_trajectory(robot, 3.0, rng, harmonics=2, period=3.0, margin=0.45),
                             100.0, 1.0, rng)
     short = pincal.identify_dynamics(robot, weak, held_out=held, settings=Settings(prior_weight=1.0))
     ls_ok = is_consistent(short.regressor, short.least_squares.theta)
     return (f"  {name:7s} {seed:4d}  held-out/noise {ratio.mean():.3f} (worst {ratio.max():.3f})  "
-            f"base {ls.base.n_base:3d}: LS z within 3: {np.mean(np.abs(z) <= 3):.0%}, max {np.abs(z).max():.2f}, "
-            f"RMS {np.sqrt(np.mean(z**2)):.2f}, Mahalanobis per parameter {length:.2f}; consistent fit: within 3: {np.mean(np.abs(zc) <= 3):.0%}, max "
-            f"{np.abs(zc).max():.2f}, RMS {np.sqrt(np.mean(zc**2)):.2f}  "
+            f"base {ls.base.n_base:3d}: {recovery(result, truth)}  "
             f"| weak data: LS bodies consistent {int(ls_ok.sum())}/{len(ls_ok)}, "
             f"default {int(short.consistent_bodies.sum())}/{len(ls_ok)}")
+
+
+def recovery(result, truth) -> str:
+    """The identified base parameters against the truth's, in least squares' standard deviations (z: share
+    within 3, largest, RMS) and along every direction (the Mahalanobis length per parameter, 1 where the whole
+    covariance holds); least squares, then the physically consistent fit."""
+    ls = result.least_squares
+    truth_base = ls.base.values(truth.theta)
+    error = ls.values - truth_base
+    z = error / ls.std
+    zc = (ls.base.values(result.theta) - truth_base) / ls.std
+    length = error @ np.linalg.solve(ls.covariance, error) / len(error)
+    return (f"LS z within 3: {np.mean(np.abs(z) <= 3):.0%}, max {np.abs(z).max():.2f}, RMS {np.sqrt(np.mean(z**2)):.2f}, "
+            f"Mahalanobis per parameter {length:.2f}; consistent fit: within 3: {np.mean(np.abs(zc) <= 3):.0%}, max "
+            f"{np.abs(zc).max():.2f}, RMS {np.sqrt(np.mean(zc**2)):.2f}")
 
 
 def main() -> None:

@@ -42,6 +42,9 @@ from pincal.dynamics.trajectory import fourier_trajectory, joint_limits  # noqa:
 from pincal.model.collision import self_collision  # noqa: E402
 from pincal.model.path_collision import PathCollision  # noqa: E402
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from dynamics_simulated import recovery  # noqa: E402
+
 ARMS = {"ur10": "tool0", "panda": "panda_link8", "kinova": "j2s6s200_end_effector", "xarm7": "link7"}
 NOISE = 0.2
 PINCAL = [sys.executable, "-m", "pincal"]
@@ -71,17 +74,9 @@ def identified(name: str, folder: Path, seed: int) -> str:
                             NOISE, noise, jitter=0.2)
     result = pincal.identify_dynamics(robot, read_recording(recording, robot), held_out=held)
     ls = result.least_squares
-    truth_base = ls.base.values(truth.theta)
-    z = (ls.values - truth_base) / ls.std
-    zc = (ls.base.values(result.theta) - truth_base) / ls.std
     ratio = np.array([s.rms["identified"] / NOISE for s in result.validation.joints])
-    error = ls.values - truth_base
-    length = error @ np.linalg.solve(ls.covariance, error) / len(error)  # 1 where the covariance holds
-    return (f"    seed {seed}: base {ls.base.n_base}, identified {ls.base.n_identified}; LS z within 3: "
-            f"{np.mean(np.abs(z) <= 3):.0%}, max {np.abs(z).max():.2f}, RMS {np.sqrt(np.mean(z**2)):.2f}, "
-            f"Mahalanobis per parameter {length:.2f}; "
-            f"consistent fit within 3: {np.mean(np.abs(zc) <= 3):.0%}, max {np.abs(zc).max():.2f}, RMS "
-            f"{np.sqrt(np.mean(zc**2)):.2f}; held-out RMS / noise {ratio.mean():.3f} (worst joint {ratio.max():.3f})")
+    return (f"    seed {seed}: base {ls.base.n_base}, identified {ls.base.n_identified}; {recovery(result, truth)}; "
+            f"held-out RMS / noise {ratio.mean():.3f} (worst joint {ratio.max():.3f})")
 
 
 def main() -> None:
