@@ -247,3 +247,27 @@ def test_log_axes_label_minor_ticks_only_where_there_is_room(low, high, labelled
     figure.canvas.draw()
     shown = {t.get_text() for t in ax.yaxis.get_minorticklabels() if t.get_text() and low <= t.get_position()[1] <= high}
     assert shown == labelled
+
+
+def test_the_model_selection_is_on_the_page(robots):
+    """Each candidate's held-out error and each prior width tried, as the JSON holds them, the chosen one marked."""
+    from pincal.campaigns.simulate import Perturbation
+    from pincal.fit.model_selection import candidates, select_model
+    from pincal.report.html_parts import length_text
+
+    robot = robots("ur10", "tool0")
+    rng = np.random.default_rng(1)
+    truth = perturbed_truth(robot, rng, Perturbation(harmonic=1e-3))
+    selection = select_model(robot, simulate_campaign(truth, 60, 20e-6, rng), candidates(robot)[0][:2])
+    report = report_dict(selection.result, INPUTS, selection=selection)
+    page = html_report(selection.result, report)
+    section = page[page.index('<section id="model-selection">'):]
+    section = section[:section.index("</section>")]
+    assert f"{selection.chosen} <strong>(chosen)</strong>" in section
+    for score in selection.scores:
+        assert f"<td>{score.name}" in section and length_text(score.rms_held_out) in section
+    assert len(selection.ladder) >= 2
+    for step in selection.ladder:
+        assert f"<td>{step.widths[0] * 1e3:g} mrad</td><td>{length_text(step.rms_held_out)}</td>" in section
+    geometric_only = calibrate(robot, simulate_campaign(truth, 30, 20e-6, rng))
+    assert 'id="model-selection"' not in html_report(geometric_only, report_dict(geometric_only, INPUTS))

@@ -52,6 +52,7 @@ def html_report(result, report: dict, validation=None, title: str | None = None)
         section("figures", "Figures", _figures_html(render_figures(result, report, validation))),
         section("parameters", "Parameters", _parameter_table(result)),
         section("identifiability", "Identifiability and uncertainty", _identifiability(result, report)),
+        _model_selection(report),
         section("settings", "Settings of the run", _settings(report)),
     ]
     body = "\n".join(s for s in sections if s)
@@ -59,6 +60,13 @@ def html_report(result, report: dict, validation=None, title: str | None = None)
         "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n"
         f"<title>{escape(title)}</title>\n<style>{CSS}</style>\n</head>\n<body>\n<main>\n{body}\n</main>\n</body>\n</html>\n"
     )
+
+
+def _model_selection(report: dict) -> str:
+    from pincal.report.model_selection_html import model_selection_html
+
+    content = model_selection_html(report.get("model_selection"))
+    return section("model-selection", "Model selection", content) if content else ""
 
 
 def _noise(result, report: dict) -> str:
