@@ -155,7 +155,8 @@ def numbers(text: str, count: int, flag: str) -> tuple[float, ...]:
     except ValueError:
         values = ()
     if len(values) != count or not all(math.isfinite(v) and abs(v) < MAX_MAGNITUDE for v in values):
-        raise PincalError(f"{flag} takes {count} comma-separated finite numbers, not '{text}'")
+        raise PincalError(f"{flag} takes {count} comma-separated finite numbers below {MAX_MAGNITUDE:g} in magnitude, "
+                          f"not '{text}'")
     return values
 
 
