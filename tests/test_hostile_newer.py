@@ -133,3 +133,29 @@ def test_a_signal_raised_inside_a_class_body_ends_the_run_as_the_signal(monkeypa
     monkeypatch.setattr("pincal.cli.options.check_options", a_bug)
     with pytest.raises(RuntimeError, match="a bug"):
         main(["identify", "ur5"])
+
+
+def test_a_joint_of_several_turns_may_read_beyond_one_turn(robots):
+    """Limits of two turns: 10 rad is a reading in radians; 700 (degrees) is not."""
+    from dataclasses import replace
+
+    import numpy as np
+
+    from pincal.dynamics.recording import TorqueRecording
+    from pincal.dynamics.recording_checks import check_recording
+    from pincal.errors import DataError
+
+    robot = robots("ur10", "tool0")
+    chain = list(robot.chain)
+    chain[5] = replace(chain[5], lower=-4 * np.pi, upper=4 * np.pi)
+    wide = replace(robot, chain=tuple(chain))
+    times = np.arange(100) * 0.01
+    positions = np.zeros((100, 6))
+    positions[:, 5] = 10.0 * np.sin(times)
+    recording = TorqueRecording("r.csv", robot.joint_names, times, positions, np.zeros((100, 6)),
+                                lines=np.arange(2, 102))
+    check_recording(wide, recording)
+    with pytest.raises(DataError, match="column 'wrist_3_joint'"):
+        check_recording(robot, recording)
+    with pytest.raises(DataError, match="positions in degrees"):
+        check_recording(wide, replace(recording, positions=np.degrees(positions)))

@@ -4,8 +4,8 @@ A recording in degrees, or with its clock in milliseconds, still gives a
 least-squares solution, and one that may even beat the URDF on a block of
 the same recording. So the units are judged on the recording itself:
 
-- a limited revolute joint read beyond any turn (more than 2 pi + 0.5 rad) is
-  not read in radians;
+- a limited revolute joint read beyond any turn (more than 2 pi + 0.5 rad, or
+  half a radian beyond limits of several turns) is not read in radians;
 - where velocities are recorded, the positions' derivative must agree with
   them in scale; a ratio of 180 / pi says the positions are in degrees, one
   of 1000 says the clock counts milliseconds (a gear ratio between a motor-side
@@ -21,7 +21,7 @@ import numpy as np
 
 from pincal.dynamics.recording import TorqueRecording
 from pincal.errors import DataError
-from pincal.io.units import DEGREE_HINT
+from pincal.io.units import degree_bound
 from pincal.model.robot import Robot
 
 #: Longest median step between samples [s] of a recording dynamics are identified from.
@@ -59,7 +59,7 @@ def _angles(robot: Robot, recording: TorqueRecording) -> None:
             continue
         readings = np.abs(recording.positions[:, k])
         worst = int(np.argmax(readings))
-        if readings[worst] > DEGREE_HINT:
+        if readings[worst] > degree_bound(joint.lower, joint.upper):
             raise DataError(f"{_place(recording, worst)}, column '{joint.name}': {recording.positions[worst, k]:.4g} "
                             f"rad is beyond any turn of this joint (its limits [{joint.lower:.4g}, {joint.upper:.4g}]): "
                             "positions in degrees? a recording gives radians")

@@ -63,6 +63,13 @@ class Units:
         return replace(table, joint_positions=joints, points=points, distances=distances, angles=angles)
 
 
+def degree_bound(lower: float, upper: float) -> float:
+    """Largest revolute reading [rad] taken as radians: one turn and a half radian, or half a radian beyond
+    limits of several turns (a continuous joint's infinite limits count as one turn)."""
+    widest = max(abs(lower), abs(upper))
+    return DEGREE_HINT if not np.isfinite(widest) else max(DEGREE_HINT, widest + 0.5)
+
+
 def unit_problems(robot: Chain, table) -> list[str]:
     """What in ``table`` looks like millimetres or degrees, each with its evidence."""
     out = []
@@ -76,10 +83,10 @@ def unit_problems(robot: Chain, table) -> list[str]:
                    "give --units mm to convert")
     for k, joint in enumerate(robot.chain):
         readings = np.abs(table.joint_positions[:, k])
-        if not joint.prismatic and readings.max() > DEGREE_HINT:
+        if not joint.prismatic and readings.max() > degree_bound(joint.lower, joint.upper):
             line = int(table.lines[int(np.argmax(readings))])
             out.append(f"{table.source}, line {line}, column '{joint.name}': reading {readings.max():.1f} looks "
-                       "like degrees (beyond 2 pi): give --angles deg to convert")
+                       "like degrees (beyond any turn of the joint): give --angles deg to convert")
     return out
 
 

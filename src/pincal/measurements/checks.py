@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from pincal.errors import DataError
-from pincal.io.units import DEGREE_HINT, MILLIMETRE_HINT, _median, unit_problems
+from pincal.io.units import MILLIMETRE_HINT, _median, degree_bound, unit_problems
 from pincal.model.robot import Robot
 
 
@@ -109,7 +109,7 @@ def check_units(robot: Robot, tables, known_lengths: dict[str, float] | None = N
 
 
 def _looks_like_degrees(robot: Robot, table) -> bool:
-    return any(not joint.prismatic and np.max(np.abs(table.joint_positions[:, k])) > DEGREE_HINT
+    return any(not joint.prismatic and np.max(np.abs(table.joint_positions[:, k])) > degree_bound(joint.lower, joint.upper)
                for k, joint in enumerate(robot.chain))
 
 

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pincal.errors import DataError
-from pincal.io.units import DEGREE_HINT, MILLIMETRE_HINT
+from pincal.io.units import MILLIMETRE_HINT, degree_bound
 from pincal.io.files import write_atomically
 from pincal.io.csv_checks import MAX_MAGNITUDE, QUATERNION_NORM_TOLERANCE, Row as _Row, listed as _listed
 from pincal.io.measurements_csv import _PLAIN_CELLS, _read_text, _records, _rpy_to_quaternion
@@ -147,7 +147,7 @@ def _joint_values(rows, header, joints, robot: Robot, source: str, lines: np.nda
         values = np.array([[row.number(i) for i in columns] for row in rows])
     for k, joint in enumerate(robot.chain):
         largest = np.max(np.abs(values[:, k]))
-        if not joint.prismatic and largest > DEGREE_HINT:
+        if not joint.prismatic and largest > degree_bound(joint.lower, joint.upper):
             line = int(lines[np.argmax(np.abs(values[:, k]))])
             raise DataError(f"{source}, line {line}, column '{joint.name}': {largest:g} looks like degrees; "
                             "joint values are radians")
