@@ -31,7 +31,8 @@ def main(argv: list[str] | None = None) -> int:
     """Run the command line; return the exit status."""
     if "numpy" not in sys.modules:  # (a caller that loaded numpy already keeps its BLAS threads)
         os.environ.update({name: "1" for name in _ONE_BLAS_THREAD})
-    parser = _parser()
+    words = sys.argv[1:] if argv is None else argv
+    parser = _parser(words[0] if words and words[0] in COMMANDS else None)
     args = parser.parse_args(argv)
     from pincal.errors import PincalError
     from pincal.io.outputs import Terminated
@@ -90,7 +91,17 @@ class _Version(argparse.Action):
         parser.exit()
 
 
-def _parser() -> argparse.ArgumentParser:
+#: Every command, in the order ``pincal --help`` lists them.
+COMMANDS = ("calibrate", "import-ur", "import-bag", "import-images", "identify", "simulate", "plan", "dynamics",
+            "demo", "compensate", "dh", "validate", "data")
+
+
+def _parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The command line's parser; with ``command``, only that command's (a run builds and imports no other)."""
+
+    def wanted(*names: str) -> bool:
+        return command is None or command in names
+
     parser = Parser(
         prog="pincal",
         description="Kinematic calibration of robot arms: measured tool positions in, corrected URDF out.",
@@ -100,10 +111,38 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action=_Version)
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    from pincal.cli import calibrate, campaigns
+    if wanted("calibrate"):
+        from pincal.cli import calibrate
 
-    calibrate.add_parser(commands)
+        calibrate.add_parser(commands)
+    if wanted("import-ur"):
+        _import_ur_parser(commands)
+    if wanted("import-bag"):
+        _import_bag_parser(commands)
+    if wanted("import-images"):
+        from pincal.cli import images
 
+        images.add_parser(commands)
+    if wanted("identify"):
+        _identify_parser(commands)
+    if wanted("simulate", "plan"):
+        from pincal.cli import campaigns
+
+        campaigns.add_parsers(commands)
+    if wanted("dynamics"):
+        from pincal.cli import dynamics
+
+        dynamics.add_parser(commands)
+    if wanted("demo"):
+        _demo_parser(commands)
+    if wanted("compensate", "dh", "validate"):
+        _use_commands(commands)
+    if wanted("data"):
+        _data_parser(commands)
+    return parser
+
+
+def _import_ur_parser(commands) -> None:
     imp = commands.add_parser(
         "import-ur", help="apply a UR factory calibration (ur_calibration YAML or calibration.conf) to a URDF",
         epilog="examples:\n  pincal import-ur ros_ur5e --calibration my_robot_calibration.yaml --out ur5e_cal.urdf\n"
@@ -115,11 +154,8 @@ def _parser() -> argparse.ArgumentParser:
     imp.add_argument("--out", required=True, help="calibrated URDF to write")
     imp.set_defaults(run=_run_import_ur)
 
-    _import_bag_parser(commands)
-    from pincal.cli import images
 
-    images.add_parser(commands)
-
+def _identify_parser(commands) -> None:
     ide = commands.add_parser(
         "identify", help="list the parameters that measurements can identify",
         epilog="examples:\n  pincal identify ur10 --tool tool0\n  pincal identify panda --measure pose\n"
@@ -146,12 +182,8 @@ def _parser() -> argparse.ArgumentParser:
                      "offsets, rotor inertia): each with what it combines, from the chain's structure")
     ide.set_defaults(run=_run_identify)
 
-    campaigns.add_parsers(commands)
-    from pincal.cli import dynamics
 
-    dynamics.add_parser(commands)
-
-
+def _demo_parser(commands) -> None:
     demo = commands.add_parser(
         "demo", help="end-to-end run on a simulated UR10 with a laser tracker",
         epilog="example:\n  pincal demo --out-dir pincal-demo\n", formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -159,8 +191,9 @@ def _parser() -> argparse.ArgumentParser:
     demo.add_argument("--out-dir", default="pincal-demo", help="where to write the results (default pincal-demo)")
     demo.add_argument("--seed", type=int, default=0)
     demo.set_defaults(run=_run_demo)
-    _use_commands(commands)
 
+
+def _data_parser(commands) -> None:
     data = commands.add_parser(
         "data", help="the real data sets shipped with pincal: list them, or print one's path",
         epilog="examples:\n  pincal data\n  pincal calibrate talos --data \"$(pincal data talos.csv)\" "
@@ -170,7 +203,6 @@ def _parser() -> argparse.ArgumentParser:
     data.add_argument("name", nargs="?", metavar="NAME",
                       help="a shipped file (talos.csv, README.md, ...): print its path alone")
     data.set_defaults(run=_run_data)
-    return parser
 
 
 def _import_bag_parser(commands) -> None:
