@@ -62,7 +62,7 @@ CSS = """
 body{margin:0;background:#f4f5f7;color:#222;font:14px/1.45 system-ui,-apple-system,"Segoe UI",Roboto,
 "DejaVu Sans",sans-serif}
 main{max-width:1180px;margin:0 auto;padding:16px 28px 40px;background:#fff;min-height:100vh}
-h1{font-size:24px;margin:10px 0 12px}
+h1{font-size:24px;margin:10px 0 12px;overflow-wrap:anywhere}
 h2{font-size:19px;border-bottom:2px solid #d0d4da;padding-bottom:4px;margin:30px 0 12px}
 h3{font-size:15px;margin:18px 0 6px}
 nav{margin:10px 0 0;font-size:13px}
@@ -95,6 +95,8 @@ figure{margin:0}
 figure.wide{grid-column:1/-1}
 figure img{display:block;max-width:100%;height:auto;margin:0 auto;border:1px solid #e3e6ea}
 figcaption{font-size:12.5px;color:#555;margin-top:4px}
+@media (max-width:760px){main{padding:10px 12px 30px}table{display:block;overflow-x:auto;max-width:100%}
+.figures{grid-template-columns:1fr}}
 """
 
 
