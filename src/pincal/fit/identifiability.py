@@ -198,9 +198,7 @@ def identify(
             if lengths[k] > tolerance:
                 basis = np.column_stack([basis, columns[:, k] / lengths[k]])
                 free[i] = True
-    unidentifiable = tuple(
-        _merge(i, small, free, param.names) for i in range(param.size) if allowed[i] and not free[i]
-    )
+    unidentifiable = _merges([i for i in range(param.size) if allowed[i] and not free[i]], small, free, param.names)
     weak: tuple[WeakParameter, ...] = ()
     if noise_level is not None:
         free, weak = noise_level.apply(small, norms, free, param)
@@ -256,12 +254,21 @@ def right_singular(matrix: np.ndarray, full: bool = False) -> tuple[np.ndarray, 
     return s, vt
 
 
-def _merge(i: int, small: np.ndarray, free: np.ndarray, names: tuple[str, ...]) -> Unidentifiable:
-    """What the dependent column ``i`` is a combination of."""
-    if not free.any() or np.linalg.norm(small[:, i]) == 0:
-        return Unidentifiable(names[i], ())
-    coefficients = np.linalg.lstsq(small[:, free], small[:, i], rcond=None)[0]
+def _merges(dependent: list[int], small: np.ndarray, free: np.ndarray,
+            names: tuple[str, ...]) -> tuple[Unidentifiable, ...]:
+    """What each dependent column is a combination of (one least-squares solve for all of them)."""
+    if not dependent:
+        return ()
+    if not free.any():
+        return tuple(Unidentifiable(names[i], ()) for i in dependent)
     kept = np.flatnonzero(free)
-    strength = np.abs(coefficients)
-    order = [j for j in np.argsort(-strength) if strength[j] > 0.05 * strength.max()][:6]
-    return Unidentifiable(names[i], tuple(names[kept[j]] for j in order))
+    coefficients = np.linalg.lstsq(small[:, free], small[:, dependent], rcond=None)[0]
+    out = []
+    for column, i in enumerate(dependent):
+        strength = np.abs(coefficients[:, column])
+        if np.linalg.norm(small[:, i]) == 0 or not strength.max() > 0:
+            out.append(Unidentifiable(names[i], ()))
+            continue
+        order = [j for j in np.argsort(-strength) if strength[j] > 0.05 * strength.max()][:6]
+        out.append(Unidentifiable(names[i], tuple(names[kept[j]] for j in order)))
+    return tuple(out)
