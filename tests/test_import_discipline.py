@@ -153,3 +153,36 @@ def test_compensate_imports_neither_the_fit_nor_figures(tmp_path, calibration_re
     """)
     assert (tmp_path / "o.csv").is_file()
     assert _fitting(modules) == [] and "yaml" not in modules
+
+
+#: Modules a calibration of marker positions has no use for: the other kinds' models, the camera's,
+#: and the standard library's package metadata and resource readers (the version is a constant).
+OTHER_KINDS = ("pincal.measurements.ball_bar", "pincal.measurements.bearing", "pincal.measurements.distance",
+               "pincal.measurements.fixed_point", "pincal.measurements.plane", "pincal.measurements.pose",
+               "pincal.measurements.image", "pincal.measurements.camera", "pincal.measurements.intrinsics",
+               "pincal.measurements.image_files", "importlib.metadata", "importlib.resources")
+
+
+def test_a_calibration_of_markers_imports_only_its_own_kind(tmp_path):
+    """A whole run on marker rows (report written) loads the marker model and none of the other kinds."""
+    args = ["calibrate", "talos", "--data", str(DATA / "talos.csv"), "--tool", "gripper_left_base_link",
+            "--out", str(tmp_path / "c.urdf"), "--report", str(tmp_path / "r.json"), "--quiet", "--model", "geometric"]
+    modules = _imported(f"""
+        from pincal.cli.main import main
+        assert main({args!r}) == 0
+    """)
+    assert json.loads((tmp_path / "r.json").read_text())["pincal_version"]
+    assert "pincal.measurements.position" in modules
+    assert sorted(m for m in modules if m in OTHER_KINDS) == []
+
+
+def test_a_calibration_of_poses_loads_the_pose_kind(tmp_path):
+    """The lazy kinds still load where they are used: pose rows bring the pose model (and no camera)."""
+    args = ["calibrate", "ur10", "--data", str(DATA / "ur10.csv"), "--tool", "tool0", "--out",
+            str(tmp_path / "c.urdf"), "--report", str(tmp_path / "r.json"), "--quiet", "--model", "geometric"]
+    modules = _imported(f"""
+        from pincal.cli.main import main
+        assert main({args!r}) == 0
+    """)
+    assert "pincal.measurements.pose" in modules
+    assert not {"pincal.measurements.image", "pincal.measurements.camera"} & modules

@@ -32,10 +32,12 @@ except ModuleNotFoundError:  # Python 3.10
 
 
 def _version() -> str:
-    text = (REPO / "pyproject.toml").read_text(encoding="utf-8")
+    """The version in the source (``pincal.__version__``), which pyproject.toml names as the package's."""
     if tomllib is not None:
-        return tomllib.loads(text)["project"]["version"]
-    return next(line.split('"')[1] for line in text.splitlines() if line.startswith("version ="))
+        project = tomllib.loads((REPO / "pyproject.toml").read_text(encoding="utf-8"))
+        assert project["tool"]["setuptools"]["dynamic"]["version"] == {"attr": "pincal.__version__"}
+    text = (REPO / "src" / "pincal" / "__init__.py").read_text(encoding="utf-8")
+    return next(line.split('"')[1] for line in text.splitlines() if line.startswith("__version__ ="))
 
 
 @pytest.fixture(scope="module")
@@ -78,7 +80,10 @@ def _run(venv: Path, cwd: Path, *argv: str) -> subprocess.CompletedProcess:
 
 
 def test_the_sdist_and_wheel_hold_the_package_data(dist):
-    wheel = zipfile.ZipFile(next(dist.glob("pincal-*.whl"))).namelist()
+    archive = zipfile.ZipFile(next(dist.glob("pincal-*.whl")))
+    metadata = next(n for n in archive.namelist() if n.endswith(".dist-info/METADATA"))
+    assert f"\nVersion: {_version()}\n" in archive.read(metadata).decode()  # the metadata's version is the source's
+    wheel = archive.namelist()
     for name in ("pincal/robots/defaults.json", "pincal/robots/fanuc_r2000ic_165f.urdf", "pincal/robots/ros_ur5.urdf",
                  "pincal/data/talos.csv", "pincal/data/fr3.csv", "pincal/data/README.md",
                  "pincal/data/LICENSE-Apache-2.0.txt", "pincal/data/LICENSE-MIT-fr3.txt", "pincal/cli/main.py"):

@@ -56,14 +56,14 @@ _EXPORTS = {
     "read_recording": "pincal.dynamics.recording_csv",
 }
 
+#: The one place of the version: the package's metadata is built from it (pyproject.toml reads it),
+#: and the reports print it without importlib.metadata, which costs a command more than its small fits.
+__version__ = "0.1.0"
+
 __all__ = sorted(_EXPORTS) + ["__version__"]
 
 
 def __getattr__(name: str):
-    if name == "__version__":  # one place: pyproject.toml, as installed (read only when asked: --help stays fast)
-        from importlib.metadata import version
-
-        return version("pincal")
     module = _EXPORTS.get(name)
     if module is None:
         raise AttributeError(f"module 'pincal' has no attribute '{name}'")

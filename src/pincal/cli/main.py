@@ -78,7 +78,7 @@ def _ending_within(exc: BaseException) -> BaseException | None:
 
 
 class _Version(argparse.Action):
-    """``--version``: the installed version, read only when asked (importlib.metadata costs more than --help)."""
+    """``--version``: the installed version."""
 
     def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS,
                  help="show pincal's version and exit"):

@@ -28,8 +28,7 @@ from pincal.fit.stage_identifiability import check_redundancy, stage_identifiabi
 from pincal.fit.stages import BASE_AND_TOOL, DEFAULT_STAGES, FULL, JOINT_ERRORS, OFFSETS, Stage  # noqa: F401
 from pincal.fit.start import initial_campaign
 from pincal.fit.weak_directions import NoiseLevelTest
-from pincal.measurements import MeasurementModel, PointDistance
-from pincal.measurements.intrinsics import intrinsics_priors
+from pincal.measurements import MeasurementModel, PointDistance, is_kind
 from pincal.model.joint_errors import JointErrorModel
 from pincal.model.parametrisation import Parametrisation
 from pincal.model.robot import Robot
@@ -279,7 +278,7 @@ def _run_stages(state: _FitState, stages: tuple[Stage, ...], settings: _Settings
             hold = prior is None and last and (round_ > 0 or noise == "known")
             if round_ > 0 and not changed and not (hold and not held and identifiability.weak):
                 break
-            known = settings.known_distances + bind(param, intrinsics_priors(level.models))  # camera files as priors
+            known = settings.known_distances + bind(param, _intrinsics_priors(level.models))
             problem = CalibrationProblem(param, bind(param, level.models), prior, known, family)
             candidates = stage.candidates(param)
             test = None if opening else NoiseLevelTest(tolerances, readings, level.ratio, hold)
@@ -295,6 +294,15 @@ def _run_stages(state: _FitState, stages: tuple[Stage, ...], settings: _Settings
             results.append(StageResult(name, identifiability.free, solved))
             phi, scale_seen, n_free, held = solved.phi, gauge is None, identifiability.n_identifiable, hold
     return _FitState(param, phi, level, tuple(results), identifiability, target, scale_seen, n_free, held)
+
+
+def _intrinsics_priors(models: Sequence) -> tuple:
+    """The camera files held as priors on their sessions' intrinsics (none without image rows)."""
+    if not any(is_kind(m, "ImagePoints") for m in models):
+        return ()
+    from pincal.measurements.intrinsics import intrinsics_priors
+
+    return intrinsics_priors(models)
 
 
 def _solve_bounded(target, phi: np.ndarray, identifiability: Identifiability, options: SolverOptions, gauge):

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from pincal.measurements.pose import PoseMeasurements
+from pincal.measurements import is_kind
 from pincal.fit.sessions import bind_one
 
 #: Names of the two weightings.
@@ -94,12 +94,12 @@ def effective_weighting(weighting: str, noise: str) -> str:
 
 def has_poses(measurements) -> bool:
     """True if any measurement model holds pose rows."""
-    return any(isinstance(m, PoseMeasurements) for m in _models(measurements))
+    return any(is_kind(m, "PoseMeasurements") for m in _models(measurements))
 
 
 def reweighted(measurements, factor: float):
     """The measurements with every pose model's lever times ``factor`` (the others as they are)."""
-    models = [replace(m, lever=m.lever * factor) if isinstance(m, PoseMeasurements) else m
+    models = [replace(m, lever=m.lever * factor) if is_kind(m, "PoseMeasurements") else m
               for m in _models(measurements)]
     return models if isinstance(measurements, (list, tuple)) else models[0]
 
@@ -113,7 +113,7 @@ def pose_scatter(result, measurements) -> tuple[float, float, float]:
     positions, orientations, levered = [], [], []
     outliers = result.outliers or [()] * len(_models(measurements))
     for model, out in zip(_models(measurements), outliers):
-        if not isinstance(model, PoseMeasurements):
+        if not is_kind(model, "PoseMeasurements"):
             continue
         judged = bind_one(result.param, model.subset(np.setdiff1d(np.arange(model.n_rows), out)))
         positions.append(judged.position_errors(result.param, result.phi).reshape(-1))

@@ -21,16 +21,20 @@ model gets a stand-in of the same session and the same parameter needs:
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from pincal.errors import DataError
 from pincal.model.kinematics import chain_state
-from pincal.measurements.bearing import Bearings
+from pincal.measurements import is_kind
 from pincal.measurements.position import PositionMeasurements
 from pincal.fit.registration import points_given_base
 from pincal.model.robot import Robot
 from pincal.transforms import se3
+
+if TYPE_CHECKING:
+    from pincal.measurements.bearing import Bearings
 
 #: Sightings two stations must share to be oriented on each other.
 MIN_SHARED_SIGHTINGS = 8
@@ -38,7 +42,7 @@ MIN_SHARED_SIGHTINGS = 8
 
 def start_models(robot: Robot, models: Sequence) -> tuple:
     """The models with each direction model replaced by its stand-in for the start (others as given)."""
-    bearings = [m for m in models if isinstance(m, Bearings)]
+    bearings = [m for m in models if is_kind(m, "Bearings")]
     stand_ins = _bearing_stand_ins(robot, bearings) if bearings else {}
     out = []
     for model in models:

@@ -26,6 +26,8 @@ class Chain(Protocol):
 MILLIMETRE_HINT = 20.0
 #: Revolute readings beyond this [rad] look like degrees.
 DEGREE_HINT = 2.0 * np.pi + 0.5
+#: One arc second [rad].
+ARCSEC = np.pi / (180.0 * 3600.0)
 _SCALES = {"m": 1.0, "mm": 1e-3, "rad": 1.0, "deg": np.pi / 180.0}
 
 

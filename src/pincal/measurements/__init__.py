@@ -1,18 +1,52 @@
-"""Measurement models: each gives its residual and its Jacobian (the surface of :class:`MeasurementModel`)."""
+"""Measurement models: each gives its residual and its Jacobian (the surface of :class:`MeasurementModel`).
+
+Each kind is imported when it is first named (``pincal.measurements.BallBar``):
+a command reads one or two kinds, and importing all of them would cost it
+more than its fit of a small data set.
+"""
 
 from __future__ import annotations
 
-from pincal.measurements.ball_bar import BallBar
-from pincal.measurements.bearing import Bearings
-from pincal.measurements.distance import DistanceMeasurements
-from pincal.measurements.fixed_point import FixedPoints
-from pincal.measurements.marker_distance import MarkerDistance
-from pincal.measurements.model import MeasurementModel
-from pincal.measurements.plane import PlaneContacts
-from pincal.measurements.point_distance import PointDistance
-from pincal.measurements.pose import PoseMeasurements
-from pincal.measurements.position import PositionMeasurements
-from pincal.measurements.scalar import unmeasured_points
+import importlib
+import sys
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from pincal.measurements.pose import PoseMeasurements
+    from pincal.measurements.position import PositionMeasurements
+
+_KINDS = {
+    "BallBar": "ball_bar",
+    "Bearings": "bearing",
+    "DistanceMeasurements": "distance",
+    "FixedPoints": "fixed_point",
+    "ImagePoints": "image",
+    "MarkerDistance": "marker_distance",
+    "MeasurementModel": "model",
+    "PlaneContacts": "plane",
+    "PointDistance": "point_distance",
+    "PoseMeasurements": "pose",
+    "PositionMeasurements": "position",
+    "unmeasured_points": "scalar",
+}
+
+
+def __getattr__(name: str):
+    module = _KINDS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'pincal.measurements' has no attribute '{name}'")
+    return getattr(importlib.import_module(f"pincal.measurements.{module}"), name)
+
+
+def is_kind(model, name: str) -> bool:
+    """``isinstance(model, NAME)`` for a kind named as in this package (``"Bearings"``), without importing its module.
+
+    No model of a kind exists before its module is imported, so a report or a
+    start that asks a file of marker positions whether it holds bearings hears
+    no without loading the bearing models.
+    """
+    module = sys.modules.get(f"pincal.measurements.{_KINDS[name]}")
+    return module is not None and isinstance(model, getattr(module, name))
 
 
 def unmeasured(
@@ -23,10 +57,14 @@ def unmeasured(
     ``lever`` [m per rad] weighs the orientation of poses."""
     import numpy as np
 
+    from pincal.measurements.pose import PoseMeasurements
+    from pincal.measurements.scalar import unmeasured_points
+
     if measure == "pose":
         n = len(joint_positions)
         return PoseMeasurements(joint_positions, np.zeros((n, 3)), np.tile(np.eye(3), (n, 1, 1)), 1.0, lever)
     return unmeasured_points(joint_positions, n_markers)
 
-__all__ = ["BallBar", "Bearings", "MarkerDistance", "DistanceMeasurements", "FixedPoints", "MeasurementModel", "PlaneContacts", "PointDistance",
-           "PoseMeasurements", "PositionMeasurements", "unmeasured"]
+
+__all__ = ["BallBar", "Bearings", "MarkerDistance", "DistanceMeasurements", "FixedPoints", "ImagePoints", "MeasurementModel",
+           "PlaneContacts", "PointDistance", "PoseMeasurements", "PositionMeasurements", "is_kind", "unmeasured"]

@@ -27,11 +27,10 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from pincal.io.units import ARCSEC
 from pincal.measurements.position import PositionMeasurements
 from pincal.model.parametrisation import Parametrisation
 
-#: One arc second [rad].
-ARCSEC = np.pi / (180.0 * 3600.0)
 
 
 def angles_of(points: np.ndarray) -> np.ndarray:

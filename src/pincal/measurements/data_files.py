@@ -29,8 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from pincal.errors import DataError, PincalError
-from pincal.io.units import Units
-from pincal.measurements.bearing import ARCSEC
+from pincal.io.units import ARCSEC, Units
 from pincal.measurements.from_table import POSE_DIRECTIONS, ReadOptions
 
 _KEYS = ("noise", "lever", "session", "pose-direction", "units", "angles", "arcsec", "px", "camera", "board",
@@ -218,14 +217,14 @@ def load_campaign(robot, files: list[DataFile], known_lengths: dict[str, float] 
     from pincal.measurements.from_table import parts_from_table
     from dataclasses import replace
 
-    from pincal.measurements.image_files import detect_in_table
-
     check_sessions(files)
     tables, parts, notes, warnings, images = [], [], [], [], []
     for f in files:
         table = f.units.to_si(robot, read_measurements(f.path, robot.joint_names, rpy_unit=f.units.angle_scale))
         options = f.options
         if table.images is not None:  # the board detected in each row's image: the pixels of image rows
+            from pincal.measurements.image_files import detect_in_table
+
             table, detections = detect_in_table(table, options.board, *_size_told(options))
             options = replace(options, image_size=detections.size)
             skipped, partial = detections.messages()

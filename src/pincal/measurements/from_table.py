@@ -29,18 +29,10 @@ import numpy as np
 import pinocchio as pin
 
 from pincal.errors import DataError
-from pincal.measurements.ball_bar import BallBar
-from pincal.measurements.bearing import ARCSEC, Bearings
-from pincal.measurements.distance import DistanceMeasurements
-from pincal.measurements.fixed_point import FixedPoints
-from pincal.measurements.image import INTRINSICS, MOUNTS, ImagePoints
-from pincal.measurements.plane import PlaneContacts
-from pincal.measurements.pose import PoseMeasurements
-from pincal.measurements.position import PositionMeasurements
+from pincal.io.units import ARCSEC
+from pincal.measurements.vocabulary import INTRINSICS, MOUNTS, POSE_DIRECTIONS
 
-#: How pose rows are given: the measured frame's pose in the instrument frame,
-#: or the instrument's pose in the measured frame (a wrist camera's view of a fixed board).
-POSE_DIRECTIONS = ("frame-in-instrument", "instrument-in-frame")
+# Each kind's model is imported by its builder: a file of one kind imports that one (and the command starts sooner).
 
 
 @dataclass(frozen=True)
@@ -226,12 +218,16 @@ def _payload(table, rows, options: ReadOptions) -> np.ndarray | None:
 
 
 def _markers(table, rows, options: ReadOptions, session: str) -> list[TablePart]:
+    from pincal.measurements.position import PositionMeasurements
+
     model = PositionMeasurements(table.joint_positions[rows], table.points[rows], options.sigma,
                                  _payload(table, rows, options), session=session)
     return [_part(model, table, rows)]
 
 
 def _poses(table, rows, options: ReadOptions, session: str) -> list[TablePart]:
+    from pincal.measurements.pose import PoseMeasurements
+
     seen = np.isfinite(table.points[rows, :, 0])
     oriented = np.isfinite(table.orientations[rows, :, 0])
     if (seen & ~oriented).any():
@@ -254,18 +250,24 @@ def _poses(table, rows, options: ReadOptions, session: str) -> list[TablePart]:
 
 
 def _contacts(table, rows, options: ReadOptions, session: str) -> list[TablePart]:
+    from pincal.measurements.plane import PlaneContacts
+
     model = PlaneContacts(table.joint_positions[rows], tuple(table.planes[r] for r in rows), options.sigma,
                           session=session)
     return [_part(model, table, rows)]
 
 
 def _fixed_points(table, rows, options: ReadOptions, session: str) -> list[TablePart]:
+    from pincal.measurements.fixed_point import FixedPoints
+
     model = FixedPoints(table.joint_positions[rows], tuple(table.fixed_points[r] for r in rows), options.sigma,
                         session=session)
     return [_part(model, table, rows)]
 
 
 def _ball_bar(table, rows, options: ReadOptions, session: str) -> list[TablePart]:
+    from pincal.measurements.ball_bar import BallBar
+
     model = BallBar(table.joint_positions[rows], tuple(table.fixed_points[r] for r in rows),
                     np.array(table.distances[rows]), options.sigma, session=session)
     return [_part(model, table, rows)]
@@ -273,6 +275,8 @@ def _ball_bar(table, rows, options: ReadOptions, session: str) -> list[TablePart
 
 def _distances(table, rows, options: ReadOptions, session: str) -> list[TablePart]:
     """Pairs of rows (the same name in the ``pair`` column) whose tool points are ``distance`` apart."""
+    from pincal.measurements.distance import DistanceMeasurements
+
     pairs: dict[str, list[int]] = {}
     for r in rows:
         pairs.setdefault(table.pairs[r], []).append(int(r))
@@ -297,11 +301,15 @@ def _distances(table, rows, options: ReadOptions, session: str) -> list[TablePar
 
 
 def _bearings(table, rows, options: ReadOptions, session: str) -> list[TablePart]:
+    from pincal.measurements.bearing import Bearings
+
     model = Bearings(table.joint_positions[rows], np.array(table.angles[rows]), options.angle_sigma, session=session)
     return [_part(model, table, rows)]
 
 
 def _images(table, rows, options: ReadOptions, session: str) -> list[TablePart]:
+    from pincal.measurements.image import ImagePoints
+
     if options.target is None or (options.camera is None and options.image_size is None):
         raise DataError(f"{table.source}: image rows (u, v columns) need their target and the camera, or the image "
                         "size to estimate the camera: --data FILE:board=9x6x0.03,camera=CAMERA.yaml (or "

@@ -35,12 +35,9 @@ import numpy as np
 from pincal.io.boards import grid_corners
 from pincal.measurements.camera import CameraModel, intrinsics_jacobian, project, target_in_camera
 from pincal.measurements.pose import PoseMeasurements
+from pincal.measurements.vocabulary import INTRINSICS, MOUNTS
 from pincal.model.parametrisation import Parametrisation
 
-#: How the camera is mounted: standing still and watching the tool, or on the tool watching a fixed target.
-MOUNTS = ("fixed", "wrist")
-#: How the camera's intrinsics are taken: as given, estimated near the given ones, or estimated freely.
-INTRINSICS = ("fixed", "prior", "free")
 
 
 @dataclass(frozen=True)

@@ -8,13 +8,24 @@ from __future__ import annotations
 
 import json
 from functools import lru_cache
-from importlib import resources
 from pathlib import Path
 
 
 @lru_cache(maxsize=1)
+def _folder() -> Path:
+    """The installed ``pincal.robots`` folder (files on disk: the URDFs are handed to Pinocchio by path).
+
+    Its module's path, not ``importlib.resources``: the same folder, without
+    the import that costs every command more than reading the file.
+    """
+    import pincal.robots
+
+    return Path(pincal.robots.__file__).parent
+
+
+@lru_cache(maxsize=1)
 def _defaults() -> dict[str, dict]:
-    text = resources.files("pincal.robots").joinpath("defaults.json").read_text(encoding="utf-8")
+    text = (_folder() / "defaults.json").read_text(encoding="utf-8")
     return {name: entry for name, entry in json.loads(text).items() if not name.startswith("_")}
 
 
@@ -29,7 +40,7 @@ def catalogue_urdf(robot: str) -> Path | None:
     entry = _defaults().get(robot)
     if not entry or "urdf" not in entry:
         return None
-    return Path(str(resources.files("pincal.robots").joinpath(entry["urdf"])))
+    return _folder() / entry["urdf"]
 
 
 def ur_model(robot: str) -> str | None:

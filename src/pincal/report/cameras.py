@@ -11,10 +11,15 @@ size. :func:`calibrated_cameras` gives each as a
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
-from pincal.measurements.camera import CameraModel
-from pincal.measurements.image import ImagePoints
+from pincal.measurements import is_kind
+
+if TYPE_CHECKING:
+    from pincal.measurements.camera import CameraModel
+    from pincal.measurements.image import ImagePoints
 
 
 def _image_models(result) -> list[tuple[ImagePoints, object, np.ndarray, np.ndarray]]:
@@ -22,7 +27,7 @@ def _image_models(result) -> list[tuple[ImagePoints, object, np.ndarray, np.ndar
     out = []
     for model in result.problem.measurements:
         inner, view = getattr(model, "model", model), getattr(model, "view", None)
-        if not isinstance(inner, ImagePoints):
+        if not is_kind(inner, "ImagePoints"):
             continue
         if view is None:
             param, local, indices = result.param, result.phi, np.arange(result.param.size)

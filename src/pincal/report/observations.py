@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from pincal.measurements.bearing import ARCSEC, Bearings
-from pincal.measurements.image import ImagePoints
+from pincal.io.units import ARCSEC
+from pincal.measurements import is_kind
 
 
 def _own(model, result, phi: np.ndarray):
@@ -27,9 +27,9 @@ def observation_errors(result, phi: np.ndarray | None = None) -> list[tuple[str,
     out = []
     for model in result.problem.measurements:
         inner, (param, local) = _own(model, result, phi)
-        if isinstance(inner, Bearings):
+        if is_kind(inner, "Bearings"):
             out.append((model.session, "bearings", "arcsec", inner.angle_errors(param, local) / ARCSEC))
-        elif isinstance(inner, ImagePoints):
+        elif is_kind(inner, "ImagePoints"):
             out.append((model.session, "images", "px", inner.pixel_errors(param, local)))
     return out
 
@@ -40,7 +40,7 @@ def observations_section(result) -> list[dict]:
     out = []
     for (session, kind, unit, errors), (_, _, _, nominal) in zip(observation_errors(result), before):
         inner = next(getattr(m, "model", m) for m in result.problem.measurements if m.session == session
-                     and isinstance(getattr(m, "model", m), Bearings if kind == "bearings" else ImagePoints))
+                     and is_kind(getattr(m, "model", m), "Bearings" if kind == "bearings" else "ImagePoints"))
         stated = inner.sigma / ARCSEC if kind == "bearings" else inner.sigma
         out.append({
             "session": session, "kind": kind, "unit": unit, "count": int(errors.shape[0]),
@@ -67,9 +67,9 @@ def observation_lines(report: dict) -> list[str]:
 def noise_unit(model) -> tuple[str, float]:
     """The unit a model's noise is told in, and the size of one of it in the model's own units."""
     inner = getattr(model, "model", model)
-    if isinstance(inner, Bearings):
+    if is_kind(inner, "Bearings"):
         return "arcsec per angle", ARCSEC
-    if isinstance(inner, ImagePoints):
+    if is_kind(inner, "ImagePoints"):
         return "px per coordinate", 1.0
     return "mm per coordinate", 1e-3
 
@@ -105,9 +105,9 @@ def metric_noise(result, sigma: float) -> tuple[float, int] | None:
     None for other kinds (their noise is already per coordinate in metres)."""
     model = result.problem.measurements[0]
     inner, (param, local) = _own(model, result, result.phi)
-    if isinstance(inner, Bearings):
+    if is_kind(inner, "Bearings"):
         return sigma * float(np.linalg.norm(inner.targets(param, local)[inner.seen], axis=1).mean()), 2
-    if isinstance(inner, ImagePoints):
+    if is_kind(inner, "ImagePoints"):
         depth = float(inner.in_camera(param, local)[inner.seen][:, 2].mean())
         return sigma * depth / np.sqrt(inner.camera.fx * inner.camera.fy), 2
     return None
