@@ -60,6 +60,7 @@ def one_step_cross_validation(
 def _dense_steps(result: CalibrationResult, target, free: np.ndarray, rows_of, parts):
     """Each fold's step: the normal equations of all rows less the fold's, on the free columns."""
     blocks = target.linearize_blocks(result.phi)
+    result.problem.forget_linearization()  # the result keeps its problem, not this linearisation
     jacobians = [j[:, free] for _, j in blocks]
     normal = sum(j.T @ j for j in jacobians)
     gradient = sum(j.T @ r for j, (r, _) in zip(jacobians, blocks))

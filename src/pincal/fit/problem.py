@@ -31,6 +31,7 @@ class CalibrationProblem:
     known: tuple = ()
     local: LocalFamily | None = None
     _last_split: list = field(default_factory=list, init=False, repr=False, compare=False)
+    _last_dense: list = field(default_factory=list, init=False, repr=False, compare=False)
 
     @property
     def blocks(self) -> tuple:
@@ -50,12 +51,25 @@ class CalibrationProblem:
         return stack_blocks(self.linearize_blocks(phi))
 
     def linearize_blocks(self, phi: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
-        """Weighted residuals and Jacobian of each residual block (the solver sums their normal equations)."""
-        return [b.linearize(self.param, phi) for b in self.blocks]
+        """Weighted residuals and Jacobian of each residual block (the solver sums their normal equations).
+
+        The last one is kept, read-only: a stage's identifiability and its
+        solver's first step linearise at the same point, and so do the
+        solver's last step and the result's covariance.
+        """
+        last = self._last_dense
+        if last and np.array_equal(last[0], phi):
+            return last[1]
+        blocks = [b.linearize(self.param, phi) for b in self.blocks]
+        for residual, jacobian in blocks:
+            residual.setflags(write=False)
+            jacobian.setflags(write=False)
+        last[:] = [phi.copy(), blocks]
+        return blocks
 
     def measurement_jacobian(self, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Residuals and Jacobian of the measurements and known facts, without the prior (for identifiability)."""
-        return stack_blocks([m.linearize(self.param, phi) for m in self.measurements + self.known])
+        return stack_blocks(self.linearize_blocks(phi)[: len(self.measurements) + len(self.known)])
 
     def linearize_split(self, phi: np.ndarray) -> list[SplitJacobian]:
         """Each residual block's Jacobian with the local family's columns kept apart (prior included).
@@ -70,8 +84,9 @@ class CalibrationProblem:
         return splits
 
     def forget_linearization(self) -> None:
-        """Let the last split linearisation go (a finished fit's result holds its problem, not that)."""
+        """Let the last linearisations go (a finished fit's result holds its problem, not those)."""
         self._last_split.clear()
+        self._last_dense.clear()
 
     def measurement_split(self, phi: np.ndarray) -> list[SplitJacobian]:
         """The same without the prior (for identifiability)."""

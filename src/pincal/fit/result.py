@@ -96,6 +96,7 @@ class CalibrationResult:
         else:
             residual, jacobian = target.linearize(phi)
             residual = residual[: problem.n_residuals]  # the prior's rows are not measurements
+            problem.forget_linearization()
         if robust:  # the noise from the inliers' plain residuals: outliers, even bent by the loss, inflate it
             from pincal.fit.robust import inlier_residuals
 
