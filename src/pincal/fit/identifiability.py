@@ -189,7 +189,8 @@ def identify(
     for group, pivot in preference_groups(param):
         waiting = [i for i in group if allowed[i] and not zero[i]]
         while waiting:
-            columns = small[:, waiting]
+            # In preference order only the next column is judged: the others are projected when their turn comes.
+            columns = small[:, waiting if pivot else waiting[:1]]
             for _ in range(2):  # twice, for orthogonality in floating point
                 columns = columns - basis @ (basis.T @ columns)
             lengths = np.linalg.norm(columns, axis=0)
