@@ -157,7 +157,7 @@ def whole_process_rows(python: str | None) -> list[tuple[str, str]]:
         cells.append(text)
     anchor = "FIGAROH's whole process on the same rows" if python else "the fit in process (FIGAROH not present)"
     return [(f"whole `pincal calibrate` process on each shared set, `--model auto` (default) / `--model geometric`, "
-             f"best of 5, beside {anchor} (`benchmarks/whole_process.py`)",
+             f"best of 5, beside {anchor}, best of 3 runs interleaved with pincal's (`benchmarks/whole_process.py`)",
              "; ".join(cells) + f"; load {start_load}-{load()}")]
 
 

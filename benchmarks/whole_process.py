@@ -6,13 +6,14 @@ the set; FIGAROH through benchmarks/figaroh_driver.py in its own venv, with
 its ``full_params`` model, as benchmarks/vs_figaroh.py runs it). pincal runs
 with its defaults (``--model auto``: four joint error models, the pose
 weighting on pose sets) and with ``--model geometric``; best wall and CPU
-(user + system, from getrusage) of ``--repeat`` runs, Python's bytecode
+(user + system, from getrusage) of ``--repeat`` runs, interleaved with
+``--figaroh-repeat`` runs of FIGAROH (the best of those), Python's bytecode
 cache on as in any installed package. Where FIGAROH's venv is absent, the
 anchor is the in-process floor: the fit alone (``pincal.cli.models.fit``)
 in this process. The load average is printed beside the figures: on a
 loaded machine wall time says little, CPU time and the ratio more.
 
-    .venv/bin/python benchmarks/whole_process.py [--repeat 5] [--figaroh-python /tmp/fvenv/bin/python]
+    .venv/bin/python benchmarks/whole_process.py [--repeat 5] [--figaroh-repeat 3] [--figaroh-python /tmp/fvenv/bin/python]
 """
 
 from __future__ import annotations
@@ -37,16 +38,17 @@ PINCAL = str(Path(sys.executable).with_name("pincal"))
 ENVIRONMENT = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
 
 
-def process_seconds(argv: list[str], repeat: int) -> tuple[float, float]:
-    """Best wall and best CPU seconds of a command over ``repeat`` runs (after one that warms the caches)."""
+def process_seconds(argv: list[str], repeat: int, warm: bool = True) -> tuple[float, float]:
+    """Best wall and best CPU seconds of a command over ``repeat`` runs (after one that warms the caches, if ``warm``)."""
     walls, cpus = [], []
-    for k in range(repeat + 1):
+    first = 1 if warm else 0
+    for k in range(repeat + first):
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
         start = time.perf_counter()
         subprocess.run(argv, check=True, capture_output=True, env=ENVIRONMENT)
         wall = time.perf_counter() - start
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
-        if k:
+        if k >= first:
             walls.append(wall)
             cpus.append(after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime)
     return min(walls), min(cpus)
@@ -129,21 +131,40 @@ def _without_meshes(urdf: str | Path, folder: Path) -> Path:
     return out
 
 
-def measure(repeat: int, figaroh_python: str | None, sets=None) -> list[dict]:
-    """One row per shared data set found: pincal auto / geometric, the fit in process, FIGAROH."""
+def measure(repeat: int, figaroh_python: str | None, sets=None, figaroh_repeat: int = 3) -> list[dict]:
+    """One row per shared data set found: pincal auto / geometric, the fit in process, FIGAROH.
+
+    The runs are interleaved (auto, geometric, FIGAROH, auto, ...), each figure the best of its runs: this
+    machine's speed drifts by tens of percent over minutes, and a ratio of runs minutes apart measures the drift.
+    """
     rows = []
     with tempfile.TemporaryDirectory() as out:
         for name, robot, tool in SETS:
             path = locate(name)
             if path is None or (sets and name not in sets):
                 continue
-            auto = process_seconds(pincal_argv(path, robot, tool, out), repeat)
-            geometric = process_seconds(pincal_argv(path, robot, tool, out, "--model", "geometric"), repeat)
+            auto_argv = pincal_argv(path, robot, tool, out)
+            geometric_argv = pincal_argv(path, robot, tool, out, "--model", "geometric")
+            process_seconds(auto_argv, 1, warm=False)  # caches warm
+            process_seconds(geometric_argv, 1, warm=False)
+            auto, geometric, figaroh, note = [], [], [], ""
+            for k in range(repeat):
+                auto.append(process_seconds(auto_argv, 1, warm=False))
+                geometric.append(process_seconds(geometric_argv, 1, warm=False))
+                if figaroh_python and k < figaroh_repeat and note == "":
+                    seconds, note = figaroh_seconds(figaroh_python, path, robot, tool)
+                    if seconds is not None:
+                        figaroh.append(seconds)
             fit = in_process_fit(path, robot, tool)
-            figaroh, note = figaroh_seconds(figaroh_python, path, robot, tool) if figaroh_python else (None, "")
-            rows.append({"set": name, "auto": auto, "geometric": geometric, "fit": fit, "figaroh": figaroh,
-                         "note": note, "load": os.getloadavg()[0]})
+            rows.append({"set": name, "auto": _best(auto), "geometric": _best(geometric), "fit": fit,
+                         "figaroh": _best(figaroh) if figaroh else None, "note": note,
+                         "load": os.getloadavg()[0]})
     return rows
+
+
+def _best(runs: list[tuple[float, float]]) -> tuple[float, float]:
+    """Best wall and best CPU of (wall, CPU) runs."""
+    return min(r[0] for r in runs), min(r[1] for r in runs)
 
 
 def figaroh_python_or_none(python: str) -> str | None:
@@ -170,11 +191,12 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--figaroh-python", default="/tmp/fvenv/bin/python", help="python of FIGAROH's venv")
     parser.add_argument("--sets", nargs="+", choices=[s[0] for s in SETS])
+    parser.add_argument("--figaroh-repeat", type=int, default=3, help="FIGAROH's runs per set, among pincal's")
     args = parser.parse_args()
     python = figaroh_python_or_none(args.figaroh_python)
     print(f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}; FIGAROH: "
           f"{python or 'not installed (anchor: the fit in process)'}; best of {args.repeat} [s]")
-    print_rows(measure(args.repeat, python, args.sets))
+    print_rows(measure(args.repeat, python, args.sets, args.figaroh_repeat))
 
 
 if __name__ == "__main__":
