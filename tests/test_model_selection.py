@@ -9,7 +9,7 @@ from conftest import rms
 from pincal.model.joint_errors import Harmonic, Payload
 from pincal.fit.model_selection import Candidate, CandidateScore, candidates, choose, named_candidate, select_model
 from pincal.errors import PincalError
-from pincal.fit.fold_refit import one_step_cross_validation
+from pincal.fit.fold_refit import held_out_rms, one_step_cross_validation
 from pincal.measurements import PositionMeasurements
 from pincal.campaigns.simulate import Perturbation, perturbed_truth, simulate_campaign
 from pincal.fit.validation import cross_validate
@@ -69,8 +69,10 @@ def test_one_step_cross_validation_is_the_cross_validation(robots):
         from pincal.fit.calibration import calibrate
 
         exact = cross_validate(robot, data, 5, seed=3, joint_errors=models)
-        quick = one_step_cross_validation(calibrate(robot, data, joint_errors=models), 5, seed=3)
+        fitted = calibrate(robot, data, joint_errors=models)
+        quick = one_step_cross_validation(fitted, 5, seed=3)
         np.testing.assert_array_equal(quick.held_out_rows, exact.held_out_rows)
+        assert held_out_rms(fitted, 5, seed=3) == quick.rms_calibrated  # what model choices take: the same number
         assert abs(quick.rms_calibrated / exact.rms_calibrated - 1.0) < 0.05, (quick.rms_calibrated, exact.rms_calibrated)
 
 

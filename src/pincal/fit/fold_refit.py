@@ -26,7 +26,7 @@ from pincal.fit.gauge import step_basis
 from pincal.fit.local_blocks import ArrowNormal
 from pincal.fit.result import CalibrationResult
 from pincal.fit.robust import RobustLoss, RobustProblem
-from pincal.fit.validation import Validation, fold_parts
+from pincal.fit.validation import Validation, fold_parts, rms_of
 
 
 def one_step_cross_validation(
@@ -39,22 +39,30 @@ def one_step_cross_validation(
     ``errors_nominal`` holds the nominal model's errors on the same rows (its
     base and tool fitted to all rows: not held out).
     """
-    param, phi = result.param, result.phi
-    target = RobustProblem(result.problem, robust, result.robust_threshold) if robust else result.problem
-    models = result.problem.measurements
-    free = result.identifiability.free
-    rows_of = [_residual_rows(m) for m in models]
-    steps = _reduced_steps if result.problem.local is not None else _dense_steps
+    param, nominal_phi = result.param, result.stages[0].solver.phi
     nominal, calibrated, held = [], [], []
-    parts = list(fold_parts(models, folds, seed))
-    for tests, step in zip(parts, steps(result, target, free, rows_of, parts)):
-        moved = target.retract(phi, step)
-        for model, test in zip(models, tests):
-            judged = model.subset(test)
-            nominal.append(judged.position_errors(param, result.stages[0].solver.phi))
-            calibrated.append(judged.position_errors(param, moved))
+    for judged, tests, moved in _folds(result, folds, seed, robust):
+        nominal += [m.position_errors(param, nominal_phi) for m in judged]
+        calibrated += [m.position_errors(param, moved) for m in judged]
         held.append(np.concatenate(tests))
     return Validation(folds, np.concatenate(nominal), np.concatenate(calibrated), np.concatenate(held))
+
+
+def held_out_rms(result: CalibrationResult, folds: int = 5, seed: int = 0, robust: RobustLoss | None = None) -> float:
+    """:func:`one_step_cross_validation`'s ``rms_calibrated`` [m], without the nominal model's errors (what a choice needs)."""
+    return rms_of(np.concatenate([m.position_errors(result.param, moved)
+                                  for judged, _, moved in _folds(result, folds, seed, robust) for m in judged]))
+
+
+def _folds(result: CalibrationResult, folds: int, seed: int, robust: RobustLoss | None):
+    """Per fold: each measurement model's held-out rows (as a model, and their indices) and the other rows' parameters."""
+    target = RobustProblem(result.problem, robust, result.robust_threshold) if robust else result.problem
+    models = result.problem.measurements
+    rows_of = [_residual_rows(m) for m in models]
+    steps = _reduced_steps if result.problem.local is not None else _dense_steps
+    parts = list(fold_parts(models, folds, seed))
+    for tests, step in zip(parts, steps(result, target, result.identifiability.free, rows_of, parts)):
+        yield [model.subset(test) for model, test in zip(models, tests)], tests, target.retract(result.phi, step)
 
 
 def _dense_steps(result: CalibrationResult, target, free: np.ndarray, rows_of, parts):

@@ -37,7 +37,7 @@ from dataclasses import dataclass, replace
 from pincal.fit.calibration import calibrate_geometry
 from pincal.fit.prior import DEFAULT_PRIOR
 from pincal.errors import PincalError
-from pincal.fit.fold_refit import one_step_cross_validation
+from pincal.fit.fold_refit import held_out_rms
 from pincal.model.joint_errors import Compliance, Harmonic, JointErrorModel, Payload, check_inertias
 from pincal.fit.pose_weighting import WeightingChoice, effective_weighting, has_poses, reweighted, select_weighting
 from pincal.fit.result import CalibrationResult
@@ -281,7 +281,7 @@ class _Judge:
             outcome = self.geometric.continued(models)
         except PincalError as exc:
             return None, str(exc)
-        held_out = one_step_cross_validation(outcome, self.folds, self.seed, self.robust).rms_calibrated
+        held_out = held_out_rms(outcome, self.folds, self.seed, self.robust)
         score = CandidateScore(name, outcome.identifiability.n_identifiable, outcome.rms_after, held_out,
                                tuple(m.width for m in models))
         return (score, outcome), None

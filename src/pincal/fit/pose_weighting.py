@@ -158,7 +158,7 @@ def select_weighting(robot, measurements, folds: int = 5, margin: float = 0.05, 
     if weighting not in ("auto", *WEIGHTINGS):
         raise ValueError(f"weighting must be auto, stated or estimated, not {weighting!r}")
     from pincal.fit.calibration import calibrate
-    from pincal.fit.fold_refit import one_step_cross_validation
+    from pincal.fit.fold_refit import held_out_rms
 
     robust = options.get("robust")
     folds = min(folds, min(m.n_rows for m in _models(measurements)))
@@ -166,7 +166,7 @@ def select_weighting(robot, measurements, folds: int = 5, margin: float = 0.05, 
     estimated, factor, position, orientation = estimate_lever(calibrate, robot, measurements, stated, **options)
     scatter = {"stated": pose_scatter(stated, measurements)[:2], "estimated": (position, orientation)}
     scores = [WeightingScore(name, lever_factor, *scatter[name],
-                             one_step_cross_validation(result, folds, seed, robust).rms_calibrated)
+                             held_out_rms(result, folds, seed, robust))
               for name, result, lever_factor in (("stated", stated, 1.0), ("estimated", estimated, factor))]
     chosen = choose_weighting(scores, margin) if weighting == "auto" else weighting
     return WeightingChoice(tuple(scores), chosen, margin, (stated, estimated))

@@ -37,16 +37,16 @@ class Validation:
 
     @property
     def rms_nominal(self) -> float:
-        return _rms(self.errors_nominal)
+        return rms_of(self.errors_nominal)
 
     @property
     def rms_calibrated(self) -> float:
-        return _rms(self.errors_calibrated)
+        return rms_of(self.errors_calibrated)
 
     @property
     def rms_alone(self) -> float:
         """RMS of the geometry alone's held-out errors [m] (the calibrated model's where it is its own geometry)."""
-        return _rms(self.errors_calibrated if self.errors_alone is None else self.errors_alone)
+        return rms_of(self.errors_calibrated if self.errors_alone is None else self.errors_alone)
 
     def as_dict(self) -> dict:
         out = {
@@ -136,5 +136,6 @@ def _evaluate(robot, models, parts, calibrate_options, progress=None, fit=None) 
                       None if np.array_equal(errors_alone, errors_calibrated, equal_nan=True) else errors_alone)
 
 
-def _rms(errors: np.ndarray) -> float:
+def rms_of(errors: np.ndarray) -> float:
+    """RMS of (R, 3) position errors [m]: the root of the mean squared distance."""
     return float(np.sqrt(np.mean(np.sum(errors**2, axis=1))))
