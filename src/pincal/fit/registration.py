@@ -26,7 +26,7 @@ def register_base_and_tool(
     tool_translations: np.ndarray,
     measured: np.ndarray,
     iterations: int = 200,
-    tolerance: float = 1e-12,
+    tolerance: float = 1e-8,
 ) -> tuple[pin.SE3, np.ndarray]:
     """Base placement and marker points that best fit the measured points.
 
@@ -34,6 +34,12 @@ def register_base_and_tool(
         tool_rotations: (N, 3, 3) tool frame orientation in the root frame.
         tool_translations: (N, 3) tool frame origin in the root frame [m].
         measured: (N, K, 3) measured points in the measurement frame [m], NaN if unseen.
+
+    The alternation stops once an iteration lowers the cost by less than
+    ``tolerance`` of it: this is a start for the base-and-tool stage's
+    Gauss-Newton steps, which take it the rest of the way (alternating two
+    exact steps converges only linearly: the last decades cost most of the
+    iterations and move the start by less than a material step).
 
     Returns:
         The URDF root in the measurement frame, and (K, 3) marker points in
