@@ -171,3 +171,16 @@ def test_the_arm_turn_is_a_symmetry_at_any_geometry(robots, name, tool):
     image = (jacobian @ turn).reshape(-1, 3)
     np.testing.assert_allclose(np.einsum("ni,ni->n", image, residual.reshape(-1, 3)), 0.0, atol=1e-9)
     assert first_axis_turn(param, np.array([p.block != "base" for p in param.parameters])) is None
+
+
+def test_pose_orientation_errors_are_pinocchio_log3_row_by_row():
+    """The pose residual's vectorised log3 is Pinocchio's, from tiny angles through pi."""
+    from pincal.transforms import log3_rows
+
+    rng = np.random.default_rng(5)
+    axes = rng.normal(size=(400, 3))
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    angles = np.concatenate([10.0 ** rng.uniform(-12, -3, 100), rng.uniform(0, np.pi, 200), np.pi - 10.0 ** rng.uniform(-9, -1, 100)])
+    rotations = np.array([pin.exp3(a * w) for a, w in zip(angles, axes)])
+    expected = np.array([pin.log3(r) for r in rotations])
+    np.testing.assert_allclose(log3_rows(rotations), expected, rtol=0, atol=1e-12)

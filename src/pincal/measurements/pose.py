@@ -14,11 +14,11 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-import pinocchio as pin
 
 from pincal.model.kinematics import add_joint_error_columns, joint_error_features, measurement_frame_state
 from pincal.model.parametrisation import Parametrisation
 from pincal.model.twists import parameter_twists
+from pincal.transforms import log3_rows
 
 
 @dataclass(frozen=True)
@@ -119,7 +119,7 @@ class PoseMeasurements:
     def orientation_errors(self, param: Parametrisation, phi: np.ndarray) -> np.ndarray:
         """(R, 3) rotation vectors log3(R_pred^T R_meas) [rad] of every seen frame, in the predicted frame."""
         rotations = self.predict_frames(param, phi)[1][self.seen]
-        return np.array([pin.log3(r.T @ m) for r, m in zip(rotations, self.frame_rotations[self.seen])]).reshape(-1, 3)
+        return log3_rows(np.einsum("nji,njk->nik", rotations, self.frame_rotations[self.seen]))
 
     def registration_targets(self) -> np.ndarray:
         """(N, K, 3) measured origins for the closed-form start (NaN where unseen)."""
@@ -173,5 +173,5 @@ class PoseMeasurements:
             rows = seen[:, k] if not seen[:, k].all() else slice(None)  # no copies when every frame is seen
             parts[rows, k, :3] = self.frame_positions[rows, k] - positions[rows]
             relative = np.einsum("nji,njk->nik", rotations[rows], self.frame_rotations[rows, k])
-            parts[rows, k, 3:] = self.lever * np.array([pin.log3(r) for r in relative]).reshape(-1, 3)
+            parts[rows, k, 3:] = self.lever * log3_rows(relative)
         return (parts if seen.all() else parts[seen]).reshape(-1) / self.sigma
