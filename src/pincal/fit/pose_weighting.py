@@ -115,7 +115,9 @@ def pose_scatter(result, measurements) -> tuple[float, float, float]:
     for model, out in zip(_models(measurements), outliers):
         if not is_kind(model, "PoseMeasurements"):
             continue
-        judged = bind_one(result.param, model.subset(np.setdiff1d(np.arange(model.n_rows), out)))
+        kept = np.ones(model.n_rows, bool)
+        kept[np.asarray(out, dtype=int)] = False  # (a mask, not setdiff1d: np.unique's first call imports numpy.ma)
+        judged = bind_one(result.param, model.subset(np.flatnonzero(kept)))
         positions.append(judged.position_errors(result.param, result.phi).reshape(-1))
         orientations.append(judged.orientation_errors(result.param, result.phi).reshape(-1))
         levered.append(model.lever * orientations[-1])
