@@ -72,12 +72,11 @@ def in_process(rows: int, markers: int, dense: bool = False):
     """``pincal.calibrate`` on the same campaign, in this process: (result, seconds of CPU)."""
     import pincal
     import pincal.fit.local_blocks as local_blocks
-    from pincal.fit import calibration, registration
+    from pincal.fit import registration
 
     robot, data = _campaign(rows, markers)
     saved = local_blocks.LOCAL_MIN
     local_blocks.LOCAL_MIN = 10**9 if dense else saved
-    calibration._GEOMETRIES.clear()
     registration._REGISTRATIONS.clear()
     try:
         start = time.process_time()

@@ -88,9 +88,9 @@ robot = pincal.load_robot("ur10", "tool0")
 rng = np.random.default_rng(0)
 data = pincal.simulate_campaign(pincal.perturbed_truth(robot, rng), {rows}, 1e-5, rng)
 best = 1e9
-from pincal.fit import calibration, registration
+from pincal.fit import registration
 for _ in range(3):
-    calibration._GEOMETRIES.clear(); registration._REGISTRATIONS.clear()  # each fit from scratch (no memo)
+    registration._REGISTRATIONS.clear()  # each fit from scratch (no memo)
     start = time.perf_counter(); pincal.calibrate(robot, data); best = min(best, time.perf_counter() - start)
 print(best)
 """

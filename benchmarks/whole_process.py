@@ -63,7 +63,7 @@ def in_process_fit(path: Path, robot_name: str, tool: str, extra: tuple[str, ...
     """(wall, CPU) seconds of the fit alone, in this process (what the command does between reading and writing)."""
     from pincal.cli import models
     from pincal.cli.main import _parser
-    from pincal.fit import calibration, registration
+    from pincal.fit import registration
     from pincal.fit.prior import DEFAULT_PRIOR
     from pincal.fit.solver import SolverOptions
     from pincal.measurements.data_files import load_campaign, parse_data_argument
@@ -80,7 +80,6 @@ def in_process_fit(path: Path, robot_name: str, tool: str, extra: tuple[str, ...
                "noise": "estimate", "remounted": False, "known_distances": ()}
     best = (float("inf"), float("inf"))
     for _ in range(3):
-        calibration._GEOMETRIES.clear()  # each run from scratch, as a new process does
         registration._REGISTRATIONS.clear()
         wall, cpu = time.perf_counter(), time.process_time()
         models.fit(robot, measurements, args, options)

@@ -14,13 +14,11 @@ import numpy as np
 from pincal.errors import DataError, IdentifiabilityError, PincalError
 from pincal.fit.gauge import first_axis_turn
 from pincal.fit.identifiability import (RANK_TOLERANCE, Identifiability)
-from pincal.fit import local_blocks
 from pincal.fit.local_blocks import local_family
 from pincal.fit.noise_level import NoiseLevel
 from pincal.fit.prior import DEFAULT_PRIOR, Prior
 from pincal.fit.problem import CalibrationProblem
 from pincal.fit.result import CalibrationResult, StageResult
-from pincal.fit.reuse import Memo, content_key
 from pincal.fit.robust import RobustLoss, RobustProblem
 from pincal.fit.sessions import bind, campaign_parametrisation, check_campaign
 from pincal.fit.solver import SolverOptions, solve
@@ -220,20 +218,9 @@ def fit_base_and_tool(
     return _finish(state, settings)
 
 
-#: The last geometric fits: the model choice continues the one its weight choice made (:mod:`pincal.fit.reuse`).
-_GEOMETRIES = Memo(2)
-
-
 def _geometry(robot: Robot, models: tuple, stages: tuple[Stage, ...], settings: _Settings, remounted: bool,
               check_joints: bool = True) -> _FitState:
-    """The geometric stages from the closed-form start (the same inputs again: the same state, fitted once)."""
-    key = (id(robot), content_key(models), stages, content_key(settings), remounted, check_joints,
-           local_blocks.LOCAL_MIN)
-    return _GEOMETRIES.get(key, lambda: _fit_geometry(robot, models, stages, settings, remounted, check_joints))
-
-
-def _fit_geometry(robot: Robot, models: tuple, stages: tuple[Stage, ...], settings: _Settings,
-                  remounted: bool, check_joints: bool) -> _FitState:
+    """The geometric stages from the closed-form start."""
     check_campaign(models, settings.known_distances)
     param = campaign_parametrisation(robot, models, remounted)
     param, phi = initial_campaign(param, models)

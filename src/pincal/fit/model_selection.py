@@ -240,7 +240,9 @@ def select_model(
         widths = WIDTHS if calibrate_options.get("prior", DEFAULT_PRIOR) is not None else {}
     models = measurements if isinstance(measurements, (list, tuple)) else (measurements,)
     folds = min(folds, min(m.n_rows for m in models))
-    judge = _Judge(calibrate_geometry(robot, measurements, **calibrate_options), folds, seed,
+    # The weighting chosen was fitted with the geometric model: its fit is the one every candidate continues.
+    geometric = choice.geometry if choice is not None else None
+    judge = _Judge(geometric or calibrate_geometry(robot, measurements, **calibrate_options), folds, seed,
                    calibrate_options.get("robust"))
     scores, results, ladder, reached = [], {}, [], {}
     for candidate in tried:

@@ -61,17 +61,28 @@ class WeightingChoice:
         chosen: The chosen weighting's name.
         margin: The estimate must predict held-out rows this fraction better to be chosen.
         results: The geometric model's calibration with each weighting, in the order of ``scores``.
+        geometries: The same as :class:`~pincal.fit.calibration.GeometricFit` (what joint error models continue).
     """
 
     scores: tuple[WeightingScore, ...]
     chosen: str
     margin: float
     results: tuple = field(default=(), compare=False, repr=False)
+    geometries: tuple = field(default=(), compare=False, repr=False)
 
     @property
     def result(self):
         """The geometric model's calibration with the chosen weighting."""
-        return self.results[[s.name for s in self.scores].index(self.chosen)]
+        return self.results[self._chosen_index]
+
+    @property
+    def geometry(self):
+        """The chosen weighting's geometric fit, for the model choice to continue (None if not kept)."""
+        return self.geometries[self._chosen_index] if self.geometries else None
+
+    @property
+    def _chosen_index(self) -> int:
+        return [s.name for s in self.scores].index(self.chosen)
 
     @property
     def lever_factor(self) -> float:
@@ -159,8 +170,15 @@ def select_weighting(robot, measurements, folds: int = 5, margin: float = 0.05, 
     """
     if weighting not in ("auto", *WEIGHTINGS):
         raise ValueError(f"weighting must be auto, stated or estimated, not {weighting!r}")
-    from pincal.fit.calibration import calibrate
+    from pincal.fit.calibration import calibrate_geometry
     from pincal.fit.fold_refit import held_out_rms
+
+    geometries = {}  # each fit's GeometricFit, by its result's id (the fits are kept alive here)
+
+    def calibrate(robot, data, **options):
+        geometric = calibrate_geometry(robot, data, **options)
+        geometries[id(geometric.result)] = geometric
+        return geometric.result
 
     robust = options.get("robust")
     folds = min(folds, min(m.n_rows for m in _models(measurements)))
@@ -171,7 +189,8 @@ def select_weighting(robot, measurements, folds: int = 5, margin: float = 0.05, 
                              held_out_rms(result, folds, seed, robust))
               for name, result, lever_factor in (("stated", stated, 1.0), ("estimated", estimated, factor))]
     chosen = choose_weighting(scores, margin) if weighting == "auto" else weighting
-    return WeightingChoice(tuple(scores), chosen, margin, (stated, estimated))
+    return WeightingChoice(tuple(scores), chosen, margin, (stated, estimated),
+                           (geometries[id(stated)], geometries[id(estimated)]))
 
 
 def choose_weighting(scores: Sequence[WeightingScore], margin: float) -> str:

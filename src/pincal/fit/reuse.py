@@ -4,11 +4,10 @@ The orientation-weight choice (:mod:`pincal.fit.pose_weighting`) and the
 model choice (:mod:`pincal.fit.model_selection`) fit the same data several
 times: the stated and the estimated weights, then every joint error model
 on the geometry of the weight chosen. The closed-form start of a data set
-(its registration) is the same in all of them, and the geometric stages of
-the chosen weight are the very fit that choice already made. Both are pure
-functions of their inputs (the robot, the measured values, the settings),
-so they are kept here for the last few inputs and given back when the same
-inputs come again: the same results, computed once.
+(its registration) is the same in all of them: a pure function of the
+robot's nominal tool frames and the measured points, kept here for the last
+few inputs and given back when the same inputs come again (the geometric
+fit of the chosen weight is handed on explicitly: the choice keeps it).
 
 Inputs are compared by content (arrays by their bytes), not by identity,
 since the callers rebuild equal measurement models (a lever times 1).
