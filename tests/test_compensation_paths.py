@@ -29,6 +29,7 @@ def test_numpy_kinematics_are_pinocchio_s(robots, name, tool):
     angles = calibrated.robot.random_joint_positions(40, np.random.default_rng(0), 0.0)  # above FEW_ROWS: numpy
     for ours, theirs in zip(chain.kinematics(angles), chain.pinocchio_kinematics(angles)):
         np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(chain.tool_poses(angles), chain.poses(angles), rtol=0, atol=1e-14)
 
 
 def test_numpy_kinematics_with_prismatic_and_continuous_joints(prismatic_arm):
@@ -36,6 +37,7 @@ def test_numpy_kinematics_with_prismatic_and_continuous_joints(prismatic_arm):
     angles = prismatic_arm.random_joint_positions(40, np.random.default_rng(1), 0.0)  # above FEW_ROWS: numpy
     for ours, theirs in zip(chain.kinematics(angles), chain.pinocchio_kinematics(angles)):
         np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(chain.tool_poses(angles), chain.poses(angles), rtol=0, atol=1e-14)
 
 
 #: Regular configurations (away from singularities) the test paths swing about.

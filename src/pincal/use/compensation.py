@@ -97,11 +97,11 @@ def compensate(calibrated: CalibratedRobot, joint_targets: np.ndarray) -> Compen
     robot = calibrated.robot
     targets = _rows(joint_targets, robot)
     chains = _Chains.of(calibrated)
-    poses = chains.nominal.poses(targets)
+    poses = chains.nominal.tool_poses(targets)
     commands, residuals, reasons = _commands_for_poses(chains, poses, calibrated.model_angles(targets), targets)
     outside = _limit_violations(robot, targets)
     reasons = [f"joint target outside the joint limits: {o}" if o else r for o, r in zip(outside, reasons)]
-    uncompensated = pose_errors(chains.calibrated_poses(targets), poses)
+    uncompensated = pose_errors(chains.calibrated_poses(targets, checked=False), poses)
     return _compensation(commands, targets, residuals, uncompensated, reasons)
 
 
@@ -142,7 +142,7 @@ def solve_pose(
     known = np.isfinite(references).all(axis=1)
     uncompensated = np.full((len(poses), 2), np.nan)
     if known.any():
-        uncompensated[known] = pose_errors(chains.calibrated_poses(references[known]), poses[known])
+        uncompensated[known] = pose_errors(chains.calibrated_poses(references[known], checked=False), poses[known])
     return _compensation(commands, references, residuals, uncompensated, reasons)
 
 
@@ -159,9 +159,14 @@ class _Chains:
         robot = calibrated.robot
         return cls(calibrated, Chain.of(robot, calibrated.chain_model()), Chain.of(robot, robot.chain_model))
 
-    def calibrated_poses(self, commands: np.ndarray) -> np.ndarray:
-        """(N, 4, 4) the calibrated tool frame at (N, n) commands (joint correction applied)."""
-        return self.calibrated.poses(self.calibrated_robot.model_angles(commands))
+    def calibrated_poses(self, commands: np.ndarray, checked: bool = True) -> np.ndarray:
+        """(N, 4, 4) the calibrated tool frame at (N, n) commands (joint correction applied).
+
+        ``checked``: by Pinocchio row by row, independently of the solver's
+        kinematics (the commands' residuals); else every row at once in numpy.
+        """
+        angles = self.calibrated_robot.model_angles(commands)
+        return self.calibrated.poses(angles) if checked else self.calibrated.tool_poses(angles)
 
 
 def _path(chains: _Chains, poses: np.ndarray, start: np.ndarray, block: int | None = None):

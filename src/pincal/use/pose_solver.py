@@ -119,8 +119,26 @@ class Chain:
             jacobians[i] = pin.getFrameJacobian(model, data, frame, pin.LOCAL_WORLD_ALIGNED)
         return rotations, positions, jacobians
 
+    def tool_poses(self, angles: np.ndarray) -> np.ndarray:
+        """(N, 4, 4) tool frame placements in the root frame at (N, n) model angles, every row at once in numpy.
+
+        What the targets are and how far the uncompensated robot lands from
+        them; :meth:`poses` (Pinocchio, row by row) is the same, which the
+        tests hold it to, and checks the commands' residuals.
+        """
+        angles = np.atleast_2d(angles)
+        if len(angles) < FEW_ROWS:
+            return self.poses(angles)
+        state = chain_state(self.robot, self._placements, angles)
+        tool, last = self.robot.tool_in_last_joint, len(self.robot.chain) - 1
+        out = np.zeros((state.n_rows, 4, 4))
+        out[:, :3, :3] = state.rotate(last, tool.rotation.T).transpose(2, 1, 0)
+        out[:, :3, 3] = state.transform(last, tool.translation[None])[0].T
+        out[:, 3, 3] = 1.0
+        return out
+
     def poses(self, angles: np.ndarray) -> np.ndarray:
-        """(N, 4, 4) tool frame placements in the root frame at (N, n) model angles."""
+        """(N, 4, 4) tool frame placements in the root frame at (N, n) model angles (Pinocchio, row by row)."""
         model, data, frame = self.model, self.data, self.robot.tool_frame_id
         configurations = self.robot.configuration(angles)
         out = np.empty((len(configurations), 4, 4))

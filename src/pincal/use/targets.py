@@ -92,17 +92,12 @@ def read_targets(path: str | os.PathLike, robot: Robot) -> TargetTable:
         raise DataError(f"{at}: no column for chain joint(s) {_listed(missing)} (joint targets), "
                         "and no x, y, z, qx, qy, qz, qw columns (pose targets)")
     used = set(joints) | set(pose_columns)
-    rows = []
-    for line, cells in records[1:]:
-        if len(cells) != len(header):
-            raise DataError(f"{source}, line {line}: {len(cells)} cells, expected {len(header)} "
-                            "(one per header column)")
-        rows.append(_Row([c.strip() for c in cells], header, f"{source}, line {line}"))
     lines = np.array([line for line, _ in records[1:]], dtype=np.int64)
-    joint_positions = _joint_values(rows, header, joints, robot, source, lines) if joints else None
+    cells = _Cells(records[1:], header, source)
+    joint_positions = _joint_values(cells, header, joints, robot, source, lines) if joints else None
     positions = quaternions = None
     if pose_columns:
-        positions, quaternions = _pose_values(rows, header, orientation)
+        positions, quaternions = _pose_values(cells, header, orientation)
         _check_metres(positions, source)
     return TargetTable(
         source=source,
@@ -140,11 +135,48 @@ def _pose_layout(header: list[str], at: str) -> tuple[str, ...]:
     return kinds[0]
 
 
-def _joint_values(rows, header, joints, robot: Robot, source: str, lines: np.ndarray) -> np.ndarray:
+class _Cells:
+    """A target file's data records: all at once where every cell is a plain number, else row by row."""
+
+    def __init__(self, records: list[tuple[int, list[str]]], header: list[str], source: str) -> None:
+        self._records, self._header, self._source = records, header, source
+        self.table = _plain_table(records, len(header))  # (N, columns) or None
+        self._rows: list[_Row] = []
+
+    @property
+    def rows(self) -> list[_Row]:
+        """Each record as a checked row (built on first use: what names a bad cell's line and column)."""
+        if not self._rows:
+            for line, cells in self._records:
+                if len(cells) != len(self._header):
+                    raise DataError(f"{self._source}, line {line}: {len(cells)} cells, expected {len(self._header)} "
+                                    "(one per header column)")
+                self._rows.append(_Row([c.strip() for c in cells], self._header, f"{self._source}, line {line}"))
+        return self._rows
+
+    def plain(self, columns: list[int]) -> np.ndarray | None:
+        """(N, len(columns)) these columns when every one of their cells is a plain finite number, else None."""
+        return self.table[:, columns] if self.table is not None else _plain_numbers(self.rows, columns)
+
+
+def _plain_table(records: list[tuple[int, list[str]]], width: int) -> np.ndarray | None:
+    """(N, width) every record's cells in one conversion, or None unless all are plain finite numbers."""
+    if not _PLAIN_CELLS.fullmatch("".join(cell for _, cells in records for cell in cells)):
+        return None
+    try:
+        values = np.array([cells for _, cells in records], dtype=float)
+    except ValueError:  # ragged rows, empty cells, lone signs or points
+        return None
+    if values.shape != (len(records), width) or not np.isfinite(values).all():
+        return None
+    return values if np.abs(values).max(initial=0.0) <= MAX_MAGNITUDE else None
+
+
+def _joint_values(cells: _Cells, header, joints, robot: Robot, source: str, lines: np.ndarray) -> np.ndarray:
     columns = [header.index(j) for j in robot.joint_names]
-    values = _plain_numbers(rows, columns)
+    values = cells.plain(columns)
     if values is None:  # some cell is not a plain number: read cell by cell, to say which and where
-        values = np.array([[row.number(i) for i in columns] for row in rows])
+        values = np.array([[row.number(i) for i in columns] for row in cells.rows])
     for k, joint in enumerate(robot.chain):
         largest = np.max(np.abs(values[:, k]))
         if not joint.prismatic and largest > degree_bound(joint.lower, joint.upper):
@@ -167,17 +199,17 @@ def _plain_numbers(rows, columns: list[int]) -> np.ndarray | None:
     return values if np.isfinite(values).all() and np.abs(values).max(initial=0.0) <= MAX_MAGNITUDE else None
 
 
-def _pose_values(rows, header, orientation: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+def _pose_values(cells: _Cells, header, orientation: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
     position_columns = [header.index(c) for c in _POSITION]
     orientation_columns = [header.index(c) for c in orientation]
-    values = _plain_numbers(rows, position_columns + orientation_columns)
+    values = cells.plain(position_columns + orientation_columns)
     if values is not None and orientation == _QUATERNION:
         norms = np.linalg.norm(values[:, 3:], axis=1)
         if np.all(np.abs(norms - 1.0) <= QUATERNION_NORM_TOLERANCE):
             return values[:, :3], values[:, 3:] / norms[:, None]
     # something to report, or roll-pitch-yaw: row by row
     positions, quaternions = [], []
-    for row in rows:
+    for row in cells.rows:
         positions.append([row.number(i) for i in position_columns])
         angles = [row.number(i) for i in orientation_columns]
         quaternions.append(_rpy_to_quaternion(*angles) if orientation == _RPY
