@@ -115,24 +115,31 @@ def weak_parameters(
 def weak_of_covariance(
     covariance: np.ndarray, columns: np.ndarray, tolerances: np.ndarray, noise_ratio: float = 1.0
 ) -> list[tuple[int, float]]:
-    """:func:`weak_parameters` from the (F, F) unit-noise covariance of the parameters ``columns``."""
+    """:func:`weak_parameters` from the (F, F) unit-noise covariance of the parameters ``columns``.
+
+    Only the parameters with a tolerance can be weak: the search runs on
+    their marginal covariance in units of their tolerances (holding one of
+    them fixed conditions the others on it, and conditioning commutes with
+    marginalising out the rest).
+    """
     reference = np.where(np.isfinite(tolerances), 1.0 / tolerances**2, 0.0)
     if not columns.size:
         return []
+    root = np.sqrt(reference[columns])
+    eligible = np.flatnonzero(root > 0)
+    names = columns[eligible]
+    scaled = root[eligible, None] * covariance[np.ix_(eligible, eligible)] * root[None, eligible]
     weak: list[tuple[int, float]] = []
-    while True:
-        root = np.sqrt(reference[columns])
-        eligible = np.flatnonzero(root > 0)
-        if not eligible.size:
-            return weak
-        ratio, share = _worst_direction(covariance[np.ix_(eligible, eligible)], root[eligible])
+    while names.size:
+        ratio, share = _worst_direction(scaled)
         ratio *= noise_ratio
         if ratio <= 1.0:
             return weak
-        local = int(eligible[np.argmax(share)])
-        weak.append((int(columns[local]), float(ratio)))
-        covariance = _without(covariance, local)
-        columns = np.delete(columns, local)
+        local = int(np.argmax(share))
+        weak.append((int(names[local]), float(ratio)))
+        scaled = _without(scaled, local)
+        names = np.delete(names, local)
+    return weak
 
 
 def _unit_noise_covariance(small: np.ndarray, norms: np.ndarray) -> np.ndarray:
@@ -149,15 +156,16 @@ def _without(covariance: np.ndarray, i: int) -> np.ndarray:
     return covariance[np.ix_(keep, keep)] - np.outer(column, column) / covariance[i, i]
 
 
-def _worst_direction(covariance: np.ndarray, root: np.ndarray) -> tuple[float, np.ndarray]:
+def _worst_direction(scaled: np.ndarray) -> tuple[float, np.ndarray]:
     """Largest data-std over tolerance-std of a direction (unit noise), and each parameter's share of it.
 
-    The directions maximise ``x^T G x / x^T H x`` (``G = diag(root^2)`` the
-    tolerances' information): with ``y = sqrt(G) x`` they are the eigenvectors
-    of ``sqrt(G) H^-1 sqrt(G)``, and ``|y|`` is each parameter's part of the
-    direction in units of its tolerance.
+    ``scaled`` is the covariance in units of the tolerances, ``sqrt(G) H^-1 sqrt(G)``
+    (``G = diag(root^2)`` the tolerances' information): the directions
+    maximising ``x^T G x / x^T H x`` are its eigenvectors, with
+    ``y = sqrt(G) x``, and ``|y|`` is each parameter's part of the direction
+    in units of its tolerance.
     """
-    values, vectors = np.linalg.eigh(root[:, None] * covariance * root[None, :])
+    values, vectors = np.linalg.eigh(scaled)
     return float(np.sqrt(max(values[-1], 0.0))), np.abs(vectors[:, -1])
 
 
