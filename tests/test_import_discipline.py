@@ -57,6 +57,7 @@ def test_calibrate_imports_no_writer_before_the_fit(tmp_path):
     """)
     assert "reached.the.fit" in modules
     assert _writers(modules) == []
+    assert "pincal.io.xacro_file" not in modules  # a URDF robot: the xacro module only for xacro files
     assert not list(tmp_path.iterdir())  # and nothing was written
 
 

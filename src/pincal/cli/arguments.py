@@ -45,6 +45,8 @@ def load_robot_of(args: argparse.Namespace, tool_frame: str | None = None):
 
 def xacro_arguments(args: argparse.Namespace) -> list[tuple[str, str]]:
     """--xacro-arg NAME:=VALUE, as (NAME, VALUE) pairs."""
+    if not args.xacro_arg:
+        return []
     from pincal.io.xacro_file import parse_xacro_argument
 
     return [parse_xacro_argument(text) for text in args.xacro_arg]

@@ -14,6 +14,7 @@ import os
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
@@ -21,7 +22,9 @@ import pinocchio as pin
 from pincal.model.catalogue import catalogue_urdf, default_tool_frame
 from pincal.errors import RobotError
 from pincal.io.urdf_document import UrdfDocument, check_robot_description
-from pincal.io.xacro_file import XacroExpansion, expand_xacro, is_xacro
+
+if TYPE_CHECKING:
+    from pincal.io.xacro_file import XacroExpansion
 
 _REVOLUTE = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"}
 _CONTINUOUS = {
@@ -202,10 +205,12 @@ def read_description(urdf_path: Path, xacro_args: Sequence[tuple[str, str]] = ()
         RobotError: xacro arguments given for a file that is not xacro, or
             what :meth:`UrdfDocument.read` and :func:`expand_xacro` raise.
     """
-    if not is_xacro(urdf_path):
+    if Path(urdf_path).suffix.lower() != ".xacro":  # (the xacro module only for xacro files)
         if xacro_args:
             raise RobotError(f"--xacro-arg given, but {urdf_path.name} is not a xacro file (*.xacro)")
         return UrdfDocument.read(urdf_path), None
+    from pincal.io.xacro_file import expand_xacro
+
     expansion = expand_xacro(urdf_path, xacro_args, package_dirs)
     document = UrdfDocument.parse(expansion.urdf, str(urdf_path))
     return replace(document, provenance=expansion.note), expansion
