@@ -271,9 +271,10 @@ def _add_grid(s: SplitJacobian, b: np.ndarray, d: np.ndarray, g_local: np.ndarra
     rows, count = s.grid
     blocks = s.block[: 3 * count : 3]  # block k's number
     n_global = s.dense.shape[1]
-    dense = s.dense.T.reshape(n_global, rows, count, 3).transpose(2, 0, 1, 3).reshape(count, n_global, 3 * rows)
+    # The border sums over rows and coordinates in place: no block-major copy of the (M, G) dense Jacobian.
+    b[:, blocks] += np.einsum("grkc,rkcj->gkj", s.dense.T.reshape(n_global, rows, count, 3),
+                              s.local.reshape(rows, count, 3, 3), optimize=True)
     local = s.local.reshape(rows, count, 3, 3).transpose(1, 0, 2, 3).reshape(count, 3 * rows, 3)
-    b[:, blocks] += np.matmul(dense, local).transpose(1, 0, 2)
     d[blocks] += np.matmul(local.transpose(0, 2, 1), local)
     g_local[blocks] += np.matmul(local.transpose(0, 2, 1), s.residual.reshape(rows, count, 3).transpose(1, 0, 2)
                                  .reshape(count, 3 * rows, 1))[..., 0]
