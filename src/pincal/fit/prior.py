@@ -49,9 +49,8 @@ class Prior:
         out = np.full(param.size, np.inf)
         for t, term in enumerate(param.error_terms):
             out[param.error_slice.start + t] = self._joint_error_sigma(term)
-        for i, p in enumerate(param.parameters):
-            if p.block != "joint":
-                continue
+        for i in (i for block in param.joint_slices for i in range(block.start, block.stop)):  # the joint block only
+            p = param.parameters[i]
             if p.kind == "offset":
                 out[i] = self.length if p.unit == "m" else self.offset
             else:

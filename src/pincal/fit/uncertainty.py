@@ -97,10 +97,9 @@ def uncertainty(result: CalibrationResult, n_configurations: int = 500, seed: in
     names = np.array(result.param.names)[free]
     cov = result.covariance[np.ix_(free, free)]
     std = np.sqrt(np.diag(cov))
-    corr = cov / np.outer(std, std)
-    with np.errstate(invalid="ignore"):
-        strong = np.triu(np.abs(corr) > CORRELATION_THRESHOLD, 1)  # row-major pairs i < j, as a double loop gives
-    pairs = [(str(names[i]), str(names[j]), float(corr[i, j])) for i, j in zip(*np.nonzero(strong))]
+    # |corr| > threshold without forming the correlation matrix (thousands of markers: tens of MB per temporary)
+    strong = np.triu(np.abs(cov) > np.outer(CORRELATION_THRESHOLD * std, std), 1)  # row-major pairs i < j
+    pairs = [(str(names[i]), str(names[j]), float(cov[i, j] / (std[i] * std[j]))) for i, j in zip(*np.nonzero(strong))]
     indices = ObservabilityIndices.from_singular_values(result.identifiability.singular_values, result.n_rows)
     rng = np.random.default_rng(seed)
     per_config = _predicted_std(result, _within_data_ranges(result, n_configurations, rng))
