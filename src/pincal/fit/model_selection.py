@@ -242,8 +242,9 @@ def select_model(
     folds = min(folds, min(m.n_rows for m in models))
     # The weighting chosen was fitted with the geometric model: its fit is the one every candidate continues.
     geometric = choice.geometry if choice is not None else None
-    judge = _Judge(geometric or calibrate_geometry(robot, measurements, **calibrate_options), folds, seed,
-                   calibrate_options.get("robust"))
+    if geometric is None:
+        geometric = calibrate_geometry(robot, measurements, **calibrate_options)
+    judge = _Judge(geometric, folds, seed, calibrate_options.get("robust"))
     scores, results, ladder, reached = [], {}, [], {}
     for candidate in tried:
         if len(candidate.models) == 1 and candidate.models[0].name in widths:
