@@ -250,6 +250,24 @@ def _parse(
     )
 
 
+def plain_values(records: list[tuple[int, list[str]]], width: int) -> np.ndarray | None:
+    """(N, width) the cells of every record in one conversion, or None unless each is a plain finite number.
+
+    Anything but digits, points, signs and exponents (spaces, "nan", "1_0"),
+    ragged rows and empty cells give None: the caller then reads row by row,
+    which says what is wrong and where.
+    """
+    if not _PLAIN_CELLS.fullmatch("".join(cell for _, cells in records for cell in cells)):
+        return None
+    try:
+        values = np.array([cells for _, cells in records], dtype=float)
+    except ValueError:  # ragged rows, empty or non-numeric cells
+        return None
+    if values.shape != (len(records), width) or not np.isfinite(values).all():
+        return None
+    return values
+
+
 def _parse_plain(records, header, columns: Layout, source: str, joint_names) -> MeasurementTable | None:
     """The table at once when every cell is a finite number and there are only joints and markers.
 
@@ -259,13 +277,8 @@ def _parse_plain(records, header, columns: Layout, source: str, joint_names) -> 
     if columns.orientations or columns.names or columns.distance is not None or columns.bearings or columns.pixels \
             or not records:
         return None
-    if not _PLAIN_CELLS.fullmatch("".join(cell for _, cells in records for cell in cells)):
-        return None  # anything but digits, points, signs and exponents (spaces, "nan", "1_0") is read row by row
-    try:
-        values = np.array([cells for _, cells in records], dtype=float)
-    except ValueError:  # ragged rows, empty or non-numeric cells
-        return None
-    if values.ndim != 2 or values.shape[1] != len(header) or not np.isfinite(values).all():
+    values = plain_values(records, len(header))
+    if values is None:
         return None
     markers = np.array(columns.markers, dtype=int).reshape(-1, 3)
     if np.abs(values[:, [*columns.joints, *markers.ravel()]]).max(initial=0.0) > MAX_MAGNITUDE:

@@ -27,14 +27,9 @@ from pathlib import Path
 from pincal.errors import DataError, RobotError
 from pincal.io.guarded import read_bytes
 
-__all__ = ["XacroExpansion", "expand_xacro", "is_xacro", "parse_xacro_argument"]
+__all__ = ["XacroExpansion", "expand_xacro", "parse_xacro_argument"]
 
 _ARGUMENT = re.compile(r"([A-Za-z_][A-Za-z0-9_]*):=(.*)", re.DOTALL)
-
-
-def is_xacro(path: str | os.PathLike) -> bool:
-    """True for a file named ``*.xacro`` (``robot.urdf.xacro`` included)."""
-    return Path(path).suffix.lower() == ".xacro"
 
 
 def parse_xacro_argument(text: str) -> tuple[str, str]:

@@ -32,7 +32,6 @@ from pincal.measurements.position import PositionMeasurements
 from pincal.model.parametrisation import Parametrisation
 
 
-
 def angles_of(points: np.ndarray) -> np.ndarray:
     """(..., 2) horizontal angle in [0, 2 pi) and zenith angle [rad] of points (..., 3) in the station frame."""
     x, y, z = points[..., 0], points[..., 1], points[..., 2]

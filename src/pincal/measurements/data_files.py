@@ -30,7 +30,8 @@ from pathlib import Path
 
 from pincal.errors import DataError, PincalError
 from pincal.io.units import ARCSEC, Units
-from pincal.measurements.from_table import POSE_DIRECTIONS, ReadOptions
+from pincal.measurements.from_table import ReadOptions
+from pincal.measurements.vocabulary import POSE_DIRECTIONS
 
 _KEYS = ("noise", "lever", "session", "pose-direction", "units", "angles", "arcsec", "px", "camera", "board",
          "target", "mount", "intrinsics", "size", "distortion", "prior-px")

@@ -39,7 +39,6 @@ from pincal.measurements.vocabulary import INTRINSICS, MOUNTS
 from pincal.model.parametrisation import Parametrisation
 
 
-
 @dataclass(frozen=True)
 class ImagePoints:
     """Pixels of J target points in one camera, at N configurations.

@@ -205,7 +205,7 @@ def read_description(urdf_path: Path, xacro_args: Sequence[tuple[str, str]] = ()
         RobotError: xacro arguments given for a file that is not xacro, or
             what :meth:`UrdfDocument.read` and :func:`expand_xacro` raise.
     """
-    if Path(urdf_path).suffix.lower() != ".xacro":  # (the xacro module only for xacro files)
+    if Path(urdf_path).suffix.lower() != ".xacro":  # robot.urdf.xacro too; the xacro module only for xacro files
         if xacro_args:
             raise RobotError(f"--xacro-arg given, but {urdf_path.name} is not a xacro file (*.xacro)")
         return UrdfDocument.read(urdf_path), None

@@ -87,10 +87,7 @@ class Chain:
             return self.pinocchio_kinematics(angles)
         robot = self.robot
         state = chain_state(robot, self._placements, angles)
-        tool = robot.tool_in_last_joint
-        last = len(robot.chain) - 1
-        positions = state.transform(last, tool.translation[None])[0]  # (3, N)
-        rotations = state.rotate(last, tool.rotation.T)  # (3, 3, N): the tool's axes
+        rotations, positions = self._tool_frame(state)
         jacobians = np.zeros((state.n_rows, 6, len(robot.chain)))
         for k, joint in enumerate(robot.chain):
             axis = state.rotate(k, joint.axis[None])[0]  # (3, N), in the root frame
@@ -100,6 +97,11 @@ class Chain:
                 jacobians[:, :3, k] = np.cross(axis.T, (positions - state.origins[k]).T)
                 jacobians[:, 3:, k] = axis.T
         return rotations.transpose(2, 1, 0), positions.T, jacobians
+
+    def _tool_frame(self, state) -> tuple[np.ndarray, np.ndarray]:
+        """(3, 3, N) the tool's axes and (3, N) its origin in the root frame, from a chain state."""
+        tool, last = self.robot.tool_in_last_joint, len(self.robot.chain) - 1
+        return state.rotate(last, tool.rotation.T), state.transform(last, tool.translation[None])[0]
 
     @cached_property
     def _placements(self) -> list[pin.SE3]:
@@ -129,11 +131,10 @@ class Chain:
         angles = np.atleast_2d(angles)
         if len(angles) < FEW_ROWS:
             return self.poses(angles)
-        state = chain_state(self.robot, self._placements, angles)
-        tool, last = self.robot.tool_in_last_joint, len(self.robot.chain) - 1
-        out = np.zeros((state.n_rows, 4, 4))
-        out[:, :3, :3] = state.rotate(last, tool.rotation.T).transpose(2, 1, 0)
-        out[:, :3, 3] = state.transform(last, tool.translation[None])[0].T
+        rotations, positions = self._tool_frame(chain_state(self.robot, self._placements, angles))
+        out = np.zeros((len(angles), 4, 4))
+        out[:, :3, :3] = rotations.transpose(2, 1, 0)
+        out[:, :3, 3] = positions.T
         out[:, 3, 3] = 1.0
         return out
 

@@ -34,7 +34,7 @@ from pincal.errors import DataError
 from pincal.io.units import MILLIMETRE_HINT, degree_bound
 from pincal.io.files import write_atomically
 from pincal.io.csv_checks import MAX_MAGNITUDE, QUATERNION_NORM_TOLERANCE, Row as _Row, listed as _listed
-from pincal.io.measurements_csv import _PLAIN_CELLS, _read_text, _records, _rpy_to_quaternion
+from pincal.io.measurements_csv import _PLAIN_CELLS, _read_text, _records, _rpy_to_quaternion, plain_values
 from pincal.model.robot import Robot
 
 _POSITION = ("x", "y", "z")
@@ -160,16 +160,9 @@ class _Cells:
 
 
 def _plain_table(records: list[tuple[int, list[str]]], width: int) -> np.ndarray | None:
-    """(N, width) every record's cells in one conversion, or None unless all are plain finite numbers."""
-    if not _PLAIN_CELLS.fullmatch("".join(cell for _, cells in records for cell in cells)):
-        return None
-    try:
-        values = np.array([cells for _, cells in records], dtype=float)
-    except ValueError:  # ragged rows, empty cells, lone signs or points
-        return None
-    if values.shape != (len(records), width) or not np.isfinite(values).all():
-        return None
-    return values if np.abs(values).max(initial=0.0) <= MAX_MAGNITUDE else None
+    """(N, width) every record's cells in one conversion, or None unless all are plain finite numbers within range."""
+    values = plain_values(records, width)
+    return values if values is not None and np.abs(values).max(initial=0.0) <= MAX_MAGNITUDE else None
 
 
 def _joint_values(cells: _Cells, header, joints, robot: Robot, source: str, lines: np.ndarray) -> np.ndarray:
