@@ -61,6 +61,34 @@ def _check_nominal_reproduces_full_model(robot):
     assert worst_r < 1e-12, f"{name}: rotation error {worst_r:.3g} rad"
 
 
+@pytest.mark.parametrize("fold_offsets", [True, False])
+@pytest.mark.parametrize("name, tool", ARMS, ids=ARM_IDS)
+def test_all_joints_at_once_match_each_joint_link(robots, name, tool, fold_offsets):
+    """The batched placements equal each JointLink's composition of elementary rotations, off nominal."""
+    _check_batched_placements(parametrise(robots(name, tool)), fold_offsets)
+
+
+def test_all_joints_at_once_match_each_joint_link_prismatic_arm(prismatic_arm):
+    """The same with prismatic joints (a slide, and theta as a parameter after it)."""
+    param = parametrise(prismatic_arm)
+    assert any(link.joint.prismatic for link in param.links) and any("theta" in link.kinds for link in param.links)
+    _check_batched_placements(param, True)
+    _check_batched_placements(param, False)
+
+
+def _check_batched_placements(param, fold_offsets: bool) -> None:
+    rng = np.random.default_rng(7)
+    for _ in range(5):
+        phi = param.nominal + 0.1 * rng.standard_normal(param.size)
+        batched = param.joint_placements(phi, fold_offsets)
+        for link, block, got in zip(param.links, param.joint_slices, batched):
+            values = phi[block].copy()
+            if not fold_offsets:
+                values[-1] = 0.0
+            expected = link.placement(values)
+            assert np.abs(got.homogeneous - expected.homogeneous).max() < 1e-12, f"{link.joint.name} ({link.form})"
+
+
 @pytest.mark.parametrize("name, tool", ARMS, ids=ARM_IDS)
 def test_the_test_sees_a_wrong_model(robots, name, tool):
     """Sanity check of the comparison above: a 1e-9 rad encoder offset is detected."""

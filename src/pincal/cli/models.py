@@ -65,7 +65,7 @@ def payload(text: str | None, allow_column: bool = True):
     return Payload(mass, point, per_row)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # holds arrays (or what holds them): compared by identity
 class ModelFit:
     """What ``--model`` gave: the calibration, the selection (auto), and how to refit on other rows.
 

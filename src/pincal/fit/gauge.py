@@ -19,7 +19,7 @@ from pincal.model.parametrisation import Parametrisation
 from pincal.model.scale import scale_direction, scaled
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # holds arrays (or what holds them): compared by identity
 class ScaleGauge:
     """The overall scale, held at ``reference`` (norm of the joint lengths [m]).
 

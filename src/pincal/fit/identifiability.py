@@ -39,7 +39,7 @@ class Unidentifiable:
     merges_with: tuple[str, ...]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # holds arrays (or what holds them): compared by identity
 class Identifiability:
     """The identifiable set of a calibration problem.
 

@@ -92,7 +92,7 @@ class CandidateScore:
     widths: tuple[float | None, ...] = ()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # holds arrays (or what holds them): compared by identity
 class ModelSelection:
     """The candidates' held-out errors and the choice.
 

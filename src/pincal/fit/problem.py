@@ -12,7 +12,7 @@ from pincal.fit.prior import Prior
 from pincal.fit.solver import stack_blocks
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # holds arrays (or what holds them): compared by identity
 class CalibrationProblem:
     """Residual blocks over the parameters of one robot.
 

@@ -19,7 +19,7 @@ from pincal.fit.solver import SolverResult
 from pincal.model.parametrisation import Parametrisation
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # holds arrays (or what holds them): compared by identity
 class StageResult:
     """One stage: its name, which parameters were free, the solver's outcome."""
 
@@ -28,7 +28,7 @@ class StageResult:
     solver: SolverResult
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # holds arrays (or what holds them): compared by identity
 class CalibrationResult:
     """Calibrated parameters with their uncertainty and residual statistics.
 

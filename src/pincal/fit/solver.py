@@ -65,7 +65,7 @@ class SolverOptions:
     damping: float = 0.0
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # holds arrays (or what holds them): compared by identity
 class SolverResult:
     """Outcome of one least-squares solve.
 

@@ -16,7 +16,7 @@ import numpy as np
 from pincal.errors import DataError
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # holds arrays (or what holds them): compared by identity
 class Validation:
     """Position errors on held-out rows.
 

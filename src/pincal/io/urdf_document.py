@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -50,6 +50,8 @@ class UrdfDocument:
         encoding: The encoding the XML declaration names (None: UTF-8).
         provenance: Where the text came from when it is not the file as
             written (a xacro expansion): every edited copy carries it as a comment.
+        root: The ``<robot>`` element ``data`` parses to (read only: the checks and the
+            splice walk it instead of parsing the bytes again).
     """
 
     source: str
@@ -58,6 +60,7 @@ class UrdfDocument:
     joint_lines: Mapping[str, int]
     encoding: str | None = None
     provenance: str | None = None
+    root: etree._Element | None = field(default=None, repr=False)
 
     @classmethod
     def read(cls, path: str | Path) -> "UrdfDocument":
@@ -83,7 +86,7 @@ class UrdfDocument:
             rpy = _vector(attrib.get("rpy"), f"{at}: joint {name!r}: origin rpy", MAX_ORIGIN)
             origins[name] = pinocchio.SE3(pinocchio.rpy.rpyToMatrix(rpy), xyz)
         lines = {name: joint.sourceline for name, joint in joints.items()}
-        return cls(source, data, origins, lines, root.getroottree().docinfo.encoding)
+        return cls(source, data, origins, lines, root.getroottree().docinfo.encoding, root=root)
 
     @property
     def text(self) -> str:
@@ -100,7 +103,7 @@ class UrdfDocument:
                 should be written).
         """
         note = "; ".join(n for n in (self.provenance, note) if n) or None
-        data = patch_joint_origins(self.data, origins, self.source, note)
+        data = patch_joint_origins(self.data, origins, self.source, note, root=self.root)
         try:
             edited = UrdfDocument.parse(data, self.source)
         except RobotError as exc:
@@ -126,7 +129,7 @@ def check_robot_description(document: UrdfDocument) -> None:
         RobotError: ``FILE, line N: joint 'name': what is wrong``.
     """
     source = document.source
-    root = parse_robot_xml(document.data, source)
+    root = parse_robot_xml(document.data, source) if document.root is None else document.root
     links: set[str] = set()
     for link in root.iterchildren("link"):
         name = link.get("name")

@@ -129,6 +129,7 @@ def patch_joint_origins(
     origins: Mapping[str, pinocchio.SE3],
     source: str = "<urdf>",
     note: str | None = None,
+    root: etree._Element | None = None,
 ) -> bytes:
     """Return ``urdf_text`` with each named joint's origin set to the given placement.
 
@@ -136,9 +137,10 @@ def patch_joint_origins(
     frame (metres). Only the ``xyz`` and ``rpy`` attributes of the joint's
     first ``<origin>`` change; a joint without one gets a new ``<origin>`` as
     its first child. ``note``, if given, becomes a comment right after the
-    ``<robot>`` start tag. Every other byte of the input is kept.
+    ``<robot>`` start tag. Every other byte of the input is kept. ``root``: the ``<robot>``
+    element ``urdf_text`` parses to, if the caller has it already.
     """
-    root = parse_robot_xml(urdf_text, source)
+    root = parse_robot_xml(urdf_text, source) if root is None else root
     joints = robot_joints(root, source)
     for name in origins:
         if name not in joints:

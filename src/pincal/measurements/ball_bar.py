@@ -19,7 +19,7 @@ from pincal.measurements.scalar import OneResidualPerRow
 from pincal.model.parametrisation import Parametrisation
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # holds arrays (or what holds them): compared by identity
 class BallBar(OneResidualPerRow):
     """Measured distances from the tool point to named pivots, at N configurations.
 

@@ -63,7 +63,7 @@ def wrapped(angle: np.ndarray) -> np.ndarray:
     return np.pi - np.mod(np.pi - angle, 2.0 * np.pi)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # holds arrays (or what holds them): compared by identity
 class Bearings:
     """Horizontal and zenith angles of K tool targets from one station, at N configurations.
 

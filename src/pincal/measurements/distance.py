@@ -17,7 +17,7 @@ from pincal.measurements.scalar import OneResidualPerRow, unmeasured_points
 from pincal.model.parametrisation import Parametrisation
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # holds arrays (or what holds them): compared by identity
 class DistanceMeasurements(OneResidualPerRow):
     """Measured distances between pairs of tool points.
 

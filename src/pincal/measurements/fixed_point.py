@@ -25,7 +25,7 @@ from pincal.model.parametrisation import Parametrisation
 from pincal.model.twists import parameter_twists
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # holds arrays (or what holds them): compared by identity
 class FixedPoints:
     """The tool point at named fixed points, at N configurations.
 

@@ -39,7 +39,7 @@ from pincal.measurements.vocabulary import INTRINSICS, MOUNTS
 from pincal.model.parametrisation import Parametrisation
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # holds arrays (or what holds them): compared by identity
 class ImagePoints:
     """Pixels of J target points in one camera, at N configurations.
 

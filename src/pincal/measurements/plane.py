@@ -18,7 +18,7 @@ from pincal.measurements.scalar import OneResidualPerRow, unmeasured_points
 from pincal.model.parametrisation import Parametrisation
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # holds arrays (or what holds them): compared by identity
 class PlaneContacts(OneResidualPerRow):
     """Contacts of a marker point with named planes at N configurations.
 

@@ -21,7 +21,7 @@ from pincal.model.twists import parameter_twists
 from pincal.transforms import log3_rows
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # holds arrays (or what holds them): compared by identity
 class PoseMeasurements:
     """Measured poses of K frames at N robot configurations.
 

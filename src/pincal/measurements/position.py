@@ -23,7 +23,7 @@ from pincal.model.twists import parameter_twists
 from pincal.model.split_jacobian import RawSplit
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # holds arrays (or what holds them): compared by identity
 class PositionMeasurements:
     """Marker positions at N robot configurations.
 

@@ -29,7 +29,7 @@ COAXIAL_DISTANCE = 1e-3
 _COINCIDENT = 1e-9  # [m] below this, the axes meet and the normal is defined by the cross product
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # holds arrays (or what holds them): compared by identity
 class JointLink:
     """The placement of one chain joint relative to the previous joint axis.
 

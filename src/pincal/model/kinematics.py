@@ -109,7 +109,7 @@ class ChainState:
 
 def chain_state(
     robot,
-    placements: Sequence[pin.SE3],
+    placements: Sequence[pin.SE3] | tuple[np.ndarray, np.ndarray],
     readings: JointReadings | np.ndarray,
     base: pin.SE3 | None = None,
 ) -> ChainState:
@@ -118,7 +118,8 @@ def chain_state(
     Args:
         robot: The robot (its chain joints' axes and types).
         placements: Joint placements of the chain (parent joint -> joint), e.g.
-            ``Parametrisation.joint_placements(phi)``.
+            ``Parametrisation.joint_placements(phi)``, or as (n, 3, 3) rotations and
+            (n, 3) translations, e.g. ``Parametrisation.placement_arrays(phi)``.
         readings: The joint readings (or an (N, n) array of them [rad] / [m]).
         base: Express everything in this frame instead of the URDF root
             (the URDF root's placement in it, e.g. the measurement frame).
@@ -129,9 +130,10 @@ def chain_state(
     n_rows, n = readings.n_rows, len(robot.chain)
     axes_out, origins = np.empty((n, 3, 3, n_rows)), np.empty((n, 3, n_rows))
     axes, origin = start.rotation.T[:, :, None], start.translation[:, None]  # (3, 3, 1), (3, 1): still constant
-    for k, (joint, placement) in enumerate(zip(robot.chain, placements)):
-        origin = origin + rotate(axes, placement.translation[None])[0]
-        axes = rotate(axes, placement.rotation.T)
+    rotations, translations = _as_arrays(placements)
+    for k, (joint, rotation, translation) in enumerate(zip(robot.chain, rotations, translations)):
+        origin = origin + rotate(axes, translation[None])[0]
+        axes = rotate(axes, rotation.T)
         if joint.prismatic:
             axes_out[k] = axes
             origins[k] = origin + rotate(axes, joint.axis[None])[0] * readings.by_joint[k]
@@ -140,6 +142,13 @@ def chain_state(
             origins[k] = origin
         axes, origin = axes_out[k], origins[k]
     return ChainState(axes_out, origins, start)
+
+
+def _as_arrays(placements) -> tuple[np.ndarray, np.ndarray]:
+    """(n, 3, 3) rotations and (n, 3) translations of joint placements given as Pinocchio's or as those arrays."""
+    if isinstance(placements[0], pin.SE3):
+        return np.array([m.rotation for m in placements]), np.array([m.translation for m in placements])
+    return placements
 
 
 def measurement_frame_state(
@@ -162,7 +171,7 @@ def measurement_frame_state(
         if param.has_joint_errors:
             features = joint_error_features(cache, param, joint_positions, payload)
             readings = readings.corrected(param.joint_corrections(phi, features))
-        state = chain_state(param.robot, param.joint_placements(phi), readings, param.base_placement(phi))
+        state = chain_state(param.robot, param.placement_arrays(phi), readings, param.base_placement(phi))
         cache.update(key=key, state=state)
     return cache["state"]
 

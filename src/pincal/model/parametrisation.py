@@ -53,11 +53,13 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 
 import numpy as np
 import pinocchio as pin
 
 from pincal.model.joint_errors import ErrorTerm, model_terms, model_features
+from pincal.model.link_placements import LinkPlacements
 from pincal.model.joint_links import PARALLEL_AXES_THRESHOLD, JointLink, joint_links
 from pincal.model.parameters import Parameter, block_layout
 from pincal.model.robot import Robot
@@ -83,7 +85,7 @@ class SessionView:
         return phi[self.indices]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # holds arrays (or what holds them): compared by identity
 class Parametrisation:
     """All calibration parameters of a robot, its markers and its base.
 
@@ -213,13 +215,15 @@ class Parametrisation:
         With ``fold_offsets=False`` the encoder offsets are left out (the
         placements then go with readings corrected by the offsets).
         """
-        placements = []
-        for link, block in zip(self.links, self.joint_slices):
-            values = phi[block].copy()
-            if not fold_offsets:
-                values[-1] = 0.0
-            placements.append(link.placement(values))
-        return placements
+        return [pin.SE3(r, t) for r, t in zip(*self.placement_arrays(phi, fold_offsets))]
+
+    def placement_arrays(self, phi: np.ndarray, fold_offsets: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`joint_placements` as (n, 3, 3) rotations and (n, 3) translations [m], all joints at once."""
+        return self._link_placements.evaluate(phi, fold_offsets)
+
+    @cached_property
+    def _link_placements(self) -> LinkPlacements:
+        return LinkPlacements.of(self.links, self.joint_slices)
 
     def model(self, phi: np.ndarray) -> pin.Model:
         """A copy of the chain model with the joint placements of ``phi``."""

@@ -36,7 +36,7 @@ _CONTINUOUS = {
 _PRISMATIC = {"JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned"}
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # holds arrays (or what holds them): compared by identity
 class ChainJoint:
     """One movable joint of the chain.
 
@@ -63,7 +63,7 @@ class ChainJoint:
         return "m" if self.prismatic else "rad"
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # holds arrays (or what holds them): compared by identity
 class Robot:
     """A fixed-base robot reduced to its measured chain.
 
