@@ -13,8 +13,10 @@ outputs of a run are one transaction (:class:`pincal.io.outputs.Outputs`).
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import sys
+from typing import NoReturn
 from pathlib import Path
 
 from pincal.cli.arguments import (
@@ -62,6 +64,22 @@ def main(argv: list[str] | None = None) -> int:
             return 128 + ending.signum
         print("error: interrupted", file=sys.stderr)
         return 130
+
+
+def run() -> NoReturn:
+    """The ``pincal`` script (and ``python -m pincal``): :func:`main` in a process of its own, then exit.
+
+    Two settings of the garbage collector that only a process of its own may
+    take (in-process callers of :func:`main` keep theirs): young objects are
+    collected every 10,000 allocations instead of 700 (imports and fits
+    allocate in bursts, and re-walking them was 2% of a run), and at the end
+    every object is frozen, so that the interpreter's last collection does not
+    walk the whole heap only to free what exit frees anyway (another 2.5%).
+    """
+    gc.set_threshold(10_000)
+    status = main()
+    gc.freeze()
+    sys.exit(status)
 
 
 def _ending_within(exc: BaseException) -> BaseException | None:
