@@ -12,9 +12,9 @@ rather than the last joint's offset). Work is done on the small matrix
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass, replace
-from functools import cached_property
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
+from functools import cached_property, partial
 
 import numpy as np
 
@@ -43,25 +43,37 @@ class Unidentifiable:
 class Identifiability:
     """The identifiable set of a calibration problem.
 
+    What the unidentifiable parameters merge with and the singular values
+    are for the report: they are computed from the decomposition the test
+    made, on first use (model selection tests many candidates and reports one).
+
     Attributes:
         free: (P,) True for each parameter the solver moves: the exactly
             identifiable ones, less the weak ones when no prior holds them.
-        unidentifiable: The others, with what they merge with.
-        singular_values: Singular values of the scaled Jacobian restricted to
-            the identifiable columns, largest first.
         names: All parameter names.
         weak: Parameters the exact rank allows but the data cannot pin down at
             its noise level (held at nominal; see :mod:`pincal.fit.weak_directions`).
         at_bound: Parameters the fit put on their bound and held there
             (compliances that the data would make negative): not free.
+        unidentifiable: The others, with what they merge with.
+        singular_values: Singular values of the scaled Jacobian restricted to
+            the identifiable columns (as the test found them), largest first.
     """
 
     free: np.ndarray
-    unidentifiable: tuple[Unidentifiable, ...]
-    singular_values: np.ndarray
     names: tuple[str, ...]
     weak: tuple[WeakParameter, ...] = ()
     at_bound: tuple[str, ...] = ()
+    unidentifiable_of: Callable[[], tuple[Unidentifiable, ...]] = field(default=tuple, repr=False)
+    singular_values_of: Callable[[], np.ndarray] = field(default=partial(np.zeros, 0), repr=False)
+
+    @cached_property
+    def unidentifiable(self) -> tuple[Unidentifiable, ...]:
+        return self.unidentifiable_of()
+
+    @cached_property
+    def singular_values(self) -> np.ndarray:
+        return self.singular_values_of()
 
     @cached_property
     def identified(self) -> np.ndarray:
@@ -199,15 +211,18 @@ def identify(
             if lengths[k] > tolerance:
                 basis = np.column_stack([basis, columns[:, k] / lengths[k]])
                 free[i] = True
-    unidentifiable = _merges([i for i in range(param.size) if allowed[i] and not free[i]], small, free, param.names)
+    dependent = [i for i in range(param.size) if allowed[i] and not free[i]]
+    merges = partial(_merges, dependent, small, free.copy(), param.names)
     weak: tuple[WeakParameter, ...] = ()
     if noise_level is not None:
         free, weak = noise_level.apply(small, norms, free, param)
-    result = Identifiability(free, unidentifiable, np.zeros(0), param.names, weak)
+    result = Identifiability(free, param.names, weak, unidentifiable_of=merges)
     # `small` has the Gram matrix of `scaled`, hence the same singular values on any column subset.
-    identified = result.identified
-    kept = np.linalg.svd(small[:, identified], compute_uv=False) if identified.any() else np.zeros(0)
-    return replace(result, singular_values=kept)
+    return replace(result, singular_values_of=partial(_singular_values, small[:, result.identified]))
+
+
+def _singular_values(columns: np.ndarray) -> np.ndarray:
+    return np.linalg.svd(columns, compute_uv=False) if columns.size else np.zeros(0)
 
 
 def _blind(scaled: np.ndarray, direction: np.ndarray) -> np.ndarray:

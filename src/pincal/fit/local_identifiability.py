@@ -24,6 +24,8 @@ same pieces.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
+from functools import partial
 
 import numpy as np
 
@@ -60,13 +62,19 @@ def identify_split(
     zero = norms <= 1e-12 * max(norms.max(), 1e-300)
     gram = _UnitGram.of(normal, family, norms)
     free = gram.greedy(preference_groups(param), allowed & ~zero, tolerance)
-    unidentifiable = tuple(gram.merge(i, free, param.names) for i in range(param.size) if allowed[i] and not free[i])
+    dependent = [i for i in range(param.size) if allowed[i] and not free[i]]
+    merges = partial(_merges, gram, dependent, free.copy(), param.names)
     weak = ()
     if noise_level is not None:
         columns, covariance = gram.global_covariance(free, norms)
         free, weak = noise_level.apply_covariance(covariance, columns, free, param)
-    result = Identifiability(free, unidentifiable, np.zeros(0), param.names, weak)
-    return Identifiability(free, unidentifiable, gram.singular_values(result.identified), param.names, weak)
+    result = Identifiability(free, param.names, weak, unidentifiable_of=merges)
+    return replace(result, singular_values_of=partial(gram.singular_values, result.identified))
+
+
+def _merges(gram: _UnitGram, dependent: list[int], free: np.ndarray, names: tuple[str, ...]) -> tuple[Unidentifiable, ...]:
+    """What each dependent parameter merges with (for the report: computed when it asks)."""
+    return tuple(gram.merge(i, free, names) for i in dependent)
 
 
 class _UnitGram:
