@@ -12,6 +12,7 @@ rather than the last joint's offset). Work is done on the small matrix
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from functools import cached_property, partial
@@ -195,22 +196,8 @@ def identify(
         scaled = _with_gauge(scaled, gauge * norms, tolerance)
     s, vt = right_singular(scaled)
     small = s[:, None] * vt  # same Gram matrix as `scaled`
-    free = np.zeros(param.size, bool)
-    basis = np.zeros((small.shape[0], 0))
     zero = norms <= 1e-12 * max(norms.max(), 1e-300)
-    for group, pivot in preference_groups(param):
-        waiting = [i for i in group if allowed[i] and not zero[i]]
-        while waiting:
-            # In preference order only the next column is judged: the others are projected when their turn comes.
-            columns = small[:, waiting if pivot else waiting[:1]]
-            for _ in range(2):  # twice, for orthogonality in floating point
-                columns = columns - basis @ (basis.T @ columns)
-            lengths = np.linalg.norm(columns, axis=0)
-            k = int(np.argmax(lengths)) if pivot else 0
-            i = waiting.pop(k)
-            if lengths[k] > tolerance:
-                basis = np.column_stack([basis, columns[:, k] / lengths[k]])
-                free[i] = True
+    free = _kept_in_order(small, preference_groups(param), allowed & ~zero, tolerance)
     dependent = [i for i in range(param.size) if allowed[i] and not free[i]]
     merges = partial(_merges, dependent, small, free.copy(), param.names)
     weak: tuple[WeakParameter, ...] = ()
@@ -219,6 +206,37 @@ def identify(
     result = Identifiability(free, param.names, weak, unidentifiable_of=merges)
     # `small` has the Gram matrix of `scaled`, hence the same singular values on any column subset.
     return replace(result, singular_values_of=partial(_singular_values, small[:, result.identified]))
+
+
+def _kept_in_order(small: np.ndarray, groups, allowed: np.ndarray, tolerance: float) -> np.ndarray:
+    """(P,) the columns of ``small`` kept in preference order: each farther than ``tolerance`` from the span of
+    those kept before it (Gram-Schmidt, twice for orthogonality in floating point; within a pivoting group the
+    farthest first)."""
+    free = np.zeros(small.shape[1], bool)
+    basis = np.empty((small.shape[1], small.shape[0]))  # orthonormal rows, the first `kept` of them filled
+    kept = 0
+    for group, pivot in groups:
+        waiting = [i for i in group if allowed[i]]
+        while waiting:
+            done = basis[:kept]
+            if pivot:  # every waiting column judged, the farthest kept
+                columns = small[:, waiting]
+                for _ in range(2):
+                    columns = columns - done.T @ (done @ columns)
+                lengths = np.sqrt(np.einsum("ij,ij->j", columns, columns))
+                k = int(np.argmax(lengths))
+                column, length = columns[:, k], lengths[k]
+            else:  # in preference order only the next column is judged: the others when their turn comes
+                k, column = 0, small[:, waiting[0]]
+                for _ in range(2):
+                    column = column - (done @ column) @ done
+                length = math.sqrt(column @ column)
+            i = waiting.pop(k)
+            if length > tolerance:
+                basis[kept] = column / length
+                kept += 1
+                free[i] = True
+    return free
 
 
 def _singular_values(columns: np.ndarray) -> np.ndarray:
