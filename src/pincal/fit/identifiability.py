@@ -6,8 +6,8 @@ joints from root to tool): a column is identifiable if it is not, to
 ``tolerance``, a combination of the columns already kept. This is QR with a
 prescribed pivot order; it keeps, among merged parameters, the one users
 expect (a base pose rather than the first joint's offset, a marker point
-rather than the last joint's offset). Work is done on the small matrix
-``S V^T`` of the thin SVD, which has the same column relations as ``J``.
+rather than the last joint's offset). Work is done on the small triangular
+factor ``R`` of ``J = QR``, which has the same column relations as ``J``.
 """
 
 from __future__ import annotations
@@ -194,8 +194,7 @@ def identify(
         scaled = _blind(scaled, direction * norms)
     if gauge is not None:
         scaled = _with_gauge(scaled, gauge * norms, tolerance)
-    s, vt = right_singular(scaled)
-    small = s[:, None] * vt  # same Gram matrix as `scaled`
+    small = _gram_root(scaled)
     zero = norms <= 1e-12 * max(norms.max(), 1e-300)
     free = _kept_in_order(small, preference_groups(param), allowed & ~zero, tolerance)
     dependent = [i for i in range(param.size) if allowed[i] and not free[i]]
@@ -206,6 +205,12 @@ def identify(
     result = Identifiability(free, param.names, weak, unidentifiable_of=merges)
     # `small` has the Gram matrix of `scaled`, hence the same singular values on any column subset.
     return replace(result, singular_values_of=partial(_singular_values, small[:, result.identified]))
+
+
+def _gram_root(scaled: np.ndarray) -> np.ndarray:
+    """A matrix of at most P rows with the Gram matrix of the (M, P) ``scaled``: its QR's triangular factor
+    when tall (the same column relations, norms and singular values), else ``scaled`` itself."""
+    return np.linalg.qr(scaled, mode="r") if scaled.shape[0] > scaled.shape[1] else scaled
 
 
 def _kept_in_order(small: np.ndarray, groups, allowed: np.ndarray, tolerance: float) -> np.ndarray:
