@@ -17,7 +17,6 @@ import numpy as np
 import pinocchio as pin
 
 from pincal.model.joint_correction import JointCorrection, NoCorrection
-from pincal.use.pose_solver import Chain
 from pincal.model.robot import Robot
 from pincal.transforms import joint_motion
 
@@ -125,4 +124,6 @@ class CalibratedRobot:
 
 def frame_poses(robot: Robot, model: pin.Model, angles: np.ndarray) -> np.ndarray:
     """(N, 4, 4) the tool frame of a chain model of ``robot`` in its root frame at (N, n) model angles, by Pinocchio."""
+    from pincal.use.pose_solver import Chain  # (not for the calibration file: a calibration's report writes one)
+
     return Chain.of(robot, model).poses(angles)
