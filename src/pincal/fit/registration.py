@@ -9,6 +9,8 @@ and linear least squares for the points (points given base).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import pinocchio as pin
 
@@ -130,6 +132,7 @@ def _alternate(rotations, translations, measured, seen, start, iterations, toler
 def _alternate_together(rotations, translations, measured, seen, starts, iterations, tolerance) -> list:
     """:func:`_alternate` from each of the (S, K, 3) ``starts``, all at once: [(base, points, cost)] per start."""
     located = measured[seen]  # (M, 3)
+    moments = _Moments.of(rotations, translations, measured, seen)
     points = np.array(starts, dtype=float)
     count = len(points)
     in_root = _in_root_starts(rotations, translations, points, seen)  # (S, M, 3)
@@ -137,12 +140,13 @@ def _alternate_together(rotations, translations, measured, seen, starts, iterati
     previous, cost = np.full(count, np.inf), np.full(count, np.inf)
     active = np.arange(count)
     for _ in range(iterations):
-        rotation[active], translation[active] = _kabsch_rows(in_root[active], located)
-        points[active] = _points_given_bases(rotations, translations, measured, seen, rotation[active],
-                                             translation[active])
+        rotation[active], translation[active] = _kabsch_rows(in_root[active], moments.located_mean,
+                                                             moments.located_centred)
+        points[active] = moments.points_given_bases(rotation[active], translation[active])
         in_root[active] = _in_root_starts(rotations, translations, points[active], seen)
-        moved = np.matmul(in_root[active], rotation[active].transpose(0, 2, 1)) + translation[active, None]
-        cost[active] = np.sum((moved - located) ** 2, axis=(1, 2))
+        moved = np.matmul(in_root[active], rotation[active].transpose(0, 2, 1))
+        moved += translation[active, None] - located
+        cost[active] = np.einsum("smi,smi->s", moved, moved)
         settled = previous[active] - cost[active] <= tolerance * np.maximum(cost[active], 1e-30)
         previous[active] = cost[active]
         active = active[~settled]
@@ -151,31 +155,67 @@ def _alternate_together(rotations, translations, measured, seen, starts, iterati
     return [(se3(rotation[k], translation[k]), points[k], float(cost[k])) for k in range(count)]
 
 
-def _kabsch_rows(sources: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`~pincal.transforms.kabsch` of (S, M, 3) sources on one (M, 3) target: (S, 3, 3) and (S, 3)."""
-    cs, ct = sources.mean(axis=1), target.mean(axis=0)
-    h = np.matmul((sources - cs[:, None]).transpose(0, 2, 1), target - ct)
+@dataclass(frozen=True, eq=False, repr=False)  # arrays: neither compared nor printed
+class _Moments:
+    """Sums over the rows that make each alternation step a few products of 3 x 3 matrices.
+
+    The marker points given a base ``(B, b)`` are the mean over the rows that
+    see them of ``R_i^T (B^T (m_ik - b) - t_i)``, which is linear in ``B``
+    and ``B^T b``: ``(sum_i R_i^T B^T m_ik - (sum_i R_i^T) B^T b - sum_i R_i^T t_i) / n_k``.
+
+    Attributes:
+        located_mean: (3,) mean of the measured points; ``located_centred``: (M, 3) the points less it.
+        moved: (K, 3, 3, 3) ``sum_i R_i[b, a] m_ik[c]`` over the rows that see marker k.
+        turned: (K, 3, 3) ``sum_i R_i^T``; ``offset``: (K, 3) ``sum_i R_i^T t_i``; ``count``: (K,) the rows.
+    """
+
+    located_mean: np.ndarray
+    located_centred: np.ndarray
+    moved: np.ndarray
+    turned: np.ndarray
+    offset: np.ndarray
+    count: np.ndarray
+
+    @classmethod
+    def of(cls, rotations, translations, measured, seen) -> "_Moments":
+        located = measured[seen]
+        weight = seen.astype(float)
+        visible = np.where(seen[:, :, None], measured, 0.0)
+        return cls(located.mean(axis=0), located - located.mean(axis=0),
+                   np.einsum("nk,nba,nkc->kbac", weight, rotations, visible),
+                   np.einsum("nk,nba->kab", weight, rotations),
+                   np.einsum("nk,nba,nb->ka", weight, rotations, translations),
+                   np.maximum(seen.sum(axis=0), 1).astype(float))
+
+    def points_given_bases(self, base_rotations: np.ndarray, base_translations: np.ndarray) -> np.ndarray:
+        """(S, K, 3) :func:`points_given_base` for S bases at once."""
+        back = np.einsum("scb,sc->sb", base_rotations, base_translations)  # B^T b
+        total = (np.einsum("scb,kbac->ska", base_rotations, self.moved)
+                 - np.einsum("kab,sb->ska", self.turned, back) - self.offset)
+        return total / self.count[None, :, None]
+
+
+def _kabsch_rows(sources: np.ndarray, target_mean: np.ndarray,
+                 target_centred: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`~pincal.transforms.kabsch` of (S, M, 3) sources on one target, given centred: (S, 3, 3) and (S, 3)."""
+    cs = sources.mean(axis=1)
+    h = np.matmul((sources - cs[:, None]).transpose(0, 2, 1), target_centred)
     u, _, vt = np.linalg.svd(h)
     v, ut = vt.transpose(0, 2, 1), u.transpose(0, 2, 1)
     d = np.sign(np.linalg.det(np.matmul(v, ut)))
     v[:, :, 2] *= np.where(d == 0.0, 1.0, d)[:, None]
     rotation = np.matmul(v, ut)
-    return rotation, ct - np.einsum("sij,sj->si", rotation, cs)
-
-
-def _points_given_bases(rotations, translations, measured, seen, base_rotations, base_translations) -> np.ndarray:
-    """(S, K, 3) :func:`points_given_base` for S bases at once."""
-    in_root = np.matmul(measured[None] - base_translations[:, None, None], base_rotations[:, None])  # (S, N, K, 3)
-    relative = in_root - translations[None, :, None, :]
-    in_tool = np.matmul(relative, rotations[None])  # R_i^T (m - t_i), row-vector form
-    total = np.where(seen[None, :, :, None], in_tool, 0.0).sum(axis=1)
-    return total / np.maximum(seen.sum(axis=0), 1)[None, :, None]
+    return rotation, target_mean - np.einsum("sij,sj->si", rotation, cs)
 
 
 def _in_root_starts(rotations, translations, points, seen) -> np.ndarray:
-    """(S, M, 3) the seen marker points of S sets of (K, 3) points in the root frame."""
-    in_root = np.matmul(points[:, None], rotations.transpose(0, 2, 1)[None]) + translations[None, :, None, :]
-    return in_root[:, seen]
+    """(S, M, 3) the seen marker points of S sets of (K, 3) points in the root frame: ``R_i p_k + t_i``.
+
+    One matrix product for every start, marker and row: (S K, 3) points times the (N 3, 3) stacked rotations.
+    """
+    count, markers, rows = len(points), points.shape[1], len(rotations)
+    turned = (points.reshape(count * markers, 3) @ rotations.reshape(rows * 3, 3).T).reshape(count, markers, rows, 3)
+    return (turned.transpose(0, 2, 1, 3) + translations[None, :, None, :])[:, seen]
 
 
 def _in_root(rotations, translations, points, seen, everywhere: bool) -> np.ndarray:
