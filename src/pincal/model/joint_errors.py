@@ -31,6 +31,7 @@ shape, such as backlash sign terms or thermal drift, fit the same surface):
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Protocol
 
 import numpy as np
@@ -181,9 +182,7 @@ class Compliance:
 
     def terms(self, robot: Robot) -> tuple[ErrorTerm, ...]:
         check_inertias(robot)
-        rng = np.random.default_rng(0)
-        sample = robot.random_joint_positions(SCALE_CONFIGURATIONS, rng, margin=0.05)
-        scale = np.sqrt(np.mean(self.torques(robot, sample) ** 2, axis=1))
+        scale = _gravity_scale(robot, float(self.payload.mass), tuple(float(v) for v in self.payload.point))
         loaded = scale > UNLOADED * scale.max() if scale.max() > 0 else np.zeros(len(scale), bool)
         return tuple(
             ErrorTerm(k, self.name, self.name, "rad/(N m)", float(scale[k]), lower=0.0, width=self.width)
@@ -234,6 +233,15 @@ def has_inertias(robot: Robot) -> bool:
     except RobotError:
         return False
     return True
+
+
+@lru_cache(maxsize=8)  # every width of a prior ladder asks again (256 Pinocchio calls each)
+def _gravity_scale(robot: Robot, mass: float, point: tuple[float, float, float]) -> np.ndarray:
+    """(n,) RMS gravity torque on each chain joint over the workspace (seeded random configurations), read only."""
+    sample = robot.random_joint_positions(SCALE_CONFIGURATIONS, np.random.default_rng(0), margin=0.05)
+    scale = np.sqrt(np.mean(_gravity(robot, sample, mass, point) ** 2, axis=1))
+    scale.flags.writeable = False
+    return scale
 
 
 def _gravity(robot: Robot, readings: np.ndarray, mass: float, point) -> np.ndarray:
