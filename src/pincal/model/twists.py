@@ -19,6 +19,9 @@ import numpy as np
 from pincal.model.kinematics import ChainState, rotate
 from pincal.model.parametrisation import Parametrisation
 
+#: Below this many points x rows, the point velocities of every parameter group are formed at once.
+_FEW_POINTS = 4096
+
 #: Directions of a link, in the previous joint's frame: the previous axis, the
 #: common normal, its normal in the plane, Hayati's beta axis, and this joint's axis.
 _Z0, _X1, _Y1, _Y2, _ZK = range(5)
@@ -47,26 +50,34 @@ class ParameterTwists:
         pivots: (n, 3, N) reference points: the origin of the frame that each
             joint's parameters are fixed in (the URDF root's for the first joint and the base).
         groups: The parameter blocks (slices) and the pivot of each.
+        pivot_of: (Q,) the pivot of each parameter (the groups cover them all).
     """
 
     linear: np.ndarray
     angular: np.ndarray
     pivots: np.ndarray
     groups: tuple[tuple[slice, int], ...]
+    pivot_of: np.ndarray
 
     def point_velocities(self, points: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """(Q, N, K, 3) velocity of each of the (K, 3, N) points, per parameter (row order of a Jacobian)."""
         if out is None:
             out = np.empty((self.linear.shape[0], points.shape[2], points.shape[0], 3))
+        if points.shape[0] * points.shape[2] <= _FEW_POINTS:  # few rows: every group at once (fewer, larger operations)
+            self._fill(out, slice(None), points[None] - self.pivots[self.pivot_of][:, None])
+            return out
         for block, k in self.groups:  # group by group: the operands stay in cache
-            lever = (points - self.pivots[k])[None]  # (1, K, 3, N)
-            w, v = self.angular[block, None], self.linear[block, None]  # (P, 1, 3, N)
-            for c, (a, b) in enumerate(((1, 2), (2, 0), (0, 1))):
-                component = w[:, :, a] * lever[:, :, b]
-                component -= w[:, :, b] * lever[:, :, a]
-                component += v[:, :, c]
-                out[block, ..., c] = component.transpose(0, 2, 1)
+            self._fill(out, block, (points - self.pivots[k])[None])
         return out
+
+    def _fill(self, out: np.ndarray, rows, lever: np.ndarray) -> None:
+        """``out[rows]``: the linear velocity plus angular velocity x ``lever`` ((P or 1, K, 3, N)) of these parameters."""
+        w, v = self.angular[rows, None], self.linear[rows, None]  # (P, 1, 3, N)
+        for c, (a, b) in enumerate(((1, 2), (2, 0), (0, 1))):
+            component = w[:, :, a] * lever[:, :, b]
+            component -= w[:, :, b] * lever[:, :, a]
+            component += v[:, :, c]
+            out[rows, ..., c] = component.transpose(0, 2, 1)
 
     def angular_rows(self) -> np.ndarray:
         """(Q, N, 3) the angular velocities, row-major (a view)."""
@@ -89,7 +100,7 @@ def parameter_twists(param: Parametrisation, phi: np.ndarray, state: ChainState,
         rows = twists[block].reshape(-1, 3 * n_rows)  # a view: the product is written in place
         np.matmul(local[block].reshape(-1, 3), state.frame_axes(k - 1).reshape(3, -1), out=rows)
     pivots = np.concatenate([np.broadcast_to(state.frame_origin(-1), (1, 3, n_rows)), state.origins[:-1]])
-    return ParameterTwists(twists[:, 0], twists[:, 1], pivots, layout.groups)
+    return ParameterTwists(twists[:, 0], twists[:, 1], pivots, layout.groups, layout.pivot_of)
 
 
 @dataclass(frozen=True, eq=False, repr=False)  # arrays: neither compared nor printed
@@ -99,7 +110,8 @@ class _Layout:
     Attributes:
         frame_blocks: Parameters fixed in joint k - 1's frame, for k = 0 .. n - 1
             (k = 0: the URDF root: the first joint and the base).
-        groups: Contiguous parameter blocks and the frame (k) each is fixed in.
+        groups: Contiguous parameter blocks and the frame (k) each is fixed in; ``pivot_of``: (Q,) that frame
+            for each parameter.
         values: (L, 6) index in phi of each non-root link's theta, alpha, beta, a, b, d (-1: absent).
         previous_rotation, previous_translation: (L, 3, 3) and (L, 3), the previous
             axis frame of each non-root link (in the previous joint's frame).
@@ -111,6 +123,7 @@ class _Layout:
 
     frame_blocks: tuple[slice | np.ndarray, ...]
     groups: tuple[tuple[slice, int], ...]
+    pivot_of: np.ndarray
     values: np.ndarray
     previous_rotation: np.ndarray
     previous_translation: np.ndarray
@@ -162,8 +175,11 @@ def _build_layout(param: Parametrisation) -> _Layout:
     groups = ((first_block, 0), (base, 0), *((block, k) for k, block in enumerate(param.joint_slices[1:], start=1)))
     frame_blocks = (np.r_[np.arange(first_block.start, first_block.stop), np.arange(base.start, base.stop)],
                     *param.joint_slices[1:])
+    pivot_of = np.zeros(q, dtype=int)
+    for block, k in groups:
+        pivot_of[block] = k
     return _Layout(
-        frame_blocks, groups, np.array(values, dtype=int).reshape(-1, 6),
+        frame_blocks, groups, pivot_of, np.array(values, dtype=int).reshape(-1, 6),
         np.array(prev_r, dtype=float).reshape(-1, 3, 3), np.array(prev_t, dtype=float).reshape(-1, 3),
         np.array(rows, dtype=int), np.array(direction, dtype=int), np.array(point, dtype=int),
         constant_linear, constant_angular,
