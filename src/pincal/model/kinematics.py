@@ -131,14 +131,20 @@ def chain_state(
     axes_out, origins = np.empty((n, 3, 3, n_rows)), np.empty((n, 3, n_rows))
     axes, origin = start.rotation.T[:, :, None], start.translation[:, None]  # (3, 3, 1), (3, 1): still constant
     rotations, translations = _as_arrays(placements)
-    for k, (joint, rotation, translation) in enumerate(zip(robot.chain, rotations, translations)):
-        origin = origin + rotate(axes, translation[None])[0]
-        axes = rotate(axes, rotation.T)
+    # Each placement as one (4, 3) product: its rotation's columns carry the axes, its translation moves the origin.
+    carried = np.concatenate([rotations.transpose(0, 2, 1), translations[:, None]], axis=1)
+    joint_axes = np.array([joint.axis for joint in robot.chain], dtype=float)
+    main = np.argmax(np.abs(joint_axes), axis=1)
+    aligned = (np.count_nonzero(joint_axes, axis=1) == 1) & (np.abs(joint_axes).max(axis=1) == 1.0)
+    for k, joint in enumerate(robot.chain):
+        moved = (carried[k] @ axes.reshape(3, -1)).reshape(4, 3, -1)
+        origin = origin + moved[3]
+        axes = moved[:3]
         if joint.prismatic:
             axes_out[k] = axes
             origins[k] = origin + rotate(axes, joint.axis[None])[0] * readings.by_joint[k]
         else:
-            _turn(axes, joint.axis, readings.cos[k], readings.sin[k], out=axes_out[k])
+            _turn(axes, joint.axis, readings.cos[k], readings.sin[k], axes_out[k], int(main[k]) if aligned[k] else None)
             origins[k] = origin
         axes, origin = axes_out[k], origins[k]
     return ChainState(axes_out, origins, start)
@@ -203,10 +209,13 @@ def rotate(axes: np.ndarray, vectors: np.ndarray) -> np.ndarray:
     return (vectors @ axes.reshape(3, -1)).reshape(len(vectors), 3, -1)
 
 
-def _turn(axes: np.ndarray, axis: np.ndarray, cos: np.ndarray, sin: np.ndarray, out: np.ndarray) -> None:
-    """``out`` = the frame ``axes`` turned about its local ``axis`` by angles with these (N,) cosines and sines."""
-    main = int(np.argmax(np.abs(axis)))
-    if abs(axis[main]) == 1.0 and np.count_nonzero(axis) == 1:
+def _turn(axes: np.ndarray, axis: np.ndarray, cos: np.ndarray, sin: np.ndarray, out: np.ndarray,
+          main: int | None = None) -> None:
+    """``out`` = the frame ``axes`` turned about its local ``axis`` by angles with these (N,) cosines and sines.
+
+    ``main``: the one nonzero component of ``axis``, if it has only one (a turn about a frame axis).
+    """
+    if main is not None:
         i, j = (main + 1) % 3, (main + 2) % 3
         s = sin if axis[main] > 0 else -sin  # a negative axis turns the other way
         out[main] = axes[main]
