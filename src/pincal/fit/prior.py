@@ -20,6 +20,7 @@ zero in the fit, which makes their prior a half-normal one.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -45,17 +46,8 @@ class Prior:
     deflection: float = 1e-3
 
     def sigmas(self, param: Parametrisation) -> np.ndarray:
-        """(P,) prior standard deviation per parameter; inf where there is none (base, tool)."""
-        out = np.full(param.size, np.inf)
-        for t, term in enumerate(param.error_terms):
-            out[param.error_slice.start + t] = self._joint_error_sigma(term)
-        for i in (i for block in param.joint_slices for i in range(block.start, block.stop)):  # the joint block only
-            p = param.parameters[i]
-            if p.kind == "offset":
-                out[i] = self.length if p.unit == "m" else self.offset
-            else:
-                out[i] = self.length if p.unit == "m" else self.angle
-        return out
+        """(P,) prior standard deviation per parameter; inf where there is none (base, tool). Read only."""
+        return _sigmas(self, param)
 
     def _joint_error_sigma(self, term) -> float:
         """The standard deviation of one joint error weight (see the module docstring; a model's own width first)."""
@@ -86,3 +78,18 @@ class Prior:
 #: 0.92 mm with it; 4.19, 1.09, 4.60, 1.45, 0.87 with a tight 1 mm / 2 mrad / 20 mrad
 #: prior; 4.31, 0.77, 4.43, 1.42, 0.92 with none (and talos did not converge).
 DEFAULT_PRIOR = Prior()
+
+
+@lru_cache(maxsize=16)  # every cost evaluation of a fit asks (a Python loop over the parameters)
+def _sigmas(prior: Prior, param: Parametrisation) -> np.ndarray:
+    out = np.full(param.size, np.inf)
+    for t, term in enumerate(param.error_terms):
+        out[param.error_slice.start + t] = prior._joint_error_sigma(term)
+    for i in (i for block in param.joint_slices for i in range(block.start, block.stop)):  # the joint block only
+        p = param.parameters[i]
+        if p.kind == "offset":
+            out[i] = prior.length if p.unit == "m" else prior.offset
+        else:
+            out[i] = prior.length if p.unit == "m" else prior.angle
+    out.flags.writeable = False
+    return out
