@@ -189,6 +189,27 @@ def test_plain_tables_read_at_once_as_row_by_row(tmp_path):
     assert not plain.points.flags.writeable and plain.ignored_columns == spaced.ignored_columns == ()
 
 
+def test_plain_tables_with_quaternions_read_at_once_as_row_by_row(tmp_path):
+    """Pose rows of plain numbers too: unit quaternions kept bit for bit, others normalised, as row by row."""
+    rng = np.random.default_rng(4)
+    values = np.column_stack([rng.normal(size=(30, 6)), rng.normal(size=(30, 4))])
+    values[:, 6:] /= np.linalg.norm(values[:, 6:], axis=1)[:, None]
+    values[::3, 6:] *= 1.0 + 5e-4  # within the norm tolerance: normalised on reading
+    rows = [",".join(repr(float(v)) for v in row) for row in values]
+    header = "j1,j2,j3,x,y,z,qx,qy,qz,qw\n"
+    plain = read_measurements(write_text(tmp_path, header + "\n".join(rows) + "\n", "plain.csv"), JOINTS)
+    rows[4] = " " + rows[4]
+    spaced = read_measurements(write_text(tmp_path, header + "\n".join(rows) + "\n", "spaced.csv"), JOINTS)
+    for a, b in ((plain.joint_positions, spaced.joint_positions), (plain.points, spaced.points),
+                 (plain.orientations, spaced.orientations)):
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(plain.orientations[1::3, 0], values[1::3, 6:])  # unit ones untouched
+    assert not plain.orientations.flags.writeable
+    rows[4], rows[9] = rows[4].strip(), ",".join(rows[9].split(",")[:6] + ["0.5", "0.5", "0.5", "0.9"])
+    with pytest.raises(DataError, match=r"line 11, .*quaternion norm"):
+        read_measurements(write_text(tmp_path, header + "\n".join(rows) + "\n", "bad.csv"), JOINTS)
+
+
 def test_joint_column_order_and_ignored_joints(tmp_path):
     text = "x,z,y,elbow,shoulder,gripper\n1,3,2,0.2,0.1,9\n"
     table = read_measurements(write_text(tmp_path, text), ["shoulder", "elbow"])

@@ -269,13 +269,13 @@ def plain_values(records: list[tuple[int, list[str]]], width: int) -> np.ndarray
 
 
 def _parse_plain(records, header, columns: Layout, source: str, joint_names) -> MeasurementTable | None:
-    """The table at once when every cell is a finite number and there are only joints and markers.
+    """The table at once when every cell is a finite number and there are only joints, markers and quaternions.
 
     None otherwise: the row-by-row parse then reads the table, and says what
     is wrong and where if anything is.
     """
-    if columns.orientations or columns.names or columns.distance is not None or columns.bearings or columns.pixels \
-            or not records:
+    if any(kind != "quaternion" for _, kind, _ in columns.orientations) or columns.names \
+            or columns.distance is not None or columns.bearings or columns.pixels or not records:
         return None
     values = plain_values(records, len(header))
     if values is None:
@@ -283,17 +283,37 @@ def _parse_plain(records, header, columns: Layout, source: str, joint_names) -> 
     markers = np.array(columns.markers, dtype=int).reshape(-1, 3)
     if np.abs(values[:, [*columns.joints, *markers.ravel()]]).max(initial=0.0) > MAX_MAGNITUDE:
         return None  # the row-by-row parse names the cell
+    orientations = None
+    if columns.orientations:
+        orientations = np.full((len(records), len(columns.markers), 4), np.nan)
+        for k, _, group in columns.orientations:
+            quaternions = _unit_quaternions(values[:, list(group)])
+            if quaternions is None:
+                return None  # the row-by-row parse names the row
+            orientations[:, k] = quaternions
     return MeasurementTable(
         source=source,
         joint_names=joint_names,
         joint_positions=_read_only(values[:, list(columns.joints)]),
         points=_read_only(values[:, markers]),
-        orientations=None,
+        orientations=None if orientations is None else _read_only(orientations),
         planes=None,
         ignored_columns=columns.ignored,
         lines=_read_only(np.array([line for line, _ in records], dtype=np.int64)),
         payload=None if columns.payload is None else _read_only(values[:, columns.payload].copy()),
     )
+
+
+def _unit_quaternions(quaternions: np.ndarray) -> np.ndarray | None:
+    """(N, 4) the rows as :meth:`Row.unit_quaternion` reads them (the same norm, ``math.hypot``), or None if one
+    is not a unit quaternion within the tolerance."""
+    norms = np.array([math.hypot(*q) for q in quaternions.tolist()])
+    if np.any(np.abs(norms - 1.0) > QUATERNION_NORM_TOLERANCE):
+        return None
+    rescaled = np.abs(norms - 1.0) > 1e-12  # unit to rounding: untouched, so that written files read back bit for bit
+    quaternions = quaternions.copy()
+    quaternions[rescaled] /= norms[rescaled, None]
+    return quaternions
 
 
 def _read_only(array: np.ndarray) -> np.ndarray:
