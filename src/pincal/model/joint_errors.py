@@ -30,6 +30,7 @@ shape, such as backlash sign terms or thermal drift, fit the same surface):
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Protocol
@@ -197,10 +198,10 @@ class Compliance:
         """(n, N) torque [N m] (force [N] on prismatic joints) that gravity exerts on each chain joint."""
         readings = np.atleast_2d(np.asarray(joint_positions, dtype=float))
         if payload is None:
-            return -_gravity(robot, readings, self.payload.mass, self.payload.point)
+            return -_gravity_at(robot, readings, self.payload.mass, self.payload.point)
         masses = np.asarray(payload, dtype=float)
-        bare = _gravity(robot, readings, 0.0, self.payload.point)
-        unit = _gravity(robot, readings, 1.0, self.payload.point) - bare
+        bare = _gravity_at(robot, readings, 0.0, self.payload.point)
+        unit = _gravity_at(robot, readings, 1.0, self.payload.point) - bare
         return -(bare + unit * masses)
 
     def as_document(self) -> dict:
@@ -242,6 +243,25 @@ def _gravity_scale(robot: Robot, mass: float, point: tuple[float, float, float])
     scale = np.sqrt(np.mean(_gravity(robot, sample, mass, point) ** 2, axis=1))
     scale.flags.writeable = False
     return scale
+
+
+#: The last gravity torques computed at a data set's rows, by robot, payload and rows.
+_GRAVITY_AT: OrderedDict = OrderedDict()
+
+
+def _gravity_at(robot: Robot, readings: np.ndarray, mass: float, point) -> np.ndarray:
+    """:func:`_gravity`, kept for the last few sets of rows (read only): every candidate and width of a model
+    choice, and each of their folds, asks again at the same rows."""
+    key = (id(robot), float(mass), tuple(float(v) for v in point), readings.shape, readings.tobytes())
+    if key in _GRAVITY_AT:
+        _GRAVITY_AT.move_to_end(key)
+        return _GRAVITY_AT[key][1]
+    torques = _gravity(robot, readings, mass, point)
+    torques.flags.writeable = False
+    _GRAVITY_AT[key] = (robot, torques)  # the robot kept alive with it: its id cannot be reused meanwhile
+    while len(_GRAVITY_AT) > 16:
+        _GRAVITY_AT.popitem(last=False)
+    return torques
 
 
 def _gravity(robot: Robot, readings: np.ndarray, mass: float, point) -> np.ndarray:
