@@ -35,7 +35,7 @@ from pincal.model.robot import Robot
 NOISE_ROUNDS = 4
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # a record of one run: compared by identity
 class _Settings:
     """How a calibration is solved (the arguments of :func:`calibrate` that do not change between stages)."""
 

@@ -52,7 +52,7 @@ class WeightingScore:
     rms_held_out: float
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # holds arrays (or what holds them): compared by identity
 class WeightingChoice:
     """The weightings tried and the one chosen.
 

@@ -49,7 +49,7 @@ class RobustLoss:
         return 1.0 / (1.0 + z)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # holds arrays (or what holds them): compared by identity
 class RobustProblem:
     """A calibration problem whose measurement groups pass through a robust loss.
 

@@ -180,7 +180,7 @@ class SessionModel:
         return self.model.orientation_errors(self.view.param, self.view.local(phi))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # a record of one run: compared by identity
 class _Needs:
     """What a session's models need in its parametrisation."""
 

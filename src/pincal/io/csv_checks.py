@@ -36,7 +36,7 @@ _MAX_MARKER = 999_999
 _NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # a record of one run: compared by identity
 class Layout:
     """Which header column holds what (all indices are header positions).
 
@@ -172,7 +172,7 @@ def _complete_groups(
     return numbers
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # a record of one run: compared by identity
 class Row:
     """One data row, for parsing cells with a precise error location."""
 

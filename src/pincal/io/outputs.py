@@ -45,7 +45,7 @@ class Terminated(BaseException):
         self.signum = signum
 
 
-@dataclass
+@dataclass(eq=False)  # a record of one run: compared by identity
 class _Pending:
     """One output: where it goes, its temporary file (and open descriptor), and whether it is complete."""
 
@@ -58,7 +58,7 @@ class _Pending:
     complete: bool = False
 
 
-@dataclass
+@dataclass(eq=False)  # a record of one run: compared by identity
 class _Folder:
     """A folder of outputs; ``staging`` is a temporary folder beside it when it does not exist yet."""
 

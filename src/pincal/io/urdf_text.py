@@ -172,7 +172,7 @@ def note_edit(text: str, note: str) -> tuple[int, int, str]:
     return root.end(), root.end(), f"{indent[0] if indent else ' '}<!-- {note} -->"
 
 
-@dataclass
+@dataclass(eq=False)  # a record of one run: compared by identity
 class _JointSpan:
     """Where a ``<joint>`` start tag and its first ``<origin>`` tag are in the text."""
 

@@ -22,7 +22,7 @@ __all__ = ["NativeOutput", "captured_stderr"]
 _KEPT = 64 * 1024
 
 
-@dataclass
+@dataclass(eq=False)  # a record of one run: compared by identity
 class NativeOutput:
     """What was written to file descriptor 2 inside :func:`captured_stderr` (set when the block ends)."""
 
