@@ -23,11 +23,10 @@ constrain is the torque, the workspace and self-collision.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 from scipy.linalg import null_space, qr
 
+from pincal.records import dataclass
 from pincal.dynamics.base_parameters import BaseParameters
 from pincal.dynamics.regressor import TorqueRegressor
 from pincal.dynamics.signals import Motion

@@ -11,11 +11,11 @@ rows are named and skipped on reading.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
+from pincal.records import dataclass
 from pincal.io.boards import Board
 from pincal.io.csv_write import measurements_bytes
 from pincal.measurements.image import ImagePoints

@@ -16,11 +16,11 @@ from __future__ import annotations
 import csv
 import io
 import os
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.errors import DataError
 from pincal.io.board_detection import detect_board
 from pincal.io.boards import Board

@@ -9,11 +9,12 @@ about a ball-bar pivot) come from inverse kinematics on the true robot.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import numpy as np
 import pinocchio as pin
 
+from pincal.records import dataclass
 from pincal.measurements import BallBar, DistanceMeasurements, FixedPoints, PoseMeasurements, PositionMeasurements
 from pincal.model.reach import reach
 from pincal.campaigns.simulate import Truth, free_joint_positions

@@ -19,11 +19,11 @@ noise through ``(J^T J)^-1`` to the tool point over random configurations.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
+from pincal.records import dataclass
 from pincal.errors import PincalError
 from pincal.fit.identifiability import identify
 from pincal.measurements import unmeasured

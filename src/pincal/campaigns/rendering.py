@@ -18,12 +18,12 @@ given), motion blur, the print's own flaws.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
 import pinocchio as pin
 
+from pincal.records import dataclass
 from pincal.io.boards import Board
 from pincal.measurements.camera import CameraModel
 

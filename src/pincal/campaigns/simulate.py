@@ -12,11 +12,11 @@ eccentricity) and gravity compliance (:mod:`pincal.model.joint_errors`).
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
+from pincal.records import dataclass
 from pincal.model.joint_errors import Compliance, Harmonic, Payload, model_terms
 from pincal.model.kinematics import chain_state
 from pincal.measurements import PlaneContacts, PoseMeasurements, PositionMeasurements

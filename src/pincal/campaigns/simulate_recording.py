@@ -19,9 +19,9 @@ Usage::
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import numpy as np
+from pincal.records import dataclass
 from pincal.measurements import PoseMeasurements, PositionMeasurements
 from pincal.io.recordings import JointSamples, MeasuredSamples, Recording
 from pincal.campaigns.simulate import Truth

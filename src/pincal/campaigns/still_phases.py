@@ -23,10 +23,9 @@ instrument clocks cannot pair a measurement with a moving arm.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.errors import DataError
 from pincal.io.recordings import JointSamples, Recording
 

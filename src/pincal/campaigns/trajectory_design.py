@@ -33,11 +33,11 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import minimize
 
+from pincal.records import dataclass
 from pincal.campaigns.excitation import Excitation, Figures, ShapeSpace
 from pincal.campaigns.trajectory_limits import TrajectoryLimits, Violation
 from pincal.dynamics.regressor import TorqueRegressor

@@ -19,11 +19,11 @@ clearance by more than :data:`pincal.model.path_collision.SAMPLING_MARGIN`, and 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
+from pincal.records import dataclass
 from pincal.campaigns.planning import Workspace
 from pincal.dynamics.bodies import inertia_from_parameters
 from pincal.dynamics.recording import Payload

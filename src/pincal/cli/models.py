@@ -7,8 +7,9 @@ Kept apart from :mod:`pincal.cli.main`, which calls :func:`add_calibrate_argumen
 from __future__ import annotations
 
 import argparse
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
+from pincal.records import dataclass
 from pincal.errors import PincalError
 
 def add_calibrate_arguments(parser: argparse.ArgumentParser) -> None:

@@ -16,8 +16,8 @@ from __future__ import annotations
 import argparse
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
 
+from pincal.records import dataclass
 from pincal.errors import PincalError
 from pincal.io.csv_checks import MAX_MAGNITUDE
 

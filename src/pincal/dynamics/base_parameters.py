@@ -25,10 +25,10 @@ Without a noise estimate (``std_fraction=None``) only the structural rank is dec
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 from scipy.linalg import qr, solve_triangular
+
+from pincal.records import dataclass
 
 #: Columns whose new part is below this share of the first's are combinations of the earlier ones.
 STRUCTURAL_TOLERANCE = 1e-8

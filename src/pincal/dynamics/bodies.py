@@ -23,11 +23,11 @@ semidefinite (Wensing, Kim, Slotine 2017).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
+from pincal.records import dataclass
 from pincal.errors import RobotError
 from pincal.io.urdf_document import parse_robot_xml
 from pincal.model.robot import Robot

@@ -24,10 +24,10 @@ from __future__ import annotations
 
 import time
 import warnings
-from dataclasses import dataclass
 
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.dynamics.bodies import consistency_margin, pseudo_inertia, pseudo_inertia_map, standard_parameters
 from pincal.dynamics.equations import Equations
 from pincal.dynamics.regressor import TorqueRegressor

@@ -15,11 +15,10 @@ memory. Only the columns that can be nonzero in joint ``j``'s rows (its
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 from scipy.linalg import qr
 
+from pincal.records import dataclass
 from pincal.dynamics.recording import Payload
 from pincal.dynamics.regressor import TorqueRegressor
 from pincal.dynamics.signals import Motion

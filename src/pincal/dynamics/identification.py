@@ -20,10 +20,11 @@ Usage::
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass, field
+from dataclasses import field
 
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.dynamics.base_parameters import STD_FRACTION
 from pincal.dynamics.consistent import ConsistentProblem, choose_weight
 from pincal.dynamics.equations import Equations

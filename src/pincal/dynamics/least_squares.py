@@ -29,11 +29,10 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 from scipy.linalg import lstsq, solve_triangular
 
+from pincal.records import dataclass
 from pincal.dynamics.base_parameters import STD_FRACTION, BaseParameters, base_parameters
 from pincal.dynamics.equations import Equations
 

@@ -9,10 +9,11 @@ and torques in chain order. Nothing is filtered or resampled here; that is
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import field, replace
 
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.errors import DataError
 
 

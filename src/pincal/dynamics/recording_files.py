@@ -15,8 +15,9 @@ the last ``:`` when what follows holds an ``=``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
+from pincal.records import dataclass
 from pincal.dynamics.recording import Payload, TorqueRecording
 from pincal.dynamics.transmission import Transmission
 from pincal.errors import DataError

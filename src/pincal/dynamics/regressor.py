@@ -25,11 +25,10 @@ fit's target is the recorded torque minus it.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import pinocchio as pin
 
+from pincal.records import dataclass
 from pincal.dynamics.bodies import STANDARD_SUFFIXES, STANDARD_UNITS, Body, chain_bodies, standard_parameters
 from pincal.dynamics.recording import Payload
 from pincal.dynamics.signals import Motion

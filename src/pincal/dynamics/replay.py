@@ -11,10 +11,9 @@ identification's held-out figures do.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.dynamics.fit_rows import filtered_predictions
 from pincal.dynamics.recording import TorqueRecording
 from pincal.dynamics.report_file import StoredModel

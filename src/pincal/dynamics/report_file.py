@@ -11,11 +11,11 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.dynamics.regressor import DriveModel, TorqueRegressor
 from pincal.dynamics.signals import FilterSettings
 from pincal.dynamics.transmission import Transmission

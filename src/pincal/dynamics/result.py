@@ -9,11 +9,11 @@
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
+from pincal.records import dataclass
 from pincal.dynamics.bodies import check_consistent, inertia_from_parameters, standard_parameters
 from pincal.dynamics.consistent import ConsistentFit, WeightChoice, is_consistent
 from pincal.dynamics.least_squares import LeastSquaresFit

@@ -10,10 +10,9 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.dynamics.recording import TorqueRecording
 from pincal.dynamics.signals import Processed
 

@@ -34,10 +34,10 @@ Steps, per recording:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.dynamics.recording import TorqueRecording
 from pincal.errors import DataError
 

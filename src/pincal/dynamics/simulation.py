@@ -19,11 +19,10 @@ j)``) and quantised position readings.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import pinocchio as pin
 
+from pincal.records import dataclass
 from pincal.dynamics.bodies import Body, inertia_from_parameters, standard_parameters
 from pincal.dynamics.recording import Payload, TorqueRecording
 from pincal.dynamics.regressor import DriveModel, TorqueRegressor

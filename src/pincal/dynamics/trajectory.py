@@ -20,10 +20,10 @@ chooses them for the base regressor's condition number, and checks both.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.errors import DataError
 from pincal.model.robot import Robot
 

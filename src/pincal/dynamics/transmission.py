@@ -20,10 +20,11 @@ inertia) are then joint-side quantities.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import field
 
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.errors import DataError
 
 

@@ -16,11 +16,12 @@ from __future__ import annotations
 
 import re
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import field
 
 import numpy as np
 import pinocchio as pin
 
+from pincal.records import dataclass
 from pincal.errors import RobotError
 from pincal.io.urdf_document import UrdfDocument, decode_urdf, parse_robot_xml, robot_joints
 

@@ -16,10 +16,9 @@ torque where the recording carries it.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.dynamics.signals import Motion
 
 

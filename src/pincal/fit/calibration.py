@@ -7,10 +7,11 @@ problem -> (registration, identifiability, staged solves) -> result.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.errors import DataError, IdentifiabilityError, PincalError
 from pincal.fit.gauge import first_axis_turn
 from pincal.fit.identifiability import (RANK_TOLERANCE, Identifiability)

@@ -11,10 +11,10 @@ Pincal reports that the scale was not identified.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.model.parametrisation import Parametrisation
 from pincal.model.scale import scale_direction, scaled
 

@@ -14,11 +14,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import field, replace
 from functools import cached_property, partial
 
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.model.parametrisation import Parametrisation
 from pincal.fit.weak_directions import NoiseLevelTest, WeakParameter
 

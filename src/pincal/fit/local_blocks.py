@@ -27,11 +27,12 @@ path is simpler and as fast: it is kept.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from functools import cached_property
 
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.errors import PincalError
 from pincal.model.parametrisation import Parametrisation
 from pincal.model.split_jacobian import RawSplit

@@ -32,8 +32,9 @@ fitted to clearly better.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
+from pincal.records import dataclass
 from pincal.fit.calibration import calibrate_geometry
 from pincal.fit.prior import DEFAULT_PRIOR
 from pincal.errors import PincalError

@@ -18,10 +18,11 @@ not independent of their position errors.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import field, replace
 
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.measurements import is_kind
 from pincal.fit.sessions import bind_one
 

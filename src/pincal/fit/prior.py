@@ -19,11 +19,11 @@ zero in the fit, which makes their prior a half-normal one.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.model.parametrisation import Parametrisation
 
 

@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import field
 
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.model.parametrisation import Parametrisation
 from pincal.fit.local_blocks import LocalFamily, SplitJacobian
 from pincal.fit.prior import Prior

@@ -9,13 +9,12 @@ and linear least squares for the points (points given base).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import pinocchio as pin
 
 from collections.abc import Sequence
 
+from pincal.records import dataclass
 from pincal.errors import DataError, IdentifiabilityError
 from pincal.model.kinematics import chain_state
 from pincal.fit.reuse import Memo, content_key

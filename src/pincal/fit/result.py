@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import field
 from functools import cached_property, partial
 
 import numpy as np
 import pinocchio as pin
 
+from pincal.records import dataclass
 from pincal.fit.covariance import gauge_directions, residual_noise, scaled_covariance
 from pincal.fit.identifiability import Identifiability
 from pincal.fit.local_blocks import ArrowNormal

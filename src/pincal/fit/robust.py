@@ -14,10 +14,9 @@ again with the threshold of its own solution until the outlier set settles.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.fit.solver import stack_blocks
 
 

@@ -7,9 +7,9 @@ ones (see that module for where they come from and why).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
+
+from pincal.records import dataclass
 
 
 @dataclass(frozen=True, eq=False, repr=False)

@@ -24,10 +24,11 @@ and layout are those of a single-session calibration.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.errors import DataError
 from pincal.model.parametrisation import Parameter, Parametrisation, SessionView, parametrise
 from pincal.model.robot import Robot

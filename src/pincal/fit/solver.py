@@ -12,12 +12,12 @@ Gauss-Newton iteration near the solution.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from functools import cached_property
 from typing import Protocol
 
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.fit.local_blocks import ArrowNormal, LocalFamily, Restricted
 
 

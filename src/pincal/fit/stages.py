@@ -7,10 +7,9 @@ beyond geometry come last, with everything else.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.model.parametrisation import Parametrisation
 
 

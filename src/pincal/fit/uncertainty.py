@@ -9,10 +9,9 @@ O5 = 1 / sum(1 / sigma). Larger is better for all five.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.measurements.scalar import unmeasured_points
 from pincal.fit.result import CalibrationResult
 

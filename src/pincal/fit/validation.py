@@ -9,10 +9,9 @@ base and tool fit on the training rows).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.errors import DataError
 
 

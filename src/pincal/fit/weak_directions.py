@@ -23,10 +23,9 @@ prior's, not an invented precision); without one they are held at nominal.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.model.parametrisation import Parametrisation
 
 #: A joint whose readings span less than this [rad, or a tenth of it in m for slides] does not move in the data.

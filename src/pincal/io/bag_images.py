@@ -17,11 +17,11 @@ from __future__ import annotations
 
 import os
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.errors import DataError, OutputError
 # The bag reader's own steps (open, check a topic, add joint states, sort times): the same rules for both.
 from pincal.io.bags import JOINT_STATE, add_joint_state, bag_path, check_topic, open_bag, rosbags_errors, \

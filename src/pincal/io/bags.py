@@ -26,11 +26,12 @@ from __future__ import annotations
 
 import os
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import field
 from pathlib import Path
 
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.errors import DataError
 from pincal.io.guarded import parsing
 from pincal.io.recordings import JointSamples, MeasuredSamples, Recording

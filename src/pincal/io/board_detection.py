@@ -17,10 +17,9 @@ An image in which the board is not found, or found only in part, says why
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.io.boards import Board
 
 #: Fewest corners of a ChArUco board that make a view (a pose needs 4 points not on a line; a few more for safety).

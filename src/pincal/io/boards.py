@@ -26,10 +26,10 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass
 
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.errors import DataError
 
 _SIZES = re.compile(r"(\d+)x(\d+)x([0-9.eE+-]+)(?:x([0-9.eE+-]+))?")

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass
 
+from pincal.records import dataclass
 from pincal.errors import DataError
 
 #: Magnitude beyond any robot [m or rad]: coordinates, readings and lengths must stay below it.

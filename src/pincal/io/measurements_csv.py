@@ -44,10 +44,10 @@ import math
 import os
 import re
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.errors import DataError
 from pincal.io.csv_checks import MAX_MAGNITUDE, QUATERNION_NORM_TOLERANCE, Layout, Row, layout, listed
 from pincal.io.guarded import read_bytes

@@ -25,9 +25,10 @@ import os
 import signal
 import threading
 from collections.abc import Iterable
-from dataclasses import dataclass, field
+from dataclasses import field
 from pathlib import Path
 
+from pincal.records import dataclass
 from pincal.errors import OutputError
 from pincal.io.files import check_output_path, held_signals, normalised, temporary_name
 

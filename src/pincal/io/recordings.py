@@ -7,9 +7,9 @@ seconds from the recording's start.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
+
+from pincal.records import dataclass
 
 @dataclass(frozen=True)
 class JointSamples:

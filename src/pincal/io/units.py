@@ -10,10 +10,12 @@ unit is refused (:func:`unit_problems`), unless the user states the unit
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from typing import Protocol
 
 import numpy as np
+
+from pincal.records import dataclass
 
 
 class Chain(Protocol):

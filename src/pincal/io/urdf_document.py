@@ -18,13 +18,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import field
 from pathlib import Path
 
 import numpy as np
 import pinocchio
 from lxml import etree
 
+from pincal.records import dataclass
 from pincal.errors import DataError, RobotError
 from pincal.io.guarded import read_bytes
 from pincal.io.urdf_text import decode_urdf, parse_robot_xml, patch_joint_origins, robot_joints

@@ -19,12 +19,12 @@ import html
 import math
 import re
 from collections.abc import Mapping
-from dataclasses import dataclass
 
 import numpy as np
 import pinocchio
 from lxml import etree
 
+from pincal.records import dataclass
 from pincal.errors import RobotError
 
 _PARSER = etree.XMLParser(

@@ -21,9 +21,9 @@ import io
 import os
 import re
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 
+from pincal.records import dataclass
 from pincal.errors import DataError, RobotError
 from pincal.io.guarded import read_bytes
 

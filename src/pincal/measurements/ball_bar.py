@@ -10,10 +10,11 @@ the bar's length fixes the scale, and nothing here sees the measurement frame.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import field, replace
 
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.measurements.fixed_point import point_offsets
 from pincal.measurements.scalar import OneResidualPerRow
 from pincal.model.parametrisation import Parametrisation

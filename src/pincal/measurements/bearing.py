@@ -23,10 +23,11 @@ length the overall scale is not observable and is held (see
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import field, replace
 
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.io.units import ARCSEC
 from pincal.measurements.position import PositionMeasurements
 from pincal.model.parametrisation import Parametrisation

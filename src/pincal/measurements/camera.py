@@ -26,10 +26,11 @@ then the distortion coefficients (dimensionless) in the order above
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.errors import DataError
 
 #: The intrinsics' names in vector order: the plumb_bob model, and the rational one.

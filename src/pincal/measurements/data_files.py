@@ -25,9 +25,9 @@ The options start after the first ``:`` that is followed by a key and ``=``
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from pathlib import Path
 
+from pincal.records import dataclass
 from pincal.errors import DataError, PincalError
 from pincal.io.units import ARCSEC, Units
 from pincal.measurements.from_table import ReadOptions

@@ -8,10 +8,11 @@ not the measurement frame (the base block is left unidentified).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.measurements.position import PositionMeasurements
 from pincal.measurements.scalar import OneResidualPerRow, unmeasured_points
 from pincal.model.parametrisation import Parametrisation

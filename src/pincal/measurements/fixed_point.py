@@ -16,10 +16,11 @@ not observable (as for planes); a known distance between two points fixes it.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import field, replace
 
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.model.kinematics import add_joint_error_columns, joint_error_features, measurement_frame_state, tool_points_in_frame
 from pincal.model.parametrisation import Parametrisation
 from pincal.model.twists import parameter_twists

@@ -23,11 +23,12 @@ session), and each (session, kind) gives one model.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import field
 
 import numpy as np
 import pinocchio as pin
 
+from pincal.records import dataclass
 from pincal.errors import DataError
 from pincal.io.units import ARCSEC
 from pincal.measurements.vocabulary import INTRINSICS, MOUNTS, POSE_DIRECTIONS

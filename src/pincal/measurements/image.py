@@ -28,10 +28,11 @@ like pose rows: the hand-eye start (:mod:`pincal.fit.start_directions`).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import field, replace
 
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.io.boards import grid_corners
 from pincal.measurements.camera import CameraModel, intrinsics_jacobian, project, target_in_camera
 from pincal.measurements.pose import PoseMeasurements

@@ -11,11 +11,12 @@ of different sizes, or a board found in none of the images is bad input.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.errors import DataError
 from pincal.io.board_detection import detect_board
 from pincal.io.boards import Board

@@ -18,10 +18,10 @@ prior (:class:`IntrinsicsPrior`), of the camera's session.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.errors import DataError
 from pincal.measurements.camera import CameraModel, intrinsics_jacobian
 from pincal.model.parametrisation import Parametrisation

@@ -9,10 +9,9 @@ whose two ends are sighted like any other target fixes it.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.errors import DataError
 from pincal.measurements.point_distance import KNOWN_DISTANCE_SIGMA, length_residual
 from pincal.model.parametrisation import Parametrisation

@@ -8,10 +8,9 @@ moves no row); one known distance fixes it.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.errors import DataError
 from pincal.model.parametrisation import Parametrisation
 

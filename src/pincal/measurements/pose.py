@@ -11,10 +11,11 @@ seen in a row (NaN) gives no residual there.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import field, replace
 
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.model.kinematics import add_joint_error_columns, joint_error_features, measurement_frame_state
 from pincal.model.parametrisation import Parametrisation
 from pincal.model.twists import parameter_twists

@@ -12,10 +12,11 @@ can be stacked.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import field, replace
 
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.model.kinematics import (add_joint_error_columns, joint_error_features, measurement_frame_state,
                                tool_points_in_frame)
 from pincal.model.parametrisation import Parametrisation

@@ -12,11 +12,10 @@ two capsules come close, and an optimiser gets a smooth distance to keep.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import pinocchio as pin
 
+from pincal.records import dataclass
 from pincal.model.collision import SelfCollision
 from pincal.model.robot import Robot
 

@@ -12,12 +12,12 @@ folder and the ``package_dirs`` given.
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
+from pincal.records import dataclass
 from pincal.errors import RobotError
 from pincal.model.native_stderr import captured_stderr
 from pincal.model.robot import Robot

@@ -15,12 +15,11 @@ A shape that is not a mesh (a box, a cylinder) is its own hull and piece. Hulls 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import coal
 import numpy as np
 import pinocchio as pin
 
+from pincal.records import dataclass
 from pincal.model.collision import SelfCollision
 from pincal.model.robot import Robot
 

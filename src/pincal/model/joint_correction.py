@@ -21,11 +21,11 @@ are milliradians per radian).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.errors import DataError
 from pincal.model.joint_errors import Compliance, ErrorTerm, Harmonic, Payload, model_features
 

@@ -31,13 +31,13 @@ shape, such as backlash sign terms or thermal drift, fit the same surface):
 from __future__ import annotations
 
 from collections import OrderedDict
-from dataclasses import dataclass
 from functools import lru_cache
 from typing import Protocol
 
 import numpy as np
 import pinocchio as pin
 
+from pincal.records import dataclass
 from pincal.errors import DataError, RobotError
 from pincal.model.robot import Robot
 

@@ -14,11 +14,10 @@ the axes meet or coincide).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import pinocchio as pin
 
+from pincal.records import dataclass
 from pincal.model.robot import ChainJoint, Robot
 from pincal.transforms import joint_motion, rot_x, rot_y, rot_z, se3
 

@@ -14,11 +14,12 @@ product over all rows and every elementwise update runs over contiguous rows.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
+
+from pincal.records import dataclass
 
 if TYPE_CHECKING:  # annotations only: compensation evaluates chains without any parametrisation
     from pincal.model.parametrisation import Parametrisation

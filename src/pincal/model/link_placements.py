@@ -20,10 +20,10 @@ has ``P = `` its nominal placement and ``L = R_z(gamma) A^-1 = I``.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.model.joint_links import JointLink
 from pincal.transforms import rot_z
 

@@ -14,7 +14,8 @@ import sys
 import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
+
+from pincal.records import dataclass
 
 __all__ = ["NativeOutput", "captured_stderr"]
 

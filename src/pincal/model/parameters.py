@@ -11,8 +11,9 @@ given, are appended by :meth:`pincal.model.parametrisation.Parametrisation.with_
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import field
 
+from pincal.records import dataclass
 from pincal.model.joint_links import JointLink
 
 _POSE = ("x", "y", "z", "rx", "ry", "rz")

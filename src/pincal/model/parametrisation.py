@@ -52,12 +52,13 @@ single-session parametrisation whose parameters map into the whole vector.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import field, replace
 from functools import cached_property
 
 import numpy as np
 import pinocchio as pin
 
+from pincal.records import dataclass
 from pincal.model.joint_errors import ErrorTerm, model_terms, model_features
 from pincal.model.link_placements import LinkPlacements
 from pincal.model.joint_links import PARALLEL_AXES_THRESHOLD, JointLink, joint_links

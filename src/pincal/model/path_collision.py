@@ -37,11 +37,11 @@ A path that passes keeps ``clearance`` between every checked pair at every insta
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
+from pincal.records import dataclass
 from pincal.model.capsules import Capsules
 from pincal.model.collision import SelfCollision
 from pincal.model.convex_pieces import ConvexBounds

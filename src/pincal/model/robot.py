@@ -12,13 +12,14 @@ from __future__ import annotations
 
 import os
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
 
+from pincal.records import dataclass
 from pincal.model.catalogue import catalogue_urdf, default_tool_frame
 from pincal.errors import RobotError
 from pincal.io.urdf_document import UrdfDocument, check_robot_description

@@ -9,9 +9,11 @@ every other parameter and, per residual, its three values on its one block.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import numpy as np
+
+from pincal.records import dataclass
 
 
 @dataclass(frozen=True, eq=False, repr=False)

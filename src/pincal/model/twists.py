@@ -12,10 +12,10 @@ under a twist is ``v + w x (x - pivot)``.
 from __future__ import annotations
 
 import weakref
-from dataclasses import dataclass
 
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.model.kinematics import ChainState, rotate
 from pincal.model.parametrisation import Parametrisation
 

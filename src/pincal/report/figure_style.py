@@ -9,9 +9,10 @@ window opens, no global backend is switched, nothing leaks between calls.
 from __future__ import annotations
 
 import io
-from dataclasses import dataclass
 
 import numpy as np
+
+from pincal.records import dataclass
 
 #: Resolution of the figures [dots per inch].
 DPI = 100

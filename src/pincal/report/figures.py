@@ -8,9 +8,9 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 
+from pincal.records import dataclass
 from pincal.report import figures_fit as fit
 from pincal.report.figure_names import figure_names  # noqa: F401 (callers take the names from here too)
 from pincal.report import figures_residuals as residuals

@@ -9,13 +9,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
+from pincal.records import dataclass
 from pincal.model.catalogue import catalogue_urdf
 from pincal.model.catalogue import ur_model as catalogue_ur_model
 from pincal.errors import DataError, RobotError

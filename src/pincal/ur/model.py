@@ -25,10 +25,10 @@ rotation matrices and converts angles only at the file boundary
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import pinocchio as pin
 
+from pincal.records import dataclass
 from pincal.transforms import rot_x, rot_y, rot_z
 
 UR_MODELS = ("ur3", "ur3e", "ur5", "ur5e", "ur10", "ur10e", "ur16e")

@@ -23,10 +23,9 @@ base and tool fit from the calibration) and for the calibrated one.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.use.calibrated import CalibratedRobot, ModelFit, frame_poses
 from pincal.errors import DataError
 from pincal.transforms import kabsch

@@ -11,11 +11,10 @@ calibration's own kinematics.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import pinocchio as pin
 
+from pincal.records import dataclass
 from pincal.model.joint_correction import JointCorrection, NoCorrection
 from pincal.model.robot import Robot
 from pincal.transforms import joint_motion

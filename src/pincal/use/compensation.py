@@ -22,10 +22,9 @@ is inside the joint limits; other rows are reported with the reason.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.use.calibrated import CalibratedRobot
 from pincal.use.path import path_commands
 from pincal.model.joint_correction import commands_for

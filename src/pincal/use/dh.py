@@ -32,11 +32,10 @@ it is off by more than 1e-9 m.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import pinocchio as pin
 
+from pincal.records import dataclass
 from pincal.use.calibrated import CalibratedRobot, frame_poses
 from pincal.errors import RobotError
 from pincal.transforms import log3_rows, se3

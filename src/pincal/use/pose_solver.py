@@ -19,12 +19,12 @@ projection, :func:`_nearest`).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
 import pinocchio as pin
 
+from pincal.records import dataclass
 from pincal.model.kinematics import chain_state
 from pincal.model.robot import Robot
 from pincal.transforms import log3_rows

@@ -26,10 +26,10 @@ import csv
 import io
 import os
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import numpy as np
 
+from pincal.records import dataclass
 from pincal.errors import DataError
 from pincal.io.units import MILLIMETRE_HINT, degree_bound
 from pincal.io.files import write_atomically
