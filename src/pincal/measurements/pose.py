@@ -12,6 +12,7 @@ seen in a row (NaN) gives no residual there.
 from __future__ import annotations
 
 from dataclasses import field, replace
+from functools import cached_property
 
 import numpy as np
 
@@ -77,10 +78,12 @@ class PoseMeasurements:
     def n_frames(self) -> int:
         return self.frame_positions.shape[1]
 
-    @property
+    @cached_property
     def seen(self) -> np.ndarray:
-        """(N, K) True where the frame was measured."""
-        return np.all(np.isfinite(self.frame_positions), axis=2) & np.all(np.isfinite(self.frame_rotations), axis=(2, 3))
+        """(N, K) True where the frame was measured (read only: asked at every evaluation)."""
+        seen = np.all(np.isfinite(self.frame_positions), axis=2) & np.all(np.isfinite(self.frame_rotations), axis=(2, 3))
+        seen.flags.writeable = False
+        return seen
 
     def group_rows(self) -> np.ndarray:
         """Row index of each residual group (seen frames, row-major)."""

@@ -13,6 +13,7 @@ can be stacked.
 from __future__ import annotations
 
 from dataclasses import field, replace
+from functools import cached_property
 
 import numpy as np
 
@@ -70,10 +71,12 @@ class PositionMeasurements:
     def n_markers(self) -> int:
         return self.points.shape[1]
 
-    @property
+    @cached_property
     def seen(self) -> np.ndarray:
-        """(N, K) True where the marker was measured."""
-        return np.all(np.isfinite(self.points), axis=2)
+        """(N, K) True where the marker was measured (read only: asked at every evaluation)."""
+        seen = np.all(np.isfinite(self.points), axis=2)
+        seen.flags.writeable = False
+        return seen
 
     @property
     def n_residuals(self) -> int:
