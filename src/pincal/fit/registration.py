@@ -19,7 +19,7 @@ from pincal.errors import DataError, IdentifiabilityError
 from pincal.model.kinematics import chain_state
 from pincal.fit.reuse import Memo, content_key
 from pincal.model.parametrisation import Parametrisation
-from pincal.transforms import kabsch, se3
+from pincal.transforms import se3
 
 
 def register_base_and_tool(
@@ -85,7 +85,8 @@ def _register(tool_rotations, tool_translations, measured, iterations, tolerance
         few = np.unique(np.linspace(0, measured.shape[1] - 1, _FEW_MARKERS).round().astype(int))
         base, _ = _register(tool_rotations, tool_translations, measured[:, few], iterations, tolerance)
         start = points_given_base(tool_rotations, tool_translations, measured, seen, base)
-        base, points, _ = _alternate(tool_rotations, tool_translations, measured, seen, start, iterations, tolerance)
+        base, points, _ = _alternate_together(tool_rotations, tool_translations, measured, seen, start[None],
+                                              iterations, tolerance)[0]
         return base, points
     # Alternating the two exact steps can stall where the marker's guess sits on a joint axis (the arm's
     # motion then looks like fewer joints'): a few starts off the tool origin, the best kept (all of them
@@ -109,27 +110,9 @@ _FEW_MARKERS = 32
 _STARTS = (np.zeros(3),) + tuple(sign * 0.1 * axis for axis in np.eye(3) for sign in (1.0, -1.0))
 
 
-def _alternate(rotations, translations, measured, seen, start, iterations, tolerance):
-    """(base, points, cost) of alternating Kabsch and least-squares points from markers at ``start`` ((3,) for
-    all, or (K, 3))."""
-    points = np.broadcast_to(start, (measured.shape[1], 3)).copy()
-    base, previous, cost = pin.SE3.Identity(), np.inf, np.inf
-    everywhere = bool(seen.all())  # all seen: no gathering of the seen points
-    located = measured.reshape(-1, 3) if everywhere else measured[seen]
-    in_root = _in_root(rotations, translations, points, seen, everywhere)
-    for _ in range(iterations):
-        base = kabsch(in_root, located)
-        points = points_given_base(rotations, translations, measured, seen, base)
-        in_root = _in_root(rotations, translations, points, seen, everywhere)
-        cost = float(np.sum((in_root @ base.rotation.T + base.translation - located) ** 2))
-        if previous - cost <= tolerance * max(cost, 1e-30):
-            break
-        previous = cost
-    return base, points, cost
-
-
 def _alternate_together(rotations, translations, measured, seen, starts, iterations, tolerance) -> list:
-    """:func:`_alternate` from each of the (S, K, 3) ``starts``, all at once: [(base, points, cost)] per start."""
+    """(base, points, cost) of alternating Kabsch and least-squares points from each of the (S, K, 3) ``starts``,
+    all at once, each until an iteration lowers its cost by less than ``tolerance`` of it."""
     located = measured[seen]  # (M, 3)
     moments = _Moments.of(rotations, translations, measured, seen)
     points = np.array(starts, dtype=float)
@@ -215,12 +198,6 @@ def _in_root_starts(rotations, translations, points, seen) -> np.ndarray:
     count, markers, rows = len(points), points.shape[1], len(rotations)
     turned = (points.reshape(count * markers, 3) @ rotations.reshape(rows * 3, 3).T).reshape(count, markers, rows, 3)
     return (turned.transpose(0, 2, 1, 3) + translations[None, :, None, :])[:, seen]
-
-
-def _in_root(rotations, translations, points, seen, everywhere: bool) -> np.ndarray:
-    """(S, 3) the seen marker points in the root frame: ``R_i p_k + t_i``."""
-    in_root = np.matmul(points[None], rotations.transpose(0, 2, 1)) + translations[:, None, :]  # (N, K, 3)
-    return in_root.reshape(-1, 3) if everywhere else in_root[seen]
 
 
 def initial_parameters(param: Parametrisation, models: Sequence) -> tuple[Parametrisation, np.ndarray]:

@@ -22,10 +22,11 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+import pinocchio as pin
 
 from pincal.records import dataclass
 from pincal.model.joint_links import JointLink
-from pincal.transforms import rot_z
+from pincal.transforms import rot_z, se3
 
 _LINK_KINDS = ("theta", "alpha", "beta", "a", "b", "d")  # angles first: their sines and cosines are one call each
 
@@ -40,8 +41,8 @@ class LinkPlacements:
         offset_index: (n,) where each joint's encoder offset is in phi.
         left: (n, 3, 3) and (n, 3): each joint's previous axis frame (the root's: its nominal placement).
         right: (n, 3, 3) and (n, 3): ``Rz(gamma) * axis_frame^-1`` (the root's: identity).
-        axes: (n, 3) joint axes in their own frames; ``cross``, ``cross2``: (n, 3, 3) their cross-product
-            matrices and those squared.
+        cross, cross2: (n, 3, 3) the cross-product matrices of the joint axes (in their own frames), and
+            those squared.
         prismatic: (n,) 1 for a prismatic joint, else 0; ``revolute`` the other way round.
         right_axes: (n, 3) ``Rz(gamma) * axis_frame^-1`` applied to each joint axis (the direction of a slide).
         identity: (n, 3, 3) identity rotations.
@@ -51,7 +52,6 @@ class LinkPlacements:
     offset_index: np.ndarray
     left: tuple[np.ndarray, np.ndarray]
     right: tuple[np.ndarray, np.ndarray]
-    axes: np.ndarray
     cross: np.ndarray
     cross2: np.ndarray
     prismatic: np.ndarray
@@ -65,20 +65,19 @@ class LinkPlacements:
         value_index = np.array([[block.start + link.kinds.index(k) if k in link.kinds else -1 for k in _LINK_KINDS]
                                 for link, block in zip(links, joint_slices)], dtype=int).T
         left = [link.nominal_placement if link.form == "root" else link.previous_axis_frame for link in links]
-        right = [None if link.form == "root" else link.axis_frame.inverse() for link in links]
-        right_rotation = np.array([np.eye(3) if r is None else rot_z(link.gamma) @ r.rotation for link, r in zip(links, right)])
-        right_translation = np.array([np.zeros(3) if r is None else rot_z(link.gamma) @ r.translation
-                                      for link, r in zip(links, right)])
+        right = [pin.SE3.Identity() if link.form == "root" else se3(rot_z(link.gamma)) * link.axis_frame.inverse()
+                 for link in links]
         axes = np.array([link.joint.axis for link in links], dtype=float)
         cross = np.zeros((len(links), 3, 3))
         cross[:, 0, 1], cross[:, 0, 2], cross[:, 1, 2] = -axes[:, 2], axes[:, 1], -axes[:, 0]
         cross -= cross.transpose(0, 2, 1)
         prismatic = np.array([float(link.joint.prismatic) for link in links])
+        right_rotation = np.array([m.rotation for m in right])
         return cls(
             value_index, np.array([block.stop - 1 for block in joint_slices], dtype=int),
             (np.array([m.rotation for m in left]), np.array([m.translation for m in left])),
-            (right_rotation, right_translation), axes, cross, cross @ cross, prismatic, 1.0 - prismatic,
-            _apply(right_rotation, axes), np.broadcast_to(np.eye(3), (len(links), 3, 3)),
+            (right_rotation, np.array([m.translation for m in right])), cross, cross @ cross, prismatic,
+            1.0 - prismatic, _apply(right_rotation, axes), np.broadcast_to(np.eye(3), (len(links), 3, 3)),
         )
 
     def evaluate(self, phi: np.ndarray, fold_offsets: bool = True) -> tuple[np.ndarray, np.ndarray]:
