@@ -17,7 +17,7 @@ from collections.abc import Sequence
 from pincal.records import dataclass
 from pincal.errors import DataError, IdentifiabilityError
 from pincal.model.kinematics import chain_state
-from pincal.fit.reuse import Memo, content_key
+from pincal.reuse import Memo, content_key
 from pincal.model.parametrisation import Parametrisation
 from pincal.transforms import se3
 
@@ -50,7 +50,7 @@ def register_base_and_tool(
         IdentifiabilityError: The measured points do not span a plane, so no
             rotation can be registered.
     """
-    # The weight and model choices start every fit of a data set here: registered once (pincal.fit.reuse).
+    # The weight and model choices start every fit of a data set here: registered once (pincal.reuse).
     key = (content_key(tool_rotations), content_key(tool_translations), content_key(measured), iterations, tolerance)
     return _REGISTRATIONS.get(key, lambda: _register(tool_rotations, tool_translations, measured, iterations,
                                                      tolerance))

@@ -30,7 +30,6 @@ shape, such as backlash sign terms or thermal drift, fit the same surface):
 
 from __future__ import annotations
 
-from collections import OrderedDict
 from functools import lru_cache
 from typing import Protocol
 
@@ -39,6 +38,7 @@ import pinocchio as pin
 
 from pincal.records import dataclass
 from pincal.errors import DataError, RobotError
+from pincal.reuse import Memo, content_key
 from pincal.model.robot import Robot
 
 #: Configurations (seeded, within the limits) over which a feature's typical size is taken.
@@ -246,22 +246,20 @@ def _gravity_scale(robot: Robot, mass: float, point: tuple[float, float, float])
 
 
 #: The last gravity torques computed at a data set's rows, by robot, payload and rows.
-_GRAVITY_AT: OrderedDict = OrderedDict()
+_GRAVITY_AT = Memo(16)
 
 
 def _gravity_at(robot: Robot, readings: np.ndarray, mass: float, point) -> np.ndarray:
     """:func:`_gravity`, kept for the last few sets of rows (read only): every candidate and width of a model
     choice, and each of their folds, asks again at the same rows."""
-    key = (id(robot), float(mass), tuple(float(v) for v in point), readings.shape, readings.tobytes())
-    if key in _GRAVITY_AT:
-        _GRAVITY_AT.move_to_end(key)
-        return _GRAVITY_AT[key][1]
-    torques = _gravity(robot, readings, mass, point)
-    torques.flags.writeable = False
-    _GRAVITY_AT[key] = (robot, torques)  # the robot kept alive with it: its id cannot be reused meanwhile
-    while len(_GRAVITY_AT) > 16:
-        _GRAVITY_AT.popitem(last=False)
-    return torques
+    key = (id(robot), float(mass), tuple(float(v) for v in point), content_key(readings))
+
+    def computed():
+        torques = _gravity(robot, readings, mass, point)
+        torques.flags.writeable = False
+        return robot, torques  # the robot kept alive with them: its id cannot be reused meanwhile
+
+    return _GRAVITY_AT.get(key, computed)[1]
 
 
 def _gravity(robot: Robot, readings: np.ndarray, mass: float, point) -> np.ndarray:

@@ -1,16 +1,18 @@
-"""Fitted once, used by every choice that needs it: a small memo of pure fitting steps, keyed by their inputs.
+"""Computed once, used by every step that needs it: a small memo of pure computations, keyed by their inputs.
 
 The orientation-weight choice (:mod:`pincal.fit.pose_weighting`) and the
 model choice (:mod:`pincal.fit.model_selection`) fit the same data several
 times: the stated and the estimated weights, then every joint error model
-on the geometry of the weight chosen. The closed-form start of a data set
-(its registration) is the same in all of them: a pure function of the
-robot's nominal tool frames and the measured points, kept here for the last
+on the geometry of the weight chosen. What those fits share is a pure
+function of inputs that come again: the closed-form start of a data set
+(its registration, :mod:`pincal.fit.registration`), the gravity torques at
+its rows (:mod:`pincal.model.joint_errors`). Each is kept here for the last
 few inputs and given back when the same inputs come again (the geometric
 fit of the chosen weight is handed on explicitly: the choice keeps it).
 
 Inputs are compared by content (arrays by their bytes), not by identity,
 since the callers rebuild equal measurement models (a lever times 1).
+Package-wide, below every stage: it imports nothing of pincal.
 """
 
 from __future__ import annotations
