@@ -16,6 +16,8 @@ from pincal.errors import DataError
 #: Magnitude beyond any robot [m or rad]: coordinates, readings and lengths must stay below it.
 MAX_MAGNITUDE = 1e6
 QUATERNION_NORM_TOLERANCE = 1e-3
+#: A quaternion whose norm is 1 to this is unit to rounding: kept as written, so that files read back bit for bit.
+QUATERNION_UNIT_ROUNDING = 1e-12
 
 AXES = {
     "position": ("x", "y", "z"),
@@ -218,9 +220,7 @@ class Row:
                 f"{self.at}, columns {listed(self.header[i] for i in columns)}: quaternion norm {norm:.6g} "
                 f"is not 1 (within {QUATERNION_NORM_TOLERANCE:g})"
             )
-        # Leave quaternions that are already unit to rounding untouched, so that
-        # written files read back bit for bit.
-        return [v / norm for v in q] if abs(norm - 1.0) > 1e-12 else q
+        return [v / norm for v in q] if abs(norm - 1.0) > QUATERNION_UNIT_ROUNDING else q
 
 
 def listed(names) -> str:

@@ -49,7 +49,8 @@ import numpy as np
 
 from pincal.records import dataclass
 from pincal.errors import DataError
-from pincal.io.csv_checks import MAX_MAGNITUDE, QUATERNION_NORM_TOLERANCE, Layout, Row, layout, listed
+from pincal.io.csv_checks import (MAX_MAGNITUDE, QUATERNION_NORM_TOLERANCE, QUATERNION_UNIT_ROUNDING, Layout, Row,
+                                  layout, listed)
 from pincal.io.guarded import read_bytes
 
 # The writers come through __getattr__ (a reader need not import them).
@@ -310,7 +311,7 @@ def _unit_quaternions(quaternions: np.ndarray) -> np.ndarray | None:
     norms = np.array([math.hypot(*q) for q in quaternions.tolist()])
     if np.any(np.abs(norms - 1.0) > QUATERNION_NORM_TOLERANCE):
         return None
-    rescaled = np.abs(norms - 1.0) > 1e-12  # unit to rounding: untouched, so that written files read back bit for bit
+    rescaled = np.abs(norms - 1.0) > QUATERNION_UNIT_ROUNDING
     quaternions = quaternions.copy()
     quaternions[rescaled] /= norms[rescaled, None]
     return quaternions
