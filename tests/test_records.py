@@ -70,6 +70,21 @@ def test_fields_and_signature_are_the_standard_ones(k):
     assert str(inspect.signature(shared)) == str(inspect.signature(standard))
 
 
+def test_signature_is_made_once_and_subclasses_not_decorated_show_the_fields_they_inherit():
+    shared, standard = SHARED[1], STANDARD[1]
+    assert inspect.signature(shared) is inspect.signature(shared)  # made on first use, then kept
+    assert shared.__doc__ == standard.__doc__  # (undocumented: the standard library's name-and-signature text)
+
+    class Plain(shared):
+        pass
+
+    class PlainStandard(standard):
+        pass
+
+    assert str(inspect.signature(Plain)) == str(inspect.signature(PlainStandard))
+    assert "__signature__" not in Plain.__dict__
+
+
 def test_construction_repr_equality_and_hashing_match():
     calls = [
         lambda c: c[0](1.0), lambda c: c[0](1.0, 2.0), lambda c: c[0](y=3.0, x=1.0), lambda c: c[0](1.0, tags=("a",)),

@@ -64,13 +64,9 @@ def _record(cls, init: bool, repr: bool, eq: bool, frozen: bool, match_args: boo
     cls.__record_shown__ = tuple(f.name for f in fields if f.repr)
     if init and "__init__" not in own:
         cls.__init__ = _init
-        cls.__signature__ = inspect.Signature([
-            inspect.Parameter(f.name, inspect.Parameter.POSITIONAL_OR_KEYWORD, annotation=f.type, default=(
-                f.default if f.default is not MISSING else
-                dataclasses._HAS_DEFAULT_FACTORY if f.default_factory is not MISSING else inspect.Parameter.empty))
-            for f in fields if f.init], return_annotation=None)
+        cls.__signature__ = _Signature()
         if not documented:
-            cls.__doc__ = cls.__name__ + str(cls.__signature__)
+            cls.__doc__ = cls.__name__ + str(cls.__signature__).replace(" -> None", "")  # as dataclasses writes it
     if repr and "__repr__" not in own:
         cls.__repr__ = _repr
     if eq and "__eq__" not in own:
@@ -84,6 +80,22 @@ def _record(cls, init: bool, repr: bool, eq: bool, frozen: bool, match_args: boo
                 raise TypeError(f"cannot overwrite attribute {name} in class {cls.__name__}")
         cls.__setattr__, cls.__delattr__ = _frozen_setattr, _frozen_delattr
     return cls
+
+
+class _Signature:
+    """The signature ``inspect.signature`` gives the class (that of the standard library's ``__init__``), made on first
+    use: most classes never have theirs asked for, and making all ~170 at import was 10 M instructions of every run
+    (0.9% of a geometric calibration)."""
+
+    def __get__(self, instance, owner) -> inspect.Signature:
+        signature = inspect.Signature([
+            inspect.Parameter(f.name, inspect.Parameter.POSITIONAL_OR_KEYWORD, annotation=f.type, default=(
+                f.default if f.default is not MISSING else
+                dataclasses._HAS_DEFAULT_FACTORY if f.default_factory is not MISSING else inspect.Parameter.empty))
+            for f in dataclasses.fields(owner) if f.init], return_annotation=None)
+        if owner.__dict__.get("__signature__") is self:  # (a subclass not decorated asks its own fields each time)
+            owner.__signature__ = signature
+        return signature
 
 
 def _init(self, *args, **kwargs) -> None:
