@@ -149,7 +149,8 @@ def whole_process_rows(python: str | None) -> list[tuple[str, str]]:
     cells = []
     for r in rows:
         name = r["set"].removesuffix(".csv")
-        text = f"{name} {r['auto'][0]:.2f} / {r['geometric'][0]:.2f} s wall ({r['auto'][1]:.2f} / {r['geometric'][1]:.2f} CPU)"
+        text = (f"{name} {r['auto'][0]:.2f} / {r['geometric'][0]:.2f} s wall ({r['auto'][1]:.2f} / {r['geometric'][1]:.2f} CPU; "
+                f"its imports alone {r['imports'][0]:.2f} s)")
         if r["figaroh"] is not None:
             text += f", FIGAROH {r['figaroh'][0]:.1f} s ({r['figaroh'][0] / r['auto'][0]:.1f}x)"
         else:

@@ -10,7 +10,9 @@ weighting on pose sets) and with ``--model geometric``; best wall and CPU
 ``--figaroh-repeat`` runs of FIGAROH (the best of those), Python's bytecode
 cache on as in any installed package. Where FIGAROH's venv is absent, the
 anchor is the in-process floor: the fit alone (``pincal.cli.models.fit``)
-in this process. The load average is printed beside the figures: on a
+in this process. Beside both, the floor under every run: a process that
+imports what the geometric run imports (the interpreter, numpy, Pinocchio,
+lxml, pincal, in the run's order) and does nothing else, timed among them. The load average is printed beside the figures: on a
 loaded machine wall time says little, CPU time and the ratio more.
 
     .venv/bin/python benchmarks/whole_process.py [--repeat 5] [--figaroh-repeat 3] [--figaroh-python /tmp/fvenv/bin/python]
@@ -57,6 +59,29 @@ def process_seconds(argv: list[str], repeat: int, warm: bool = True) -> tuple[fl
 def pincal_argv(path: Path, robot: str, tool: str, out: str, *extra: str) -> list[str]:
     return [PINCAL, "calibrate", robot, "--data", str(path), "--tool", tool, "--out", f"{out}/c.urdf",
             "--report", f"{out}/r.json", "--quiet", *extra]
+
+
+def imported_modules(argv: list[str]) -> list[str]:
+    """The modules a ``pincal`` command imports, in the order it imports them (run once in a child process)."""
+    code = (f"import sys; sys.argv = {argv!r}; from pincal.cli.main import main; main(); "
+            "sys.stdout.write(chr(10).join(sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True, env=ENVIRONMENT)
+    return out.stdout.splitlines()
+
+
+def import_floor_argv(modules: list[str], folder: str) -> list[str]:
+    """A process that imports ``modules`` in order and does nothing else: the floor under the command's wall time.
+
+    (Modules only an interpreter's start makes, such as ``__main__``, are skipped where they cannot be imported.)
+    """
+    listing = Path(folder) / "modules.txt"
+    listing.write_text("\n".join(modules))
+    code = ("import importlib, sys\n"
+            f"for name in open({str(listing)!r}).read().split():\n"
+            "    if name not in sys.modules:\n"
+            "        try: importlib.import_module(name)\n"
+            "        except Exception: pass\n")
+    return [sys.executable, "-c", code]
 
 
 def in_process_fit(path: Path, robot_name: str, tool: str, extra: tuple[str, ...] = ()) -> tuple[float, float]:
@@ -146,16 +171,19 @@ def measure(repeat: int, figaroh_python: str | None, sets=None, figaroh_repeat: 
             geometric_argv = pincal_argv(path, robot, tool, out, "--model", "geometric")
             process_seconds(auto_argv, 1, warm=False)  # caches warm
             process_seconds(geometric_argv, 1, warm=False)
-            auto, geometric, figaroh, note = [], [], [], ""
+            floor_argv = import_floor_argv(imported_modules(geometric_argv), out)
+            auto, geometric, floor, figaroh, note = [], [], [], [], ""
             for k in range(repeat):
                 auto.append(process_seconds(auto_argv, 1, warm=False))
                 geometric.append(process_seconds(geometric_argv, 1, warm=False))
+                floor.append(process_seconds(floor_argv, 1, warm=False))
                 if figaroh_python and k < figaroh_repeat and note == "":
                     seconds, note = figaroh_seconds(figaroh_python, path, robot, tool)
                     if seconds is not None:
                         figaroh.append(seconds)
             fit = in_process_fit(path, robot, tool)
-            rows.append({"set": name, "auto": _best(auto), "geometric": _best(geometric), "fit": fit,
+            rows.append({"set": name, "auto": _best(auto), "geometric": _best(geometric), "imports": _best(floor),
+                         "fit": fit,
                          "figaroh": _best(figaroh) if figaroh else None, "note": note,
                          "load": os.getloadavg()[0]})
     return rows
@@ -173,15 +201,16 @@ def figaroh_python_or_none(python: str) -> str | None:
 
 
 def print_rows(rows: list[dict]) -> None:
-    print(f"{'data set':11s} {'auto wall/CPU s':>16s} {'geometric wall/CPU s':>21s} {'fit CPU s':>10s} "
-          f"{'FIGAROH wall/CPU s':>19s} {'FIGAROH/auto wall, CPU':>23s} {'load':>5s}")
+    print(f"{'data set':11s} {'auto wall/CPU s':>16s} {'geometric wall/CPU s':>21s} {'imports wall s':>15s} "
+          f"{'fit CPU s':>10s} {'FIGAROH wall/CPU s':>19s} {'FIGAROH/auto wall, CPU':>23s} {'load':>5s}")
     for r in rows:
         figaroh, ratio = "-", "-"
         if r["figaroh"] is not None:
             figaroh = f"{r['figaroh'][0]:.2f} / {r['figaroh'][1]:.2f}"
             ratio = f"{r['figaroh'][0] / r['auto'][0]:.1f}x, {r['figaroh'][1] / r['auto'][1]:.1f}x"
         print(f"{r['set']:11s} {r['auto'][0]:8.2f} / {r['auto'][1]:4.2f} {r['geometric'][0]:13.2f} / "
-              f"{r['geometric'][1]:4.2f} {r['fit'][1]:10.3f} {figaroh:>19s} {ratio:>23s} {r['load']:5.1f}"
+              f"{r['geometric'][1]:4.2f} {r['imports'][0]:15.2f} {r['fit'][1]:10.3f} {figaroh:>19s} {ratio:>23s} "
+              f"{r['load']:5.1f}"
               + (f"  {r['note']}" if r["note"] else ""), flush=True)
 
 
