@@ -460,3 +460,145 @@ def test_ignored_columns_may_be_large(tmp_path):
     path = tmp_path / "stamped.csv"
     path.write_text("time,j1,x,y,z\n1.7e18,0.1,1,2,3\n")
     assert read_measurements(path, ["j1"]).ignored_columns == ("time",)
+
+
+# ------------------------------------------------------------------ the plain-text path
+
+
+def _as_records_give(path: Path, read, *args):
+    """``read(path, *args)`` with and without the plain-text path: the table (or the error's message) each."""
+    from unittest import mock
+
+    import pincal.io.measurements_csv as measurements_csv
+    import pincal.use.targets as targets
+
+    outcomes = []
+    for fast in (True, False):
+        with mock.patch.object(measurements_csv, "plain_text_table", measurements_csv.plain_text_table if fast
+                               else (lambda text: None)), \
+                mock.patch.object(targets, "plain_text_table", measurements_csv.plain_text_table if fast
+                                  else (lambda text: None)):
+            try:
+                outcomes.append(read(path, *args))
+            except DataError as exc:
+                outcomes.append(str(exc))
+    return outcomes
+
+
+def _same(a, b) -> None:
+    assert type(a) is type(b), (a, b)
+    if isinstance(a, str):
+        assert a == b
+        return
+    for name in a.__dataclass_fields__:
+        x, y = getattr(a, name), getattr(b, name)
+        if isinstance(x, np.ndarray):
+            assert x.dtype == y.dtype and x.flags.writeable == y.flags.writeable, name
+            np.testing.assert_array_equal(x, y, err_msg=name)
+        else:
+            assert x == y, name
+
+
+@pytest.mark.parametrize("end", ["\n", "\r\n", "\r"])
+@pytest.mark.parametrize("last", [True, False])
+def test_plain_text_tables_read_as_their_records(tmp_path, end, last):
+    """Every line ending, with or without the last one, a BOM: the plain-text path gives the records' table."""
+    from pincal.io.measurements_csv import plain_text_table
+
+    values = np.random.default_rng(5).normal(size=(12, 10))
+    values[:, 6:] /= np.linalg.norm(values[:, 6:], axis=1)[:, None]
+    text = end.join(["j1,j2,j3,x,y,z,qx,qy,qz,qw", *(",".join(map(repr, row)) for row in values.tolist())])
+    header, read = plain_text_table(text + end * last)
+    assert header == "j1,j2,j3,x,y,z,qx,qy,qz,qw".split(",")
+    np.testing.assert_array_equal(read, values)
+    path = tmp_path / "plain.csv"
+    path.write_bytes(b"\xef\xbb\xbf" + (text + end * last).encode())
+    fast, slow = _as_records_give(path, read_measurements, JOINTS)
+    _same(fast, slow)
+    np.testing.assert_array_equal(fast.lines, np.arange(2, 14))
+
+
+@pytest.mark.parametrize("text", [
+    "j1,j2,j3,x,y,z\n1,2,3,4,5,6\n\n1,2,3,4,5,6\n",  # a blank line: the rows' lines are not 2..N+1
+    '"j1",j2,j3,x,y,z\n1,2,3,4,5,6\n',  # a quoted header
+    "j1,j2,j3,x,y,z\n1,2,3,4,5,6,7\n1,2,3,4,5\n",  # ragged rows whose cells add up
+    "j1,j2,j3,x,y,z\n1,2,3,4,5,\n",  # an empty cell
+    "j1,j2,j3,x,y,z\n1,2,3,4,5,-\n",  # a lone sign
+    "j1,j2,j3,x,y,z\n1,2,3,4,5,1e999\n",  # not finite
+    "j1,j2,j3,x,y,z\n1,2,3,4,5, 6\n",  # a space
+    "j1,j2,j3,x,y,z",  # no data line
+    "\nj1,j2,j3,x,y,z\n1,2,3,4,5,6\n",  # the header not on the first line
+])
+def test_plain_text_path_declines_what_only_records_tell(tmp_path, text):
+    from pincal.io.measurements_csv import plain_text_table
+
+    assert plain_text_table(text) is None
+    fast, slow = _as_records_give(write_text(tmp_path, text), read_measurements, JOINTS)
+    _same(fast, slow)
+
+
+PLAIN_ALPHABET = st.sampled_from(list("0123456789.eE+-,,,,\n\n\r \""))
+NEAR_NUMBERS = st.sampled_from(["1.5", "-0.25", "3e-2", "1e7", "", " 1", "-", '"2"', "nan", "1_0"])
+
+
+@st.composite
+def near_plain_tables(draw):
+    """A header, then rows mostly as wide as it of mostly numbers: what the plain-text path takes or declines."""
+    header = draw(st.sampled_from(["j1,j2,j3,x,y,z", "j1,j2,j3,x1,y1,z1,x2,y2,z2,t", "j1,j2,j3,x,y,z,qx,qy,qz,qw",
+                                   "j1,j2,j3,x,y,z,payload", "j1,j2,j3,x,y,z,plane", "j1,j2,j3,x,y,z,phix,phiy,phiz"]))
+    width = header.count(",") + 1
+    cell = st.one_of(finite.map(repr), finite.map(repr), NEAR_NUMBERS, st.text(PLAIN_ALPHABET, max_size=4))
+    number = st.floats(-1.0, 1.0).map(repr)
+    rows = draw(st.lists(st.one_of(st.lists(number, min_size=width, max_size=width),
+                                   st.lists(cell, min_size=width, max_size=width),
+                                   st.lists(cell, min_size=1, max_size=width + 1)), max_size=6))
+    return header, rows, draw(st.sampled_from(["\n", "\r\n"])), draw(st.booleans())
+
+
+@settings(max_examples=300, deadline=None)
+@given(near_plain_tables())
+def test_fuzz_plain_text_path_agrees_with_records(fuzz_dir, table):
+    """Near-plain tables (numbers, stray signs, spaces, quotes, blank and ragged lines): the same table or error."""
+    header, rows, end, last = table
+    path = fuzz_dir / "plain.csv"
+    path.write_bytes((end.join([header, *(",".join(row) for row in rows)]) + end * last).encode())
+    fast, slow = _as_records_give(path, read_measurements, JOINTS)
+    _same(fast, slow)
+
+
+@pytest.mark.parametrize("kind", ["joints", "poses", "seeded poses", "rpy poses"])
+@pytest.mark.parametrize("change", [None, "blank line", "spaced cell", "beyond any robot", "degrees", "CRLF",
+                                    "empty cell", "unit quaternion off"])
+def test_target_tables_read_by_the_plain_text_path_as_by_their_records(tmp_path, kind, change):
+    """``pincal compensate``'s targets: the same table, or the same error, with and without the plain-text path."""
+    from pincal.model.robot import load_robot
+    from pincal.use.targets import read_targets
+
+    robot = load_robot("ur10", "tool0")
+    rng = np.random.default_rng(6)
+    joints = rng.uniform(-1.0, 1.0, size=(9, robot.n_joints))
+    quaternions = random_quaternions(rng, (9,))
+    poses = np.column_stack([rng.uniform(-0.5, 0.5, size=(9, 3)),
+                             rng.uniform(-1.0, 1.0, size=(9, 3)) if kind == "rpy poses" else quaternions])
+    header = {"joints": list(robot.joint_names), "poses": ["x", "y", "z", "qx", "qy", "qz", "qw"],
+              "rpy poses": ["x", "y", "z", "phix", "phiy", "phiz"]}.get(kind, [*robot.joint_names, "x", "y", "z", "qx",
+                                                                                 "qy", "qz", "qw"])
+    values = joints if kind == "joints" else poses if kind != "seeded poses" else np.column_stack([joints, poses])
+    rows = [[repr(v) for v in row] for row in values.tolist()]
+    if change == "spaced cell":
+        rows[3][1] = " " + rows[3][1]
+    elif change == "beyond any robot":
+        rows[4][2] = "2e6"
+    elif change == "degrees":
+        rows[5][0] = "170.0"
+    elif change == "empty cell":
+        rows[2][1] = ""
+    elif change == "unit quaternion off" and kind in ("poses", "seeded poses"):
+        rows[6][-1] = "5.0"
+    lines = [",".join(header), *(",".join(row) for row in rows)]
+    if change == "blank line":
+        lines.insert(4, "")
+    path = tmp_path / "targets.csv"
+    path.write_bytes(("\r\n" if change == "CRLF" else "\n").join(lines).encode() + b"\n")
+    fast, slow = _as_records_give(path, read_targets, robot)
+    _same(fast, slow)

@@ -9,8 +9,6 @@ File contract
   reading in radians (revolute) or metres (prismatic). Every cell is required.
 * Numbers are finite and of magnitude at most 1e6 (m or rad): larger ones
   are beyond any robot (and their squares would overflow in the fit).
-* Numbers are finite and of magnitude at most 1e6 (m or rad): larger ones
-  are beyond any robot (and their squares would overflow in the fit).
 * Marker positions in the measurement frame, in metres: ``x, y, z`` for one
   marker or ``x1, y1, z1, ..., xK, yK, zK`` for K markers. Three empty cells
   mean the marker was not seen in that row.
@@ -70,6 +68,8 @@ def __getattr__(name: str):
 
 #: Cells made of these only are numbers exactly when Python's float() reads them as one.
 _PLAIN_CELLS = re.compile(r"[0-9.eE+-]*")
+#: The data lines of a table of plain numbers hold only these (cells, commas, line ends).
+_PLAIN_DATA = re.compile(r"[0-9.eE+,\r\n-]*")
 
 
 @dataclass(frozen=True, eq=False)
@@ -139,7 +139,15 @@ def read_measurements(path: str | os.PathLike, joint_names: Sequence[str], rpy_u
     if len(set(joint_names)) != len(joint_names):
         raise ValueError(f"joint_names has duplicates: {joint_names}")
     source = os.fsdecode(path)
-    records = _records(_read_text(path, source), source)
+    text = _read_text(path, source)
+    plain = plain_text_table(text)
+    if plain is not None:  # (a header over plain numbers: no records to build; the same table as they give)
+        header = [cell.strip() for cell in plain[0]]
+        columns = layout(header, f"{source}, line 1", joint_names)
+        fast = _table_of_values(plain[1], data_lines(len(plain[1])), columns, source, joint_names)
+        if fast is not None:
+            return fast
+    records = _records(text, source)
     if not records:
         raise DataError(f"{source}: empty file, no header and no data rows")
     header_line, header = records[0]
@@ -159,6 +167,47 @@ def _read_text(path: str | os.PathLike, source: str) -> str:
     if "\0" in text:
         raise DataError(f"{source}: contains NUL bytes, not a text CSV file")
     return text
+
+
+def plain_text_table(text: str) -> tuple[list[str], np.ndarray] | None:
+    """The header's cells and the ``(N, width)`` data of a table of plain numbers, read without building records.
+
+    The same as reading the records when the header is the first line and
+    holds no quote, and every later line is a data row (no blank lines) of as
+    many cells as the header, each of digits, points, signs and exponents that
+    Python's ``float`` reads as a finite number. Anything else gives None: the
+    caller then reads the records (:func:`_records`), and says what is wrong
+    and where if anything is. The data rows are on lines 2 to N + 1
+    (:func:`data_lines`).
+    """
+    ends = [i for i in (text.find("\n"), text.find("\r")) if i >= 0]
+    if not ends:
+        return None
+    first, body = text[: min(ends)], text[min(ends):]
+    if '"' in first or not first.strip() or len(first) > csv.field_size_limit() or not _PLAIN_DATA.fullmatch(body):
+        return None
+    lines = body.replace("\r\n", "\n").replace("\r", "\n").split("\n")[1:]  # (the first was the header's end)
+    if lines and not lines[-1]:
+        lines.pop()  # the last line's end
+    header = first.split(",")
+    commas = len(header) - 1
+    if not lines or any(line.count(",") != commas for line in lines):  # (a blank line has none)
+        return None
+    cells = ",".join(lines)
+    if ",," in cells or cells.startswith(",") or cells.endswith(","):  # empty cells (markers not seen): row by row
+        return None
+    try:
+        values = np.array(list(map(float, cells.split(","))))
+    except ValueError:  # a lone sign or point
+        return None
+    if not np.isfinite(values).all():
+        return None
+    return header, values.reshape(len(lines), len(header))
+
+
+def data_lines(n_rows: int) -> np.ndarray:
+    """The file lines of the data rows of a :func:`plain_text_table`."""
+    return np.arange(2, n_rows + 2, dtype=np.int64)
 
 
 def _records(text: str, source: str) -> list[tuple[int, list[str]]]:
@@ -186,7 +235,9 @@ def _parse(
     joint_names: tuple[str, ...],
     rpy_unit: float = 1.0,
 ) -> MeasurementTable:
-    fast = _parse_plain(records, header, columns, source, joint_names)
+    values = plain_values(records, len(header)) if records and _plain_layout(columns) else None
+    fast = None if values is None else _table_of_values(values, np.array([line for line, _ in records], dtype=np.int64),
+                                                        columns, source, joint_names)
     if fast is not None:
         return fast
     n_rows, n_markers = len(records), len(columns.markers)
@@ -269,24 +320,22 @@ def plain_values(records: list[tuple[int, list[str]]], width: int) -> np.ndarray
     return values
 
 
-def _parse_plain(records, header, columns: Layout, source: str, joint_names) -> MeasurementTable | None:
-    """The table at once when every cell is a finite number and there are only joints, markers and quaternions.
+def _table_of_values(values: np.ndarray, lines: np.ndarray, columns: Layout, source: str,
+                     joint_names) -> MeasurementTable | None:
+    """The table from every cell's number at once (``values``, (N, width), finite; ``lines`` their file lines) when
+    there are only joints, markers, quaternions and a payload.
 
     None otherwise: the row-by-row parse then reads the table, and says what
     is wrong and where if anything is.
     """
-    if any(kind != "quaternion" for _, kind, _ in columns.orientations) or columns.names \
-            or columns.distance is not None or columns.bearings or columns.pixels or not records:
-        return None
-    values = plain_values(records, len(header))
-    if values is None:
+    if not _plain_layout(columns):
         return None
     markers = np.array(columns.markers, dtype=int).reshape(-1, 3)
     if np.abs(values[:, [*columns.joints, *markers.ravel()]]).max(initial=0.0) > MAX_MAGNITUDE:
         return None  # the row-by-row parse names the cell
     orientations = None
     if columns.orientations:
-        orientations = np.full((len(records), len(columns.markers), 4), np.nan)
+        orientations = np.full((len(values), len(columns.markers), 4), np.nan)
         for k, _, group in columns.orientations:
             quaternions = _unit_quaternions(values[:, list(group)])
             if quaternions is None:
@@ -300,9 +349,15 @@ def _parse_plain(records, header, columns: Layout, source: str, joint_names) -> 
         orientations=None if orientations is None else _read_only(orientations),
         planes=None,
         ignored_columns=columns.ignored,
-        lines=_read_only(np.array([line for line, _ in records], dtype=np.int64)),
+        lines=_read_only(lines),
         payload=None if columns.payload is None else _read_only(values[:, columns.payload].copy()),
     )
+
+
+def _plain_layout(columns: Layout) -> bool:
+    """Whether a table of these columns is read at once from its numbers: joints, markers, quaternions, a payload."""
+    return not (any(kind != "quaternion" for _, kind, _ in columns.orientations) or columns.names
+                or columns.distance is not None or columns.bearings or columns.pixels)
 
 
 def _unit_quaternions(quaternions: np.ndarray) -> np.ndarray | None:

@@ -34,7 +34,8 @@ from pincal.errors import DataError
 from pincal.io.units import MILLIMETRE_HINT, degree_bound
 from pincal.io.files import write_atomically
 from pincal.io.csv_checks import MAX_MAGNITUDE, QUATERNION_NORM_TOLERANCE, Row as _Row, listed as _listed
-from pincal.io.measurements_csv import _PLAIN_CELLS, _read_text, _records, _rpy_to_quaternion, plain_values
+from pincal.io.measurements_csv import (_PLAIN_CELLS, _read_text, _records, _rpy_to_quaternion, data_lines,
+                                       plain_text_table, plain_values)
 from pincal.model.robot import Robot
 
 _POSITION = ("x", "y", "z")
@@ -72,12 +73,15 @@ class TargetTable:
 def read_targets(path: str | os.PathLike, robot: Robot) -> TargetTable:
     """Read joint or pose targets for ``robot``'s chain (the kind is told by the columns)."""
     source = os.fsdecode(path)
-    records = _records(_read_text(path, source), source)
-    if len(records) < 2:
-        raise DataError(f"{source}: {'empty file' if not records else 'header only, no data rows'}")
-    header_line, header = records[0]
-    header = [cell.strip() for cell in header]
-    at = f"{source}, line {header_line}"
+    text = _read_text(path, source)
+    plain = plain_text_table(text)
+    if plain is not None:  # a header over plain numbers: the records are built only if a row must be read alone
+        header, records, at = [cell.strip() for cell in plain[0]], None, f"{source}, line 1"
+    else:
+        records = _records(text, source)
+        if len(records) < 2:
+            raise DataError(f"{source}: {'empty file' if not records else 'header only, no data rows'}")
+        header, at = [cell.strip() for cell in records[0][1]], f"{source}, line {records[0][0]}"
     _check_header(header, at)
     names = robot.joint_names
     pose_columns = [c for c in header if c in _POSITION + _QUATERNION + _RPY]
@@ -92,8 +96,8 @@ def read_targets(path: str | os.PathLike, robot: Robot) -> TargetTable:
         raise DataError(f"{at}: no column for chain joint(s) {_listed(missing)} (joint targets), "
                         "and no x, y, z, qx, qy, qz, qw columns (pose targets)")
     used = set(joints) | set(pose_columns)
-    lines = np.array([line for line, _ in records[1:]], dtype=np.int64)
-    cells = _Cells(records[1:], header, source)
+    cells = _Cells(text, header, source, records, None if plain is None else plain[1])
+    lines = cells.lines
     joint_positions = _joint_values(cells, header, joints, robot, source, lines) if joints else None
     positions = quaternions = None
     if pose_columns:
@@ -138,16 +142,28 @@ def _pose_layout(header: list[str], at: str) -> tuple[str, ...]:
 class _Cells:
     """A target file's data records: all at once where every cell is a plain number, else row by row."""
 
-    def __init__(self, records: list[tuple[int, list[str]]], header: list[str], source: str) -> None:
-        self._records, self._header, self._source = records, header, source
-        self.table = _plain_table(records, len(header))  # (N, columns) or None
+    def __init__(self, text: str, header: list[str], source: str, records: list[tuple[int, list[str]]] | None,
+                 values: np.ndarray | None = None) -> None:
+        """The records of ``text`` (with the header's first) if read already; else ``values``, every data cell's
+        number (:func:`~pincal.io.measurements_csv.plain_text_table`), and the records are read if a row is asked for."""
+        self._text, self._header, self._source, self._records = text, header, source, records
+        if values is None:
+            self.table = _plain_table(self._data_records(), len(header))
+            self.lines = np.array([line for line, _ in self._data_records()], dtype=np.int64)
+        else:
+            self.table, self.lines = _within_range(values), data_lines(len(values))
         self._rows: list[_Row] = []
+
+    def _data_records(self) -> list[tuple[int, list[str]]]:
+        if self._records is None:
+            self._records = _records(self._text, self._source)
+        return self._records[1:]
 
     @property
     def rows(self) -> list[_Row]:
         """Each record as a checked row (built on first use: what names a bad cell's line and column)."""
         if not self._rows:
-            for line, cells in self._records:
+            for line, cells in self._data_records():
                 if len(cells) != len(self._header):
                     raise DataError(f"{self._source}, line {line}: {len(cells)} cells, expected {len(self._header)} "
                                     "(one per header column)")
@@ -162,7 +178,12 @@ class _Cells:
 def _plain_table(records: list[tuple[int, list[str]]], width: int) -> np.ndarray | None:
     """(N, width) every record's cells in one conversion, or None unless all are plain finite numbers within range."""
     values = plain_values(records, width)
-    return values if values is not None and np.abs(values).max(initial=0.0) <= MAX_MAGNITUDE else None
+    return None if values is None else _within_range(values)
+
+
+def _within_range(values: np.ndarray) -> np.ndarray | None:
+    """``values`` unless one is beyond :data:`MAX_MAGNITUDE` (then None: the rows are read one by one, to name it)."""
+    return values if np.abs(values).max(initial=0.0) <= MAX_MAGNITUDE else None
 
 
 def _joint_values(cells: _Cells, header, joints, robot: Robot, source: str, lines: np.ndarray) -> np.ndarray:
