@@ -12,8 +12,9 @@ cache on as in any installed package. Where FIGAROH's venv is absent, the
 anchor is the in-process floor: the fit alone (``pincal.cli.models.fit``)
 in this process. Beside both, the floor under every run: a process that
 imports what the geometric run imports (the interpreter, numpy, Pinocchio,
-lxml, pincal, in the run's order) and does nothing else, timed among them. The load average is printed beside the figures: on a
-loaded machine wall time says little, CPU time and the ratio more.
+lxml, pincal, in the run's order) and does nothing else, timed among them.
+The load average is printed beside the figures: on a loaded machine wall
+time says little, CPU time and the ratio more.
 
     .venv/bin/python benchmarks/whole_process.py [--repeat 5] [--figaroh-repeat 3] [--figaroh-python /tmp/fvenv/bin/python]
 """
@@ -63,8 +64,8 @@ def pincal_argv(path: Path, robot: str, tool: str, out: str, *extra: str) -> lis
 
 def imported_modules(argv: list[str]) -> list[str]:
     """The modules a ``pincal`` command imports, in the order it imports them (run once in a child process)."""
-    code = (f"import sys; sys.argv = {argv!r}; from pincal.cli.main import main; main(); "
-            "sys.stdout.write(chr(10).join(sys.modules))")
+    code = (f"import sys; sys.argv = {argv!r}; from pincal.cli.main import main; status = main(); "
+            "sys.stdout.write(chr(10).join(sys.modules)); sys.exit(status)")  # (a failed run would import less)
     out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True, env=ENVIRONMENT)
     return out.stdout.splitlines()
 

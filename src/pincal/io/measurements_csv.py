@@ -235,11 +235,6 @@ def _parse(
     joint_names: tuple[str, ...],
     rpy_unit: float = 1.0,
 ) -> MeasurementTable:
-    values = plain_values(records, len(header)) if records and _plain_layout(columns) else None
-    fast = None if values is None else _table_of_values(values, np.array([line for line, _ in records], dtype=np.int64),
-                                                        columns, source, joint_names)
-    if fast is not None:
-        return fast
     n_rows, n_markers = len(records), len(columns.markers)
     joints = np.empty((n_rows, len(columns.joints)))
     points = np.full((n_rows, n_markers, 3), np.nan)
@@ -302,31 +297,13 @@ def _parse(
     )
 
 
-def plain_values(records: list[tuple[int, list[str]]], width: int) -> np.ndarray | None:
-    """(N, width) the cells of every record in one conversion, or None unless each is a plain finite number.
-
-    Anything but digits, points, signs and exponents (spaces, "nan", "1_0"),
-    ragged rows and empty cells give None: the caller then reads row by row,
-    which says what is wrong and where.
-    """
-    if not _PLAIN_CELLS.fullmatch("".join(cell for _, cells in records for cell in cells)):
-        return None
-    try:
-        values = np.array([cells for _, cells in records], dtype=float)
-    except ValueError:  # ragged rows, empty or non-numeric cells
-        return None
-    if values.shape != (len(records), width) or not np.isfinite(values).all():
-        return None
-    return values
-
-
 def _table_of_values(values: np.ndarray, lines: np.ndarray, columns: Layout, source: str,
                      joint_names) -> MeasurementTable | None:
     """The table from every cell's number at once (``values``, (N, width), finite; ``lines`` their file lines) when
     there are only joints, markers, quaternions and a payload.
 
-    None otherwise: the row-by-row parse then reads the table, and says what
-    is wrong and where if anything is.
+    None otherwise: the row-by-row parse (:func:`_parse`) then reads the table, and says what is wrong and where
+    if anything is.
     """
     if not _plain_layout(columns):
         return None

@@ -35,7 +35,7 @@ from pincal.io.units import MILLIMETRE_HINT, degree_bound
 from pincal.io.files import write_atomically
 from pincal.io.csv_checks import MAX_MAGNITUDE, QUATERNION_NORM_TOLERANCE, Row as _Row, listed as _listed
 from pincal.io.measurements_csv import (_PLAIN_CELLS, _read_text, _records, _rpy_to_quaternion, data_lines,
-                                       plain_text_table, plain_values)
+                                       plain_text_table)
 from pincal.model.robot import Robot
 
 _POSITION = ("x", "y", "z")
@@ -144,12 +144,11 @@ class _Cells:
 
     def __init__(self, text: str, header: list[str], source: str, records: list[tuple[int, list[str]]] | None,
                  values: np.ndarray | None = None) -> None:
-        """The records of ``text`` (with the header's first) if read already; else ``values``, every data cell's
-        number (:func:`~pincal.io.measurements_csv.plain_text_table`), and the records are read if a row is asked for."""
+        """``values``: every data cell's number, where the text is plain
+        (:func:`~pincal.io.measurements_csv.plain_text_table`); else ``records``, the text's (the header's first)."""
         self._text, self._header, self._source, self._records = text, header, source, records
         if values is None:
-            self.table = _plain_table(self._data_records(), len(header))
-            self.lines = np.array([line for line, _ in self._data_records()], dtype=np.int64)
+            self.table, self.lines = None, np.array([line for line, _ in self._data_records()], dtype=np.int64)
         else:
             self.table, self.lines = _within_range(values), data_lines(len(values))
         self._rows: list[_Row] = []
@@ -173,12 +172,6 @@ class _Cells:
     def plain(self, columns: list[int]) -> np.ndarray | None:
         """(N, len(columns)) these columns when every one of their cells is a plain finite number, else None."""
         return self.table[:, columns] if self.table is not None else _plain_numbers(self.rows, columns)
-
-
-def _plain_table(records: list[tuple[int, list[str]]], width: int) -> np.ndarray | None:
-    """(N, width) every record's cells in one conversion, or None unless all are plain finite numbers within range."""
-    values = plain_values(records, width)
-    return None if values is None else _within_range(values)
 
 
 def _within_range(values: np.ndarray) -> np.ndarray | None:
